@@ -1,0 +1,60 @@
+cmake_minimum_required(VERSION 3.25)
+project(lesson LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+# The command-line tool lands at build/lesson.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+find_package(mujoco REQUIRED)
+find_package(fmt REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+# ---- environments (no torch dependency) -----------------------------------------------------
+add_library(lesson_envs STATIC
+  src/lesson/envs/goal_env.cc
+  src/lesson/envs/nchain.cc
+  src/lesson/envs/registry.cc
+  src/lesson/envs/maze/layout.cc
+  src/lesson/envs/maze/mjcf.cc
+  src/lesson/envs/maze/ant.cc
+  src/lesson/envs/maze/point.cc
+  src/lesson/envs/maze/top_down.cc
+  src/lesson/envs/maze/maze_env.cc
+  src/lesson/util/options.cc
+)
+target_include_directories(lesson_envs PUBLIC src)
+target_link_libraries(lesson_envs PUBLIC mujoco::mujoco fmt::fmt)
+
+# ---- command-line tool ------------------------------------------------------------------------
+add_executable(lesson apps/lesson.cc apps/env_commands.cc)
+target_link_libraries(lesson PRIVATE lesson_envs CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# ---- tests ------------------------------------------------------------------------------------
+enable_testing()
+add_executable(lesson_tests
+  tests/rng_test.cc
+  tests/options_test.cc
+  tests/nchain_test.cc
+  tests/layout_test.cc
+  tests/maze_env_test.cc
+  tests/top_down_test.cc
+  tests/physics_test.cc
+)
+target_link_libraries(lesson_tests PRIVATE lesson_envs GTest::gtest_main)
+include(GoogleTest)
+gtest_discover_tests(lesson_tests DISCOVERY_TIMEOUT 60)
+add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)
+
+# ---- benchmarks -------------------------------------------------------------------------------
+add_executable(lesson_bench bench/env_bench.cc)
+target_link_libraries(lesson_bench PRIVATE lesson_envs benchmark::benchmark)

@@ -1,0 +1,11 @@
+// Sub-command registration for the `lesson` CLI. Each group adds its commands to the app.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace lesson::cli {
+
+void add_env_commands(CLI::App& app);
+void add_bench_commands(CLI::App& app);
+
+}  // namespace lesson::cli

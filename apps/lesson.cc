@@ -1,0 +1,22 @@
+// `lesson`: the command-line tool. It parses and calls; the work lives in the library.
+#include <fmt/format.h>
+
+#include <exception>
+
+#include "commands.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"lesson: goal-conditioned hierarchical RL with slow-feature subgoals (LESSON)"};
+  app.require_subcommand(1);
+  lesson::cli::add_env_commands(app);
+  lesson::cli::add_bench_commands(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "error: {}\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,25 @@
+#include "lesson/envs/goal_env.h"
+
+#include <fmt/format.h>
+
+#include <stdexcept>
+
+namespace lesson::envs {
+
+const Obs& GoalEnv::reset(std::optional<uint64_t> seed) {
+  if (seed) rng_.reseed(*seed);
+  elapsed_steps_ = 0;
+  reset_impl();
+  return obs_;
+}
+
+Step GoalEnv::step(std::span<const float> action) {
+  if (action.size() != spec_.action.dim())
+    throw std::invalid_argument(fmt::format("{}: action has {} entries, expected {}", spec_.name,
+                                            action.size(), spec_.action.dim()));
+  auto [reward, success] = step_impl(action);
+  ++elapsed_steps_;
+  return {obs_, reward, success, elapsed_steps_ >= spec_.max_episode_steps};
+}
+
+}  // namespace lesson::envs

@@ -1,0 +1,165 @@
+#include "lesson/envs/maze/maze_env.h"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+
+namespace lesson::envs::maze {
+
+mjModel* compile_mjcf(const std::string& xml, const std::string& name) {
+  // MuJoCo 2.2.2 loads XML from a virtual file system; mjVFS is large, so it lives on the heap.
+  auto vfs = std::make_unique<mjVFS>();
+  mj_defaultVFS(vfs.get());
+  const std::string file = name + ".xml";
+  if (mj_makeEmptyFileVFS(vfs.get(), file.c_str(), static_cast<int>(xml.size())) != 0)
+    throw std::runtime_error(fmt::format("{}: could not create the in-memory MJCF file", name));
+  const int idx = mj_findFileVFS(vfs.get(), file.c_str());
+  std::memcpy(vfs->filedata[idx], xml.data(), xml.size());
+  char error[1000] = "";
+  mjModel* m = mj_loadXML(file.c_str(), vfs.get(), error, sizeof(error));
+  mj_deleteVFS(vfs.get());
+  if (!m) throw std::runtime_error(fmt::format("{}: MJCF does not compile: {}", name, error));
+  return m;
+}
+
+namespace {
+std::unique_ptr<Robot> make_robot(const std::string& name, const RobotOptions& options) {
+  if (name == "ant") return make_ant(options);
+  if (name == "point") return make_point(options);
+  throw std::invalid_argument(fmt::format("unknown robot '{}'; valid: ant, point", name));
+}
+}  // namespace
+
+MazeEnv::MazeEnv(MazeEnvConfig config)
+    : config_(std::move(config)),
+      layout_(Layout::named(config_.layout, config_.scaling)),
+      robot_(make_robot(config_.robot, config_.robot_options)),
+      mjcf_(maze_mjcf(*robot_, layout_, config_.mjcf_options)),
+      view_(layout_, config_.top_down_fold) {
+  model_ = compile_mjcf(mjcf_, config_.name);
+  data_ = mj_makeData(model_);
+  robot_->bind(model_);
+  torso_body_ = mj_name2id(model_, mjOBJ_BODY, "torso");
+
+  for (int i = 0; i < layout_.rows(); ++i)
+    for (int j = 0; j < layout_.cols(); ++j) {
+      if (!is_movable(layout_.at(i, j))) continue;
+      BlockJoints b;
+      b.body = mj_name2id(model_, mjOBJ_BODY, fmt::format("movable_{}_{}", i, j).c_str());
+      auto qpos_of = [&](const char* axis) {
+        const int jid =
+            mj_name2id(model_, mjOBJ_JOINT, fmt::format("movable_{}_{}_{}", axis, i, j).c_str());
+        return jid < 0 ? -1 : model_->jnt_qposadr[jid];
+      };
+      b.qpos_x = qpos_of("x");
+      b.qpos_y = qpos_of("y");
+      b.qpos_z = qpos_of("z");
+      blocks_.push_back(b);
+    }
+  for (const auto& b : blocks_)
+    if (b.body < 0) throw std::logic_error("movable block body not found");
+  blocks_xy_.resize(2 * blocks_.size());
+
+  const int goal_dim = layout_.goal_dim();
+  const int obs_dim = robot_->obs_dim() + (config_.images ? TopDownView::kValues : 0);
+  spec_.name = config_.name;
+  spec_.observation = {std::vector<double>(obs_dim, -INFINITY),
+                       std::vector<double>(obs_dim, INFINITY)};
+  BoxSpace goal_box{{layout_.x_low(), layout_.y_low()}, {layout_.x_high(), layout_.y_high()}};
+  if (goal_dim == 3) {
+    goal_box.low.push_back(-INFINITY);
+    goal_box.high.push_back(INFINITY);
+  }
+  spec_.achieved_goal = goal_box;
+  spec_.desired_goal = goal_box;
+  spec_.action = {robot_->action_low(), robot_->action_high()};
+  spec_.action_max = robot_->action_max();
+  spec_.max_episode_steps = config_.max_episode_steps;
+  spec_.success_distance = config_.success_distance;
+
+  obs_.observation.assign(obs_dim, 0.f);
+  obs_.achieved_goal.assign(goal_dim, 0.f);
+  obs_.desired_goal.assign(goal_dim, 0.f);
+  goal_.assign(goal_dim, 0.0);
+}
+
+MazeEnv::~MazeEnv() {
+  mj_deleteData(data_);
+  mj_deleteModel(model_);
+}
+
+void MazeEnv::sample_goal() {
+  if (config_.goal_mode == GoalMode::kEval) {
+    goal_ = layout_.hard_goal();
+    return;
+  }
+  // Uniform over the interior box, redrawn while it falls on a wall or chasm (spec 2.2).
+  double x, y;
+  do {
+    x = rng_.uniform(layout_.x_low(), layout_.x_high());
+    y = rng_.uniform(layout_.y_low(), layout_.y_high());
+  } while (!layout_.valid_goal(x, y));
+  goal_[0] = x;
+  goal_[1] = y;
+  if (layout_.goal_dim() == 3) goal_[2] = layout_.height_offset() + 0.5;
+}
+
+void MazeEnv::set_goal(const std::vector<double>& goal) {
+  if (goal.size() != goal_.size())
+    throw std::invalid_argument(
+        fmt::format("{}: goal has {} entries, expected {}", spec_.name, goal.size(), goal_.size()));
+  goal_ = goal;
+  write_obs();
+}
+
+void MazeEnv::reset_impl() {
+  sample_goal();
+  robot_->reset(model_, data_, rng_);
+  write_obs();
+}
+
+std::pair<double, bool> MazeEnv::step_impl(std::span<const float> action) {
+  robot_->step(model_, data_, action, layout_);
+  write_obs();
+  return goal_outcome();
+}
+
+std::pair<double, bool> MazeEnv::refresh() {
+  mj_forward(model_, data_);
+  write_obs();
+  return goal_outcome();
+}
+
+std::pair<double, bool> MazeEnv::goal_outcome() const {
+  // achieved goal = true (unmasked) x, y (and torso z in elevated mazes), from qpos.
+  double sq = 0.0;
+  for (size_t k = 0; k < goal_.size(); ++k) {
+    const double d = data_->qpos[k] - goal_[k];
+    sq += d * d;
+  }
+  const double distance = std::sqrt(sq);
+  return {-config_.reward_scale * distance, distance < config_.success_distance};
+}
+
+void MazeEnv::write_obs() {
+  float* out = obs_.observation.data();
+  robot_->observe(data_, out);
+  for (size_t k = 0; k < goal_.size(); ++k) {
+    obs_.achieved_goal[k] = static_cast<float>(data_->qpos[k]);
+    obs_.desired_goal[k] = static_cast<float>(goal_[k]);
+  }
+  if (config_.images) {
+    for (size_t b = 0; b < blocks_.size(); ++b) {
+      blocks_xy_[2 * b] = data_->xpos[3 * blocks_[b].body];
+      blocks_xy_[2 * b + 1] = data_->xpos[3 * blocks_[b].body + 1];
+    }
+    // The torso frame as left by the last physics step (Q15), not re-derived from qpos.
+    const double* torso = data_->xpos + 3 * torso_body_;
+    view_.compute(torso[0], torso[1], blocks_xy_, out + robot_->obs_dim());
+    out[0] = out[1] = 0.f;  // the Images mask hides x, y
+  }
+}
+
+}  // namespace lesson::envs::maze

@@ -1,0 +1,70 @@
+#include "lesson/envs/nchain.h"
+
+#include <fmt/format.h>
+
+#include <stdexcept>
+
+namespace lesson::envs {
+
+NChain::NChain(const NChainOptions& options) : options_(options), visited_(options.n, false) {
+  if (options_.n < 2) throw std::invalid_argument("nchain: n must be at least 2");
+  bits_ = 0;
+  while ((1 << bits_) < options_.n) ++bits_;  // bit length of n - 1
+  spec_.name = "nchain";
+  spec_.observation = {std::vector<double>(bits_, 0.0), std::vector<double>(bits_, 1.0)};
+  spec_.achieved_goal = spec_.observation;
+  spec_.desired_goal = {std::vector<double>(options_.n, 0.0), std::vector<double>(options_.n, 1.0)};
+  spec_.action = {{-1.0}, {1.0}};
+  spec_.action_max = 1.0;
+  spec_.max_episode_steps = options_.max_episode_steps > 0 ? options_.max_episode_steps
+                                                           : options_.n + 10;
+  obs_.observation.assign(bits_, 0.f);
+  obs_.achieved_goal.assign(bits_, 0.f);
+  // One-hot at the last state, 64-dim while observations are 6-dim (Quirk Q7).
+  obs_.desired_goal.assign(options_.n, 0.f);
+  obs_.desired_goal[options_.n - 1] = 1.f;
+}
+
+void NChain::visit(int s) {
+  if (!visited_[s]) {
+    visited_[s] = true;
+    ++visited_count_;
+  }
+}
+
+void NChain::write_obs() {
+  for (int k = 0; k < bits_; ++k) {  // least-significant bit first
+    obs_.observation[k] = static_cast<float>((state_ >> k) & 1);
+    obs_.achieved_goal[k] = obs_.observation[k];
+  }
+}
+
+void NChain::reset_impl() {
+  state_ = 0;
+  visit(state_);
+  write_obs();
+}
+
+std::pair<double, bool> NChain::step_impl(std::span<const float> action) {
+  float a = action[0];
+  if (!(a >= -1.f && a <= 1.f))
+    throw std::invalid_argument(fmt::format("nchain: action {} is outside [-1, 1]", a));
+  if (rng_.uniform() < options_.slip) a = -a;  // slip: one draw every step
+  const int last = options_.n - 1;
+  double reward = 0.0;
+  bool success = false;
+  if (a < 0 && state_ > 0) {
+    --state_;  // one step back (not to the start), paying the small reward
+    reward = kSmallReward;
+  } else if (a > 0 && state_ < last) {
+    ++state_;
+  } else if (state_ == last) {
+    reward = kLargeReward;
+    success = true;
+  }
+  visit(state_);
+  write_obs();
+  return {reward, success};
+}
+
+}  // namespace lesson::envs

@@ -1,0 +1,132 @@
+#include "lesson/util/options.h"
+
+#include <fmt/format.h>
+
+#include <charconv>
+#include <cmath>
+
+namespace lesson {
+namespace {
+
+std::string join(const std::vector<std::string>& items, std::string_view sep) {
+  std::string out;
+  for (size_t i = 0; i < items.size(); ++i) {
+    if (i) out += sep;
+    out += items[i];
+  }
+  return out;
+}
+
+std::string format_double(double v) { return fmt::format("{}", v); }
+
+}  // namespace
+
+void OptionBinder::add(std::string key, bool* target, std::string doc) {
+  std::string k = key;
+  entries_.push_back({std::move(key), "bool", std::move(doc),
+                      [target, k](std::string_view v) {
+                        if (v == "true" || v == "1") *target = true;
+                        else if (v == "false" || v == "0") *target = false;
+                        else
+                          throw ConfigError(fmt::format(
+                              "option '{}': expected true or false, got '{}'", k, v));
+                      },
+                      [target] { return std::string(*target ? "true" : "false"); }});
+}
+
+void OptionBinder::add(std::string key, int* target, std::string doc, int low, int high) {
+  std::string k = key;
+  entries_.push_back({std::move(key), "int", std::move(doc),
+                      [target, k, low, high](std::string_view v) {
+                        int parsed = 0;
+                        auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), parsed);
+                        if (ec != std::errc() || ptr != v.data() + v.size())
+                          throw ConfigError(
+                              fmt::format("option '{}': expected an integer, got '{}'", k, v));
+                        if (parsed < low || parsed > high)
+                          throw ConfigError(fmt::format("option '{}': {} is outside [{}, {}]", k,
+                                                        parsed, low, high));
+                        *target = parsed;
+                      },
+                      [target] { return std::to_string(*target); }});
+}
+
+void OptionBinder::add(std::string key, double* target, std::string doc, double low,
+                       double high) {
+  std::string k = key;
+  entries_.push_back({std::move(key), "float", std::move(doc),
+                      [target, k, low, high](std::string_view v) {
+                        double parsed = 0;
+                        auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), parsed);
+                        if (ec != std::errc() || ptr != v.data() + v.size() ||
+                            !std::isfinite(parsed))
+                          throw ConfigError(
+                              fmt::format("option '{}': expected a number, got '{}'", k, v));
+                        if (parsed < low || parsed > high)
+                          throw ConfigError(fmt::format("option '{}': {} is outside [{}, {}]", k,
+                                                        parsed, low, high));
+                        *target = parsed;
+                      },
+                      [target] { return format_double(*target); }});
+}
+
+void OptionBinder::add(std::string key, std::string* target, std::string doc,
+                       std::vector<std::string> choices) {
+  std::string k = key;
+  std::string type = "one of " + join(choices, "|");
+  entries_.push_back({std::move(key), std::move(type), std::move(doc),
+                      [target, k, choices](std::string_view v) {
+                        for (const auto& c : choices)
+                          if (c == v) {
+                            *target = c;
+                            return;
+                          }
+                        throw ConfigError(fmt::format("option '{}': '{}' is not one of: {}", k, v,
+                                                      join(choices, ", ")));
+                      },
+                      [target] { return *target; }});
+}
+
+const OptionBinder::Entry* OptionBinder::find(std::string_view key) const {
+  for (const auto& e : entries_)
+    if (e.key == key) return &e;
+  return nullptr;
+}
+
+bool OptionBinder::has(std::string_view key) const { return find(key) != nullptr; }
+
+void OptionBinder::set(std::string_view key, std::string_view value) {
+  const Entry* e = find(key);
+  if (!e)
+    throw ConfigError(
+        fmt::format("unknown option '{}'; valid options: {}", key, join(keys(), ", ")));
+  e->set(value);
+}
+
+void OptionBinder::apply(const std::vector<std::string>& assignments) {
+  for (const auto& a : assignments) {
+    auto [k, v] = split_assignment(a);
+    set(k, v);
+  }
+}
+
+std::vector<OptionBinder::Doc> OptionBinder::docs() const {
+  std::vector<Doc> out;
+  for (const auto& e : entries_) out.push_back({e.key, e.type, e.get(), e.doc});
+  return out;
+}
+
+std::vector<std::string> OptionBinder::keys() const {
+  std::vector<std::string> out;
+  for (const auto& e : entries_) out.push_back(e.key);
+  return out;
+}
+
+std::pair<std::string, std::string> split_assignment(std::string_view text) {
+  const auto eq = text.find('=');
+  if (eq == std::string_view::npos || eq == 0)
+    throw ConfigError(fmt::format("expected key=value, got '{}'", text));
+  return {std::string(text.substr(0, eq)), std::string(text.substr(eq + 1))};
+}
+
+}  // namespace lesson
