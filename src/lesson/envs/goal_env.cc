@@ -19,7 +19,7 @@ Step GoalEnv::step(std::span<const float> action) {
                                             action.size(), spec_.action.dim()));
   auto [reward, success] = step_impl(action);
   ++elapsed_steps_;
-  return {obs_, reward, success, elapsed_steps_ >= spec_.max_episode_steps};
+  return {&obs_, reward, success, elapsed_steps_ >= spec_.max_episode_steps};
 }
 
 }  // namespace lesson::envs

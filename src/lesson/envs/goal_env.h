@@ -38,7 +38,7 @@ struct Obs {
 };
 
 struct Step {
-  const Obs& obs;
+  const Obs* obs;  // the env's own buffer, valid until the next reset or step
   double reward;
   bool success;    // the task's success test on this step
   bool truncated;  // the time limit was reached on this step
