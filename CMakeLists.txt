@@ -16,6 +16,8 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(Torch REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
@@ -35,9 +37,43 @@ add_library(lesson_envs STATIC
 target_include_directories(lesson_envs PUBLIC src)
 target_link_libraries(lesson_envs PUBLIC mujoco::mujoco fmt::fmt)
 
+# ---- experiment utilities: checkpoints, CSV logs, TOML configs, progress ----------------------
+add_library(lesson_exp STATIC
+  src/lesson/exp/atomic_file.cc
+  src/lesson/exp/archive.cc
+  src/lesson/exp/csv.cc
+  src/lesson/exp/toml_config.cc
+  src/lesson/exp/progress.cc
+)
+target_include_directories(lesson_exp PUBLIC src)
+target_link_libraries(lesson_exp PUBLIC fmt::fmt tomlplusplus::tomlplusplus)
+
+# ---- learners, subgoal spaces, the hierarchical agent (LibTorch) --------------------------------
+add_library(lesson_agent STATIC
+  src/lesson/rl/params.cc
+  src/lesson/rl/adam.cc
+  src/lesson/rl/mlp.cc
+  src/lesson/rl/sac.cc
+  src/lesson/rl/ddpg.cc
+  src/lesson/rl/replay.cc
+  src/lesson/rl/serialize.cc
+  src/lesson/subgoal/fixed_features.cc
+  src/lesson/subgoal/slowness.cc
+  src/lesson/hrl/config.cc
+  src/lesson/hrl/low_level.cc
+  src/lesson/hrl/trainer.cc
+)
+target_include_directories(lesson_agent PUBLIC src)
+target_link_libraries(lesson_agent PUBLIC lesson_envs lesson_exp ${TORCH_LIBRARIES})
+
+# ---- a run on disk: presets, run directory, resume ------------------------------------------------
+add_library(lesson_run STATIC src/lesson/exp/run.cc)
+target_link_libraries(lesson_run PUBLIC lesson_agent nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+target_compile_definitions(lesson_run PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
+
 # ---- command-line tool ------------------------------------------------------------------------
-add_executable(lesson apps/lesson.cc apps/env_commands.cc)
-target_link_libraries(lesson PRIVATE lesson_envs CLI11::CLI11 nlohmann_json::nlohmann_json)
+add_executable(lesson apps/lesson.cc apps/env_commands.cc apps/train_commands.cc)
+target_link_libraries(lesson PRIVATE lesson_run CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # ---- tests ------------------------------------------------------------------------------------
 enable_testing()
@@ -53,8 +89,13 @@ add_executable(lesson_tests
 target_link_libraries(lesson_tests PRIVATE lesson_envs GTest::gtest_main)
 include(GoogleTest)
 gtest_discover_tests(lesson_tests DISCOVERY_TIMEOUT 60)
+add_executable(lesson_exp_tests tests/exp_test.cc)
+target_link_libraries(lesson_exp_tests PRIVATE lesson_exp GTest::gtest_main)
+gtest_discover_tests(lesson_exp_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)
 
 # ---- benchmarks -------------------------------------------------------------------------------
 add_executable(lesson_bench bench/env_bench.cc)
 target_link_libraries(lesson_bench PRIVATE lesson_envs benchmark::benchmark)
+add_executable(lesson_agent_bench bench/agent_bench.cc)
+target_link_libraries(lesson_agent_bench PRIVATE lesson_run benchmark::benchmark)

@@ -10,6 +10,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   lesson::cli::add_env_commands(app);
   lesson::cli::add_bench_commands(app);
+  lesson::cli::add_train_commands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

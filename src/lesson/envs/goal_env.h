@@ -29,6 +29,8 @@ struct EnvSpec {
   double action_max = 1.0;  // the single bound agents scale their outputs by (spec 9)
   int max_episode_steps = 0;
   double success_distance = 0.0;  // 0 where success is not a distance (NChain)
+  // Maze envs report done at success, so evaluation rollouts stop there; NChain never does.
+  bool success_ends_episode = true;
 };
 
 struct Obs {
@@ -68,6 +70,10 @@ class GoalEnv {
   // The action as the reference stores it in replay after the step (Quirk Q2: the Point env
   // scales the caller's array in place). Identity for every other env.
   virtual void to_replay_action(std::span<float> action) const {}
+
+  // State beyond the RNG that must survive a checkpoint (NChain's cumulative visit table).
+  virtual std::vector<uint8_t> extra_state() const { return {}; }
+  virtual void set_extra_state(const std::vector<uint8_t>& state) {}
 
  protected:
   virtual void reset_impl() = 0;

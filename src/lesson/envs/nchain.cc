@@ -16,6 +16,7 @@ NChain::NChain(const NChainOptions& options) : options_(options), visited_(optio
   spec_.desired_goal = {std::vector<double>(options_.n, 0.0), std::vector<double>(options_.n, 1.0)};
   spec_.action = {{-1.0}, {1.0}};
   spec_.action_max = 1.0;
+  spec_.success_ends_episode = false;
   spec_.max_episode_steps = options_.max_episode_steps > 0 ? options_.max_episode_steps
                                                            : options_.n + 10;
   obs_.observation.assign(bits_, 0.f);
@@ -36,6 +37,20 @@ void NChain::write_obs() {
   for (int k = 0; k < bits_; ++k) {  // least-significant bit first
     obs_.observation[k] = static_cast<float>((state_ >> k) & 1);
     obs_.achieved_goal[k] = obs_.observation[k];
+  }
+}
+
+std::vector<uint8_t> NChain::extra_state() const {
+  return std::vector<uint8_t>(visited_.begin(), visited_.end());
+}
+
+void NChain::set_extra_state(const std::vector<uint8_t>& state) {
+  if (state.size() != visited_.size())
+    throw std::invalid_argument("nchain: saved visit table has the wrong size");
+  visited_count_ = 0;
+  for (size_t i = 0; i < state.size(); ++i) {
+    visited_[i] = state[i] != 0;
+    visited_count_ += visited_[i];
   }
 }
 

@@ -22,6 +22,9 @@ class NChain final : public GoalEnv {
   double coverage() const { return static_cast<double>(visited_count_) / options_.n; }
   int visited_count() const { return visited_count_; }
 
+  std::vector<uint8_t> extra_state() const override;
+  void set_extra_state(const std::vector<uint8_t>& state) override;
+
   static constexpr double kSmallReward = 0.001;
   static constexpr double kLargeReward = 1.0;
 

@@ -22,6 +22,7 @@ std::string format_double(double v) { return fmt::format("{}", v); }
 }  // namespace
 
 void OptionBinder::add(std::string key, bool* target, std::string doc) {
+  key = prefix_ + key;
   std::string k = key;
   entries_.push_back({std::move(key), "bool", std::move(doc),
                       [target, k](std::string_view v) {
@@ -35,6 +36,7 @@ void OptionBinder::add(std::string key, bool* target, std::string doc) {
 }
 
 void OptionBinder::add(std::string key, int* target, std::string doc, int low, int high) {
+  key = prefix_ + key;
   std::string k = key;
   entries_.push_back({std::move(key), "int", std::move(doc),
                       [target, k, low, high](std::string_view v) {
@@ -53,6 +55,7 @@ void OptionBinder::add(std::string key, int* target, std::string doc, int low, i
 
 void OptionBinder::add(std::string key, double* target, std::string doc, double low,
                        double high) {
+  key = prefix_ + key;
   std::string k = key;
   entries_.push_back({std::move(key), "float", std::move(doc),
                       [target, k, low, high](std::string_view v) {
@@ -70,8 +73,77 @@ void OptionBinder::add(std::string key, double* target, std::string doc, double 
                       [target] { return format_double(*target); }});
 }
 
+void OptionBinder::add(std::string key, std::vector<int>* target, std::string doc, int low,
+                       int high) {
+  key = prefix_ + key;
+  std::string k = key;
+  entries_.push_back({std::move(key), "int list", std::move(doc),
+                      [target, k, low, high](std::string_view v) {
+                        std::vector<int> parsed;
+                        size_t start = 0;
+                        while (start <= v.size()) {
+                          size_t end = v.find(',', start);
+                          if (end == std::string_view::npos) end = v.size();
+                          std::string_view item = v.substr(start, end - start);
+                          while (!item.empty() && item.front() == ' ') item.remove_prefix(1);
+                          while (!item.empty() && item.back() == ' ') item.remove_suffix(1);
+                          int x = 0;
+                          auto [ptr, ec] = std::from_chars(item.data(), item.data() + item.size(), x);
+                          if (item.empty() || ec != std::errc() || ptr != item.data() + item.size())
+                            throw ConfigError(fmt::format(
+                                "option '{}': expected a list of integers, got '{}'", k, v));
+                          if (x < low || x > high)
+                            throw ConfigError(fmt::format("option '{}': {} is outside [{}, {}]", k,
+                                                          x, low, high));
+                          parsed.push_back(x);
+                          start = end + 1;
+                        }
+                        *target = std::move(parsed);
+                      },
+                      [target] {
+                        std::string out;
+                        for (size_t i = 0; i < target->size(); ++i)
+                          out += (i ? "," : "") + std::to_string((*target)[i]);
+                        return out;
+                      }});
+}
+
+void OptionBinder::add(std::string key, uint64_t* target, std::string doc) {
+  key = prefix_ + key;
+  std::string k = key;
+  entries_.push_back({std::move(key), "uint", std::move(doc),
+                      [target, k](std::string_view v) {
+                        uint64_t parsed = 0;
+                        auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), parsed);
+                        if (ec != std::errc() || ptr != v.data() + v.size())
+                          throw ConfigError(fmt::format(
+                              "option '{}': expected a non-negative integer, got '{}'", k, v));
+                        *target = parsed;
+                      },
+                      [target] { return std::to_string(*target); }});
+}
+
+void OptionBinder::add(std::string key, long* target, std::string doc, long low, long high) {
+  key = prefix_ + key;
+  std::string k = key;
+  entries_.push_back({std::move(key), "int", std::move(doc),
+                      [target, k, low, high](std::string_view v) {
+                        long parsed = 0;
+                        auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), parsed);
+                        if (ec != std::errc() || ptr != v.data() + v.size())
+                          throw ConfigError(
+                              fmt::format("option '{}': expected an integer, got '{}'", k, v));
+                        if (parsed < low || parsed > high)
+                          throw ConfigError(fmt::format("option '{}': {} is outside [{}, {}]", k,
+                                                        parsed, low, high));
+                        *target = parsed;
+                      },
+                      [target] { return std::to_string(*target); }});
+}
+
 void OptionBinder::add(std::string key, std::string* target, std::string doc,
                        std::vector<std::string> choices) {
+  key = prefix_ + key;
   std::string k = key;
   std::string type = "one of " + join(choices, "|");
   entries_.push_back({std::move(key), std::move(type), std::move(doc),

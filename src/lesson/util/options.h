@@ -3,6 +3,7 @@
 // with errors that name the offending key and value.
 #pragma once
 
+#include <cstdint>
 #include <functional>
 #include <stdexcept>
 #include <string>
@@ -28,6 +29,12 @@ class OptionBinder {
   void add(std::string key, bool* target, std::string doc);
   void add(std::string key, int* target, std::string doc, int low, int high);
   void add(std::string key, double* target, std::string doc, double low, double high);
+  // A comma-separated list of integers (TOML arrays arrive flattened this way).
+  void add(std::string key, std::vector<int>* target, std::string doc, int low, int high);
+  // A 64-bit unsigned integer (seeds).
+  void add(std::string key, uint64_t* target, std::string doc);
+  // A long integer in [low, high].
+  void add(std::string key, long* target, std::string doc, long low, long high);
   // A string restricted to a set of choices.
   void add(std::string key, std::string* target, std::string doc, std::vector<std::string> choices);
 
@@ -35,6 +42,9 @@ class OptionBinder {
   void set(std::string_view key, std::string_view value);
   // Applies "key=value" strings.
   void apply(const std::vector<std::string>& assignments);
+
+  // Keys added from now on get this prefix (e.g. "env." while a component binds its fields).
+  void set_prefix(std::string prefix) { prefix_ = std::move(prefix); }
 
   bool has(std::string_view key) const;
   std::vector<Doc> docs() const;
@@ -48,6 +58,7 @@ class OptionBinder {
   };
   const Entry* find(std::string_view key) const;
   std::vector<Entry> entries_;
+  std::string prefix_;
 };
 
 // Splits "key=value"; throws ConfigError naming the text when there is no '='.

@@ -1,0 +1,132 @@
+// `lesson train`, `lesson eval`, `lesson config keys|show`.
+#include <fmt/format.h>
+
+#include <chrono>
+#include <ctime>
+#include <nlohmann/json.hpp>
+#include <optional>
+
+#include "commands.h"
+#include "lesson/exp/run.h"
+
+namespace lesson::cli {
+namespace {
+
+std::string default_out(const exp::PresetRequest& r, const hrl::TrainConfig& c) {
+  const std::time_t now = std::time(nullptr);
+  char stamp[32];
+  std::strftime(stamp, sizeof(stamp), "%Y%m%d-%H%M%S", std::localtime(&now));
+  const std::string preset = std::filesystem::path(r.preset).stem().string();
+  return fmt::format("runs/{}-{}{}-s{}-{}", preset, c.phi.method,
+                     r.variant == "paper" ? "-paper" : "", c.run.seed, stamp);
+}
+
+void print_result(const exp::TrainResult& r, const std::string& out) {
+  fmt::print("{}: {} episodes, {} env steps in {:.0f} s{}; last hard-goal success {}\n", out,
+             r.episodes, r.env_steps, r.wall_seconds, r.finished ? "" : " (stopped early)",
+             std::isnan(r.last_hard_success) ? std::string("none yet") : fmt::format("{:.2f}", r.last_hard_success));
+}
+
+}  // namespace
+
+void add_train_commands(CLI::App& app) {
+  {
+    auto* cmd = app.add_subcommand("train", "train an agent from a preset, or resume a run");
+    static exp::PresetRequest req;
+    static std::string out, resume, init_from;
+    static std::optional<uint64_t> seed;
+    static std::optional<long> steps;
+    static bool quiet = false;
+    cmd->add_option("--preset", req.preset, "task preset (configs/<name>.toml) or a .toml path");
+    cmd->add_option("--method", req.method, "subgoal space")
+        ->check(CLI::IsMember({"lesson", "oracle", "lowest-bit", "random-bit"}));
+    cmd->add_option("--variant", req.variant, "reference (default) or paper")
+        ->check(CLI::IsMember({"reference", "paper"}));
+    cmd->add_option("--seed", seed, "run seed");
+    cmd->add_option("--steps", steps, "total env steps (with --resume: a new total)")
+        ->check(CLI::PositiveNumber);
+    cmd->add_option("--out", out, "run directory (default runs/<preset>-<method>-s<seed>-<time>)");
+    cmd->add_option("--set", req.sets, "override any key: section.key=value (see `lesson config keys`)");
+    cmd->add_option("--resume", resume, "continue the run in this directory from its latest checkpoint");
+    cmd->add_option("--init-from", init_from, "transfer: initialise phi and the low level from this run");
+    cmd->add_flag("--quiet", quiet, "no live progress line");
+    cmd->callback([] {
+      exp::TrainOptions o;
+      o.progress = !quiet;
+      o.total_steps = steps;
+      if (!resume.empty()) {
+        if (!req.preset.empty() || !req.sets.empty() || seed)
+          throw ConfigError("--resume continues a run as configured; it takes no --preset, --set or --seed");
+        o.out = resume;
+        o.resume = true;
+        const auto r = exp::train_run(hrl::TrainConfig{}, o);
+        print_result(r, resume);
+        return;
+      }
+      if (req.preset.empty()) throw ConfigError("--preset is required (or --resume DIR)");
+      req.seed = seed;
+      req.steps = steps;
+      hrl::TrainConfig config = exp::resolve_config(req);
+      o.out = out.empty() ? default_out(req, config) : out;
+      if (!init_from.empty()) o.init_from = init_from;
+      fmt::print(stderr, "training {} ({}, {}, seed {}) into {}\n", config.run.env, config.phi.method,
+                 req.variant, config.run.seed, o.out.string());
+      const auto r = exp::train_run(config, o);
+      print_result(r, o.out.string());
+    });
+  }
+  {
+    auto* cmd = app.add_subcommand("eval", "evaluate a run's latest checkpoint");
+    static std::string dir;
+    static int episodes = 10;
+    static bool json = false;
+    cmd->add_option("DIR", dir, "run directory")->required();
+    cmd->add_option("--episodes", episodes, "rollouts per success rate")->check(CLI::PositiveNumber);
+    cmd->add_flag("--json", json, "print JSON");
+    cmd->callback([] {
+      auto trainer = exp::load_run(dir);
+      exp::configure_threads(trainer->config().run.threads);
+      const double hard = trainer->evaluate_success(trainer->test_env(), episodes);
+      const double random = trainer->evaluate_success(trainer->train_env(), episodes);
+      if (json) {
+        fmt::print("{}\n", nlohmann::json{{"run", dir},
+                                          {"episodes", episodes},
+                                          {"env_steps", trainer->env_steps()},
+                                          {"hard_success", hard},
+                                          {"random_success", random}}
+                               .dump(2));
+      } else {
+        fmt::print("{} at {} env steps: hard_success {:.2f}, random_success {:.2f} ({} rollouts each)\n",
+                   dir, trainer->env_steps(), hard, random, episodes);
+      }
+    });
+  }
+  {
+    auto* cfg = app.add_subcommand("config", "presets and configuration keys");
+    cfg->require_subcommand(1);
+    cfg->add_subcommand("keys", "every configuration key with its type, default and meaning")
+        ->callback([] {
+          hrl::TrainConfig c;
+          OptionBinder b;
+          c.bind(b);
+          for (const auto& d : b.docs())
+            fmt::print("{:<28} {:<14} {:<22} {}\n", d.key, d.type, d.current, d.doc);
+        });
+    cfg->add_subcommand("presets", "the preset names")->callback([] {
+      for (const auto& n : exp::preset_names()) fmt::print("{}\n", n);
+    });
+    auto* show = cfg->add_subcommand("show", "the resolved configuration of a preset, as TOML");
+    static exp::PresetRequest req;
+    show->add_option("--preset", req.preset, "preset")->required();
+    show->add_option("--variant", req.variant, "reference or paper")
+        ->check(CLI::IsMember({"reference", "paper"}));
+    show->add_option("--method", req.method, "subgoal space");
+    show->add_option("--set", req.sets, "overrides");
+    show->callback([] {
+      hrl::TrainConfig c = exp::resolve_config(req);
+      fmt::print("{}", exp::config_to_toml(c));
+    });
+  }
+}
+
+}  // namespace lesson::cli

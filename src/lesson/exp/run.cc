@@ -1,0 +1,259 @@
+#include "lesson/exp/run.h"
+
+#include <ATen/Context.h>
+#include <ATen/Parallel.h>
+#include <dlfcn.h>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <nlohmann/json.hpp>
+
+#include "lesson/exp/archive.h"
+#include "lesson/exp/atomic_file.h"
+#include "lesson/exp/csv.h"
+#include "lesson/exp/progress.h"
+
+#ifndef LESSON_SOURCE_CONFIGS
+#define LESSON_SOURCE_CONFIGS "configs"
+#endif
+
+namespace lesson::exp {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+fs::path configs_dir() {
+  if (const char* env = std::getenv("LESSON_CONFIGS")) return env;
+  return LESSON_SOURCE_CONFIGS;
+}
+
+std::vector<std::string> preset_names() {
+  std::vector<std::string> names;
+  if (fs::is_directory(configs_dir()))
+    for (const auto& e : fs::directory_iterator(configs_dir()))
+      if (e.path().extension() == ".toml") names.push_back(e.path().stem().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+fs::path preset_path(const std::string& preset) {
+  if (preset.find('/') != std::string::npos || preset.ends_with(".toml")) {
+    if (!fs::exists(preset)) throw ConfigError(fmt::format("preset file '{}' does not exist", preset));
+    return preset;
+  }
+  const fs::path p = configs_dir() / (preset + ".toml");
+  if (!fs::exists(p)) {
+    std::string valid;
+    for (const auto& n : preset_names()) valid += (valid.empty() ? "" : ", ") + n;
+    throw ConfigError(fmt::format("unknown preset '{}' (looked in {}); valid: {}", preset,
+                                  configs_dir().string(), valid));
+  }
+  return p;
+}
+
+hrl::TrainConfig resolve_config(const PresetRequest& r) {
+  if (r.variant != "reference" && r.variant != "paper")
+    throw ConfigError(fmt::format("unknown variant '{}'; valid: reference, paper", r.variant));
+  hrl::TrainConfig config;
+  OptionBinder binder;
+  config.bind(binder);
+  const fs::path path = preset_path(r.preset);
+  const FlatConfig flat = flatten_toml_file(path);
+  auto apply = [&](const std::string& key, const std::string& value) {
+    try {
+      binder.set(key, value);
+    } catch (const ConfigError& e) {
+      throw ConfigError(fmt::format("{}: {}", path.string(), e.what()));
+    }
+  };
+  for (const auto& [k, v] : flat)
+    if (!k.starts_with("paper.")) apply(k, v);
+  if (r.variant == "paper")
+    for (const auto& [k, v] : flat)
+      if (k.starts_with("paper.")) apply(k.substr(6), v);
+  if (!r.method.empty()) binder.set("phi.method", r.method);
+  if (r.seed) config.run.seed = *r.seed;
+  if (r.steps) config.run.total_steps = *r.steps;
+  binder.apply(r.sets);
+  return config;
+}
+
+std::string config_to_toml(hrl::TrainConfig& config) {
+  OptionBinder binder;
+  config.bind(binder);
+  FlatConfig flat;
+  for (const auto& d : binder.docs()) flat.emplace_back(d.key, d.current);
+  return to_toml(flat, hrl::TrainConfig::string_keys());
+}
+
+hrl::TrainConfig config_from_toml_file(const fs::path& path) {
+  hrl::TrainConfig config;
+  OptionBinder binder;
+  config.bind(binder);
+  for (const auto& [k, v] : flatten_toml_file(path)) {
+    try {
+      binder.set(k, v);
+    } catch (const ConfigError& e) {
+      throw ConfigError(fmt::format("{}: {}", path.string(), e.what()));
+    }
+  }
+  return config;
+}
+
+void configure_threads(int threads) {
+  at::set_num_threads(threads);
+  // Denormal floats (tiny gradients, Adam's second moments under weight decay) make every
+  // float op ~100x slower on x86; flushing them to zero changes nothing that matters here.
+  at::globalContext().setFlushDenormal(true);
+  // OpenBLAS keeps its own pool; without this, OpenMP and OpenBLAS threads fight over two cores.
+  using SetThreads = void (*)(int);
+  if (auto* f = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads")))
+    f(threads);
+}
+
+const std::vector<std::string>& progress_columns() {
+  static const std::vector<std::string> c = {
+      "episode",          "env_steps",        "phi_loss",        "phi_slowness",
+      "phi_push",         "phi_hinge_active", "phi_updates",     "low_actor_loss",
+      "low_critic_loss",  "low_q",            "low_updates",     "high_critic_loss",
+      "high_policy_loss", "high_q",           "high_updates",    "train_success",
+      "final_distance",   "high_reward",      "coverage",        "wall_time_s",
+      "wall_steps_per_s"};
+  return c;
+}
+
+const std::vector<std::string>& eval_columns() {
+  static const std::vector<std::string> c = {"episode", "env_steps", "hard_success",
+                                             "random_success", "wall_time_s"};
+  return c;
+}
+
+namespace {
+
+std::vector<std::string> progress_row(const hrl::EpisodeStats& s, double wall, double rate) {
+  return {fmt_num(s.episode),         fmt_num(s.env_steps),        fmt_num(s.phi_loss),
+          fmt_num(s.phi_slowness),    fmt_num(s.phi_push),         fmt_num(s.phi_hinge_active),
+          fmt_num(s.phi_updates),     fmt_num(s.low_actor_loss),   fmt_num(s.low_critic_loss),
+          fmt_num(s.low_q),           fmt_num(s.low_updates),      fmt_num(s.high_critic_loss),
+          fmt_num(s.high_policy_loss), fmt_num(s.high_q),          fmt_num(s.high_updates),
+          fmt_num(s.train_success),   fmt_num(s.final_distance),   fmt_num(s.high_reward),
+          fmt_num(s.coverage),        fmt_num(wall),               fmt_num(rate)};
+}
+
+void write_checkpoint(hrl::Trainer& trainer, const RunFiles& files, bool keep_copy) {
+  Archive ar;
+  trainer.save(ar);
+  fs::create_directories(files.checkpoints());
+  ar.save(files.latest());
+  if (keep_copy)
+    ar.save(files.checkpoints() / fmt::format("step-{:010d}.ckpt", trainer.env_steps()));
+}
+
+void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const TrainResult& r,
+                   const std::string& method) {
+  nlohmann::json j{{"env", c.run.env},
+                   {"method", method},
+                   {"seed", c.run.seed},
+                   {"episodes", r.episodes},
+                   {"env_steps", r.env_steps},
+                   {"total_steps", c.run.total_steps},
+                   {"finished", r.finished},
+                   {"wall_seconds", r.wall_seconds}};
+  j["last_hard_success"] = std::isnan(r.last_hard_success) ? nlohmann::json() : nlohmann::json(r.last_hard_success);
+  j["best_hard_success"] = std::isnan(r.best_hard_success) ? nlohmann::json() : nlohmann::json(r.best_hard_success);
+  write_file_atomic(files.summary(), j.dump(2) + "\n");
+}
+
+}  // namespace
+
+std::unique_ptr<hrl::Trainer> load_run(const fs::path& dir) {
+  const RunFiles files{dir};
+  if (!fs::exists(files.config()))
+    throw std::runtime_error(fmt::format("{} is not a run directory (no config.toml)", dir.string()));
+  auto trainer = std::make_unique<hrl::Trainer>(config_from_toml_file(files.config()));
+  if (!fs::exists(files.latest()))
+    throw std::runtime_error(fmt::format("{}: no checkpoint yet ({} is missing)", dir.string(),
+                                         files.latest().string()));
+  trainer->load(Archive::load(files.latest()));
+  return trainer;
+}
+
+TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
+  const RunFiles files{o.out};
+  configure_threads(config.run.threads);
+  std::unique_ptr<hrl::Trainer> trainer;
+  TrainResult result;
+  if (o.resume) {
+    config = config_from_toml_file(files.config());
+    if (o.total_steps) config.run.total_steps = *o.total_steps;
+    trainer = std::make_unique<hrl::Trainer>(config);
+    if (fs::exists(files.latest())) trainer->load(Archive::load(files.latest()));
+    // Rows past the checkpoint are redone: drop them so the CSVs match an uninterrupted run.
+    const long episodes = trainer->episode();
+    if (fs::exists(files.progress()))
+      truncate_csv_rows(files.progress(),
+                        [&](const std::vector<std::string>& row) { return std::stol(row[0]) < episodes; });
+    if (fs::exists(files.eval()))
+      truncate_csv_rows(files.eval(),
+                        [&](const std::vector<std::string>& row) { return std::stol(row[0]) <= episodes; });
+    if (fs::exists(files.eval()))
+      for (const auto& row : read_csv(files.eval())) {
+        if (row.empty() || row[0] == "episode") continue;
+        result.last_hard_success = std::stod(row[2]);
+        result.best_hard_success = std::isnan(result.best_hard_success)
+                                       ? result.last_hard_success
+                                       : std::max(result.best_hard_success, result.last_hard_success);
+      }
+  } else {
+    if (fs::exists(files.config()))
+      throw std::runtime_error(fmt::format(
+          "{} already holds a run; use --resume {} to continue it, or another --out",
+          o.out.string(), o.out.string()));
+    fs::create_directories(o.out);
+    trainer = std::make_unique<hrl::Trainer>(config);
+    if (o.init_from) trainer->load_transfer(Archive::load(RunFiles{*o.init_from}.latest()));
+    write_file_atomic(files.config(), config_to_toml(config));
+  }
+  if (config.run.total_steps != trainer->config().run.total_steps)
+    config.run.total_steps = trainer->config().run.total_steps;
+  const bool resume_csv = o.resume;
+  CsvWriter progress(files.progress(), progress_columns(), resume_csv);
+  CsvWriter eval(files.eval(), eval_columns(), resume_csv);
+  ProgressLine line;
+
+  const auto t0 = Clock::now();
+  const long steps_at_start = trainer->env_steps();
+  long episodes_this_call = 0;
+  auto wall = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+  while (!trainer->finished()) {
+    const hrl::EpisodeStats s = trainer->train_episode();
+    const double w = wall();
+    const double rate = (trainer->env_steps() - steps_at_start) / std::max(w, 1e-9);
+    progress.row(progress_row(s, w, rate));
+    if (trainer->evaluation_due() || trainer->finished()) {
+      if (trainer->evaluation_due()) {
+        const hrl::EvalStats e = trainer->evaluate();
+        eval.row({fmt_num(e.episode), fmt_num(e.env_steps), fmt_num(e.hard_success),
+                  fmt_num(e.random_success), fmt_num(wall())});
+        result.last_hard_success = e.hard_success;
+        result.best_hard_success = std::isnan(result.best_hard_success)
+                                       ? e.hard_success
+                                       : std::max(result.best_hard_success, e.hard_success);
+      }
+      write_checkpoint(*trainer, files, config.eval.keep_all_checkpoints);
+    }
+    if (o.progress) line.update(trainer->env_steps(), config.run.total_steps, rate, result.last_hard_success);
+    if (o.stop_after_episodes >= 0 && ++episodes_this_call >= o.stop_after_episodes) break;
+  }
+  if (o.progress) line.finish();
+  result.episodes = trainer->episode();
+  result.env_steps = trainer->env_steps();
+  result.wall_seconds = wall();
+  result.finished = trainer->finished();
+  write_summary(files, config, result, trainer->space().name());
+  return result;
+}
+
+}  // namespace lesson::exp

@@ -1,0 +1,77 @@
+// A training run on disk (DESIGN.md "Run directory"): presets resolved into a TrainConfig,
+// config.toml, progress.csv, eval.csv, checkpoints/ and summary.json; resume and evaluation.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "lesson/exp/toml_config.h"
+#include "lesson/hrl/config.h"
+#include "lesson/hrl/trainer.h"
+
+namespace lesson::exp {
+
+struct PresetRequest {
+  std::string preset;               // a name in configs/ or a path to a .toml file
+  std::string variant = "reference";  // reference | paper
+  std::string method;               // empty: the preset's phi.method
+  std::optional<uint64_t> seed;
+  std::optional<long> steps;
+  std::vector<std::string> sets;    // key=value overrides, applied last
+};
+
+// Where presets live: $LESSON_CONFIGS, else the source tree's configs/ folder.
+std::filesystem::path configs_dir();
+std::vector<std::string> preset_names();
+std::filesystem::path preset_path(const std::string& preset);
+
+// Preset file, then its [paper] table if variant = paper, then method/seed/steps, then --set.
+// Unknown keys, wrong types and out-of-range values throw ConfigError naming the key.
+hrl::TrainConfig resolve_config(const PresetRequest& request);
+// The resolved config as TOML (every key), and back.
+std::string config_to_toml(hrl::TrainConfig& config);
+hrl::TrainConfig config_from_toml_file(const std::filesystem::path& path);
+
+// One math thread by default: LibTorch intra-op threads and OpenBLAS's own pool.
+void configure_threads(int threads);
+
+struct TrainOptions {
+  std::filesystem::path out;
+  bool resume = false;
+  std::optional<long> total_steps;  // on resume: a new total
+  std::optional<std::filesystem::path> init_from;  // transfer: phi + low level from that run
+  bool progress = true;             // the live one-line display on stderr
+  long stop_after_episodes = -1;    // testing: stop (as if killed) after this many episodes
+};
+
+struct TrainResult {
+  long episodes = 0, env_steps = 0;
+  double last_hard_success = hrl::kNaN, best_hard_success = hrl::kNaN;
+  double wall_seconds = 0;
+  bool finished = false;
+};
+
+// Trains (or resumes) a run in options.out. Checkpoints at every evaluation and at the end.
+TrainResult train_run(hrl::TrainConfig config, const TrainOptions& options);
+
+// The run directory's files.
+struct RunFiles {
+  std::filesystem::path dir;
+  std::filesystem::path config() const { return dir / "config.toml"; }
+  std::filesystem::path progress() const { return dir / "progress.csv"; }
+  std::filesystem::path eval() const { return dir / "eval.csv"; }
+  std::filesystem::path checkpoints() const { return dir / "checkpoints"; }
+  std::filesystem::path latest() const { return checkpoints() / "latest.ckpt"; }
+  std::filesystem::path summary() const { return dir / "summary.json"; }
+};
+
+// Loads a run's latest checkpoint into a fresh Trainer.
+std::unique_ptr<hrl::Trainer> load_run(const std::filesystem::path& dir);
+
+const std::vector<std::string>& progress_columns();
+const std::vector<std::string>& eval_columns();
+
+}  // namespace lesson::exp

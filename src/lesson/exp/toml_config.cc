@@ -1,0 +1,218 @@
+#include "lesson/exp/toml_config.h"
+
+#include <fmt/format.h>
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cctype>
+#include <map>
+#include <optional>
+#include <set>
+#include <sstream>
+
+#include "lesson/exp/atomic_file.h"
+#include "lesson/util/options.h"
+
+namespace lesson::exp {
+namespace {
+
+struct Leaf {
+  std::string key, text;
+  toml::source_position at;
+};
+
+// A scalar's text, or nothing for a table or an array.
+std::optional<std::string> scalar_text(const toml::node& node) {
+  auto streamed = [](const auto& value) {
+    std::ostringstream os;
+    os << value;
+    return os.str();
+  };
+  switch (node.type()) {
+    case toml::node_type::string:
+      return node.as_string()->get();
+    case toml::node_type::integer:
+      return std::to_string(node.as_integer()->get());
+    case toml::node_type::floating_point:
+      return fmt::format("{}", node.as_floating_point()->get());
+    case toml::node_type::boolean:
+      return node.as_boolean()->get() ? "true" : "false";
+    case toml::node_type::date:
+      return streamed(*node.as_date());
+    case toml::node_type::time:
+      return streamed(*node.as_time());
+    case toml::node_type::date_time:
+      return streamed(*node.as_date_time());
+    default:
+      return std::nullopt;
+  }
+}
+
+void collect(const toml::table& table, const std::string& prefix, std::string_view source,
+             std::vector<Leaf>& out) {
+  for (auto&& [key, node] : table) {
+    std::string name =
+        prefix.empty() ? std::string(key.str()) : prefix + "." + std::string(key.str());
+    if (const toml::table* sub = node.as_table()) {
+      collect(*sub, name, source, out);
+      continue;
+    }
+    std::optional<std::string> text = scalar_text(node);
+    if (const toml::array* array = node.as_array()) {
+      text.emplace();
+      for (size_t i = 0; i < array->size() && text; ++i) {
+        std::optional<std::string> element = scalar_text(*array->get(i));
+        if (element)
+          *text += (i ? "," : "") + *element;
+        else
+          text.reset();
+      }
+    }
+    if (!text)
+      throw ConfigError(
+          fmt::format("{}:{}:{}: '{}': arrays of tables or of arrays are not "
+                      "supported in configs",
+                      source, node.source().begin.line, node.source().begin.column, name));
+    out.push_back({std::move(name), std::move(*text), node.source().begin});
+  }
+}
+
+// A TOML basic string: quoted, with escapes.
+std::string toml_string(std::string_view s) {
+  std::string out = "\"";
+  for (char c : s) {
+    switch (c) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      case '\r':
+        out += "\\r";
+        break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
+          out += fmt::format("\\u{:04x}", static_cast<int>(c));
+        else
+          out += c;
+    }
+  }
+  return out + "\"";
+}
+
+// A key part as TOML needs it: bare if it can be, else quoted.
+std::string toml_key(std::string_view part) {
+  bool bare = !part.empty() && std::all_of(part.begin(), part.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-';
+  });
+  return bare ? std::string(part) : toml_string(part);
+}
+
+std::string toml_dotted(std::string_view dotted) {
+  std::string out;
+  for (size_t start = 0;;) {
+    size_t dot = dotted.find('.', start);
+    out += toml_key(dotted.substr(start, dot - start));
+    if (dot == std::string_view::npos) return out;
+    out += '.';
+    start = dot + 1;
+  }
+}
+
+// A value written unquoted; comma-joined (or empty) text is an array, as flatten made it.
+std::string bare_value(const std::string& text) {
+  if (!text.empty() && text.find(',') == std::string::npos) return text;
+  std::string out = "[";
+  for (size_t start = 0; start < text.size();) {
+    size_t comma = std::min(text.find(',', start), text.size());
+    if (start) out += ", ";
+    out += text.substr(start, comma - start);
+    start = comma + 1;
+  }
+  return out + "]";
+}
+
+}  // namespace
+
+FlatConfig flatten_toml_string(std::string_view text, std::string_view source_name) {
+  toml::table root;
+  try {
+    root = toml::parse(text, source_name);
+  } catch (const toml::parse_error& e) {
+    throw ConfigError(fmt::format("{}:{}:{}: {}", source_name, e.source().begin.line,
+                                  e.source().begin.column, e.description()));
+  }
+  std::vector<Leaf> leaves;
+  collect(root, "", source_name, leaves);
+  // toml++ tables iterate in key order; the source positions restore the document's order.
+  std::stable_sort(leaves.begin(), leaves.end(), [](const Leaf& a, const Leaf& b) {
+    return std::pair(a.at.line, a.at.column) < std::pair(b.at.line, b.at.column);
+  });
+  FlatConfig flat;
+  flat.reserve(leaves.size());
+  for (Leaf& leaf : leaves) flat.emplace_back(std::move(leaf.key), std::move(leaf.text));
+  return flat;
+}
+
+FlatConfig flatten_toml_file(const std::filesystem::path& path) {
+  std::string text;
+  try {
+    text = read_file(path);
+  } catch (const std::runtime_error& e) {
+    throw ConfigError(fmt::format("config file: {}", e.what()));
+  }
+  return flatten_toml_string(text, path.string());
+}
+
+std::string to_toml(const FlatConfig& flat, const std::vector<std::string>& string_keys) {
+  const std::set<std::string> quoted(string_keys.begin(), string_keys.end());
+  // Section ("" for top level) -> its (key, value) lines, sections in order of first use.
+  std::vector<std::string> sections{""};
+  std::map<std::string, std::vector<std::pair<std::string, std::string>>> lines;
+  for (const auto& [key, value] : flat) {
+    size_t dot = key.rfind('.');
+    std::string section = dot == std::string::npos ? "" : key.substr(0, dot);
+    if (!lines.count(section) && !section.empty()) sections.push_back(section);
+    lines[section].emplace_back(key, value);
+  }
+
+  std::string out;
+  std::vector<std::string> written{""};  // written[n]: line n (1-based), for error messages
+  auto emit = [&](std::string line) {
+    out += line + "\n";
+    written.push_back(std::move(line));
+  };
+  for (const std::string& section : sections) {
+    if (!lines.count(section)) continue;
+    if (!section.empty()) {
+      if (!out.empty()) emit("");
+      emit(fmt::format("[{}]", toml_dotted(section)));
+    }
+    for (const auto& [key, value] : lines[section]) {
+      std::string leaf = section.empty() ? key : key.substr(section.size() + 1);
+      std::string text = quoted.count(key) ? toml_string(value) : bare_value(value);
+      emit(toml_key(leaf) + " = " + text);
+    }
+  }
+
+  // Bare values are written as given, so check that the result is TOML at all.
+  try {
+    (void)toml::parse(out);
+  } catch (const toml::parse_error& e) {
+    size_t line = e.source().begin.line;
+    throw ConfigError(
+        fmt::format("cannot write the config as TOML: '{}': {} (a string value "
+                    "whose key is missing from string_keys?)",
+                    line < written.size() ? written[line] : "", e.description()));
+  }
+  return out;
+}
+
+}  // namespace lesson::exp

@@ -1,0 +1,104 @@
+#include "lesson/hrl/config.h"
+
+#include <fmt/format.h>
+
+namespace lesson::hrl {
+
+void TrainConfig::bind(OptionBinder& b) {
+  constexpr double kBig = 1e12;
+  b.set_prefix("run.");
+  b.add("env", &run.env, "environment name", envs::env_names());
+  b.add("seed", &run.seed, "seed of every random stream of the run");
+  b.add("total_steps", &run.total_steps, "env steps to train for", 1, 10'000'000'000L);
+  b.add("threads", &run.threads, "math threads (1 unless a benchmark shows a gain)", 1, 64);
+
+  b.set_prefix("env.");
+  env.bind(b);
+
+  b.set_prefix("high.");
+  b.add("c", &high.c, "high-level decision interval (env steps)", 1, 100000);
+  b.add("abs_range", &high.abs_range, "bound of the high-level delta in phi space", 1e-6, kBig);
+  b.add("random_episodes", &high.random_episodes,
+        "episodes of uniformly random deltas before the policy acts", 0, 1 << 30);
+  b.add("subgoal_clip", &high.subgoal_clip, "absolute subgoal clip", 0.0, kBig);
+  b.add("batch", &high.batch, "SAC batch size", 1, 1 << 20);
+  b.add("buffer_size", &high.buffer_size, "high-level replay capacity (transitions)", 1, 1 << 30);
+  b.add("clamp_target", &high.clamp_target, "clamp SAC targets to [-T, 0] (Quirk 8)");
+  b.add("hidden", &high.sac.hidden, "hidden layer widths", 1, 1 << 16);
+  b.add("lr", &high.sac.lr, "Adam learning rate (policy and critic)", 0.0, 1.0);
+  b.add("gamma", &high.sac.gamma, "discount", 0.0, 1.0);
+  b.add("tau", &high.sac.tau, "target smoothing per update", 0.0, 1.0);
+  b.add("alpha", &high.sac.alpha, "fixed entropy coefficient", 0.0, kBig);
+
+  b.set_prefix("low.");
+  b.add("algo", &low.algo, "ddpg (reference) or sac (paper Appendix B)", {"ddpg", "sac"});
+  b.add("actor_hidden", &low.ddpg.actor_hidden, "ddpg actor hidden widths", 1, 1 << 16);
+  b.add("critic_hidden", &low.ddpg.critic_hidden, "ddpg critic hidden widths", 1, 1 << 16);
+  b.add("lr_actor", &low.ddpg.lr_actor, "ddpg actor learning rate", 0.0, 1.0);
+  b.add("lr_critic", &low.ddpg.lr_critic, "ddpg critic learning rate", 0.0, 1.0);
+  b.add("critic_weight_decay", &low.ddpg.critic_weight_decay, "ddpg critic L2 (coupled)", 0.0, 1.0);
+  b.add("polyak", &low.ddpg.polyak, "ddpg target = polyak * target + (1 - polyak) * online", 0.0, 1.0);
+  b.add("grad_clip", &low.ddpg.grad_clip, "ddpg gradient-norm clip", 0.0, kBig);
+  b.add("action_l2", &low.ddpg.action_l2, "ddpg action penalty", 0.0, kBig);
+  b.add("distance_transform", &low.ddpg.distance_transform,
+        "ddpg critic output read as a distance: Q = -(1 - gamma^d)/(1 - gamma) (Quirk 15)");
+  b.add("gamma", &low.ddpg.gamma, "discount (ddpg)", 0.0, 1.0);
+  b.add("sac_hidden", &low.sac.hidden, "sac hidden widths", 1, 1 << 16);
+  b.add("sac_lr", &low.sac.lr, "sac learning rate", 0.0, 1.0);
+  b.add("sac_tau", &low.sac.tau, "sac target smoothing", 0.0, 1.0);
+  b.add("sac_alpha", &low.sac.alpha, "sac entropy coefficient", 0.0, kBig);
+  b.add("sac_gamma", &low.sac.gamma, "discount (sac)", 0.0, 1.0);
+  b.add("updates_per_episode", &low.updates_per_episode, "updates after each episode", 0, 1 << 20);
+  b.add("update_every_step", &low.update_every_step,
+        "one update per env step during collection instead of the episode-end burst");
+  b.add("batch", &low.batch, "batch size", 1, 1 << 20);
+  b.add("reward_coeff", &low.reward_coeff, "low reward = -coeff * ||phi(s') - g||", 0.0, kBig);
+  b.add("done_distance", &low.done_distance, "terminal when ||phi(s') - g|| <= this", 0.0, kBig);
+  b.add("noise_eps", &low.noise_eps, "Gaussian exploration std, in units of a_max", 0.0, kBig);
+  b.add("random_eps", &low.random_eps, "probability of a uniform random action", 0.0, 1.0);
+  b.add("lr_decay_every", &low.lr_decay_every, "halve the learning rate every n episodes (0: never)",
+        0, 1 << 30);
+  b.add("target_update_period", &low.target_update_period, "soft update after every n-th update",
+        1, 1 << 20);
+  b.add("buffer_episodes", &low.buffer_episodes, "replay capacity in episodes (0: 1e6 / T)", 0,
+        1 << 30);
+
+  b.set_prefix("phi.");
+  b.add("method", &phi.method, "subgoal space", {"lesson", "oracle", "lowest-bit", "random-bit"});
+  b.add("hidden", &phi.slowness.hidden, "phi hidden widths", 1, 1 << 16);
+  b.add("dim", &phi.slowness.dim, "subgoal dimension k", 1, 64);
+  b.add("lr", &phi.slowness.lr, "phi Adam learning rate", 0.0, 1.0);
+  b.add("batch", &phi.slowness.batch, "triplets per update", 1, 1 << 20);
+  b.add("loss", &phi.slowness.loss, "reference (mean squared) or paper (Eq. 2 norms)",
+        {"reference", "paper"});
+  b.add("margin", &phi.slowness.margin, "margin m", 0.0, kBig);
+  b.add("start_episode", &phi.start_episode, "phi updates once episode > this", 0, 1 << 30);
+  b.add("freeze_at_step", &phi.freeze_at_step, "stop phi updates at this env step (0: never)", 0,
+        10'000'000'000L);
+
+  b.set_prefix("eval.");
+  b.add("interval", &eval.interval, "episodes between evaluations", 1, 1 << 30);
+  b.add("episodes", &eval.episodes, "rollouts per evaluation", 1, 1 << 20);
+  b.add("random_on_train_env", &eval.random_on_train_env,
+        "random-goal evaluation on the training env (Quirk 25)");
+  b.add("early_stop", &eval.early_stop,
+        "freeze phi and the low level once the last 5 hard-goal rates average >= 0.9");
+  b.add("early_stop_episode", &eval.early_stop_episode,
+        "with early_stop, also freeze past this episode (0: never)", 0, 1 << 30);
+  b.add("keep_all_checkpoints", &eval.keep_all_checkpoints, "keep a checkpoint per evaluation");
+  b.set_prefix("");
+}
+
+std::vector<std::string> TrainConfig::string_keys() {
+  return {"run.env", "env.goal_mode", "low.algo", "phi.method", "phi.loss"};
+}
+
+void TrainConfig::validate(int episode_length) const {
+  if (high.c >= episode_length)
+    throw ConfigError(fmt::format("high.c = {} must be below the episode length {}", high.c,
+                                  episode_length));
+  if (env.goal_mode != "train")
+    throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
+}
+
+}  // namespace lesson::hrl

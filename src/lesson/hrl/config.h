@@ -1,0 +1,84 @@
+// Every hyperparameter of a hierarchical run, in one struct per component, bound to
+// "section.key" options (TOML presets, --set overrides, the resolved config.toml).
+// Defaults are the reference implementation's Ant Maze values (spec algorithm.md 3).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "lesson/envs/registry.h"
+#include "lesson/rl/ddpg.h"
+#include "lesson/rl/sac.h"
+#include "lesson/subgoal/slowness.h"
+#include "lesson/util/options.h"
+
+namespace lesson::hrl {
+
+struct RunSection {
+  std::string env = "ant-maze";
+  uint64_t seed = 125;
+  long total_steps = 10'000'000;  // training stops at the first episode end at or past this
+  int threads = 1;                // math threads (LibTorch and OpenBLAS)
+};
+
+struct HighSection {
+  int c = 20;                // high-level decision interval
+  double abs_range = 10.0;   // delta bound in phi space
+  int random_episodes = 300;  // uniformly random deltas before the policy acts
+  double subgoal_clip = 200.0;  // absolute subgoal clip (SUBGOAL_RANGE)
+  int batch = 128;
+  int buffer_size = 1'000'000;
+  // Quirk 8: clamp the target to [-T, 0] (the reference does so for "sparse" envs: NChain).
+  bool clamp_target = false;
+  rl::SacConfig sac;
+};
+
+struct LowSection {
+  std::string algo = "ddpg";  // ddpg: the reference's learner; sac: the paper's Appendix B
+  rl::DdpgConfig ddpg;
+  rl::SacConfig sac{.hidden = {256, 256}, .lr = 2e-4};
+  int updates_per_episode = 200;  // burst after each episode (reference)
+  bool update_every_step = false;  // paper: one update per env step during collection
+  int batch = 128;
+  double reward_coeff = 0.1;    // r = -coeff * ||phi(s') - g||
+  double done_distance = 0.1;   // terminal when ||phi(s') - g|| <= this
+  double noise_eps = 0.2;       // Gaussian exploration, in units of a_max
+  double random_eps = 0.2;      // probability of a uniform random action
+  int lr_decay_every = 3000;    // episodes; lr halves each time (0: never)
+  int target_update_period = 3;  // soft update after every n-th update
+  int buffer_episodes = 0;       // 0: floor(1e6 / T)
+};
+
+struct PhiSection {
+  std::string method = "lesson";  // lesson | oracle | lowest-bit | random-bit
+  subgoal::SlownessConfig slowness;
+  int start_episode = 10;    // phi updates once episode > this
+  long freeze_at_step = 0;   // stop phi updates at this env step (0: never; Fig. 9)
+};
+
+struct EvalSection {
+  int interval = 50;  // episodes
+  int episodes = 10;
+  bool random_on_train_env = true;  // Quirk 25: the random-goal evaluation uses the training env
+  bool early_stop = false;
+  int early_stop_episode = 0;  // 0: never by time
+  bool keep_all_checkpoints = false;
+};
+
+struct TrainConfig {
+  RunSection run;
+  envs::EnvOptions env;
+  HighSection high;
+  LowSection low;
+  PhiSection phi;
+  EvalSection eval;
+
+  void bind(OptionBinder& binder);
+  // Keys whose values are strings (quoted in TOML).
+  static std::vector<std::string> string_keys();
+  // Cross-field checks that a single key's range cannot express; throws ConfigError.
+  void validate(int episode_length) const;
+};
+
+}  // namespace lesson::hrl

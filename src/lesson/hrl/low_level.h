@@ -1,0 +1,57 @@
+// The low-level learner behind one interface: the reference's DDPG-style learner or the
+// paper's SAC (spec algorithm.md 2.6, Appendix B). Owns its batch building: rewards and
+// terminal flags are recomputed at sample time from the stored (stale) phi values (Quirk 1).
+#pragma once
+
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "lesson/hrl/config.h"
+#include "lesson/rl/ddpg.h"
+#include "lesson/rl/replay.h"
+#include "lesson/rl/sac.h"
+
+namespace lesson::exp {
+class Archive;
+}
+
+namespace lesson::hrl {
+
+class LowLevel {
+ public:
+  LowLevel(int obs_dim, int goal_dim, int act_dim, double action_max, const LowSection& config,
+           Rng& init_rng);
+
+  // explore: the reference's Gaussian + epsilon-random noise (ddpg) or a policy draw (sac).
+  void act(std::span<const float> obs, std::span<const float> goal, bool explore, Rng& rng,
+           std::span<float> action);
+
+  // One update from the episode buffer; index = position within the burst (target schedule).
+  rl::LowLosses update(const rl::EpisodeReplay& replay, int index, Rng& replay_rng, Rng& sac_rng);
+  // Learning-rate schedule: halve every lr_decay_every episodes (ddpg; spec 2.4 step 1).
+  void start_episode(long episode);
+
+  void save(exp::Archive& ar, const std::string& prefix);
+  void load(const exp::Archive& ar, const std::string& prefix);
+  // Transfer (spec 2.11, 5.5): the policy (and optionally the critic) from another run; targets
+  // synced to the loaded weights, optimizers fresh.
+  void load_transfer(const exp::Archive& ar, const std::string& prefix, bool with_critic);
+
+  rl::Ddpg* ddpg() { return ddpg_.get(); }
+  rl::Sac* sac() { return sac_.get(); }
+  int64_t macs_per_update() const;
+
+ private:
+  void build_batch(const rl::EpisodeReplay& replay, Rng& rng);
+
+  LowSection config_;
+  int obs_dim_, goal_dim_, act_dim_;
+  double action_max_;
+  std::unique_ptr<rl::Ddpg> ddpg_;
+  std::unique_ptr<rl::Sac> sac_;
+  rl::EpisodeReplay::TransitionBatch sampled_;
+  std::vector<float> reward_, not_done_, input_;
+};
+
+}  // namespace lesson::hrl

@@ -1,0 +1,121 @@
+// The hierarchical training loop of the reference implementation (spec algorithm.md 2.4),
+// its evaluation (2.8) and early stopping (2.9). One Trainer = one run's whole state; save()
+// and load() capture all of it, so a resumed run continues exactly.
+#pragma once
+
+#include <limits>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "lesson/envs/goal_env.h"
+#include "lesson/hrl/config.h"
+#include "lesson/hrl/low_level.h"
+#include "lesson/rl/replay.h"
+#include "lesson/rl/sac.h"
+#include "lesson/subgoal/space.h"
+
+namespace lesson::exp {
+class Archive;
+}
+
+namespace lesson::hrl {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+struct EpisodeStats {
+  long episode = 0;    // index of the episode just trained (0-based)
+  long env_steps = 0;  // after it
+  double phi_loss = kNaN, phi_slowness = kNaN, phi_push = kNaN, phi_hinge_active = kNaN;
+  double low_actor_loss = kNaN, low_critic_loss = kNaN, low_q = kNaN;
+  double high_critic_loss = kNaN, high_policy_loss = kNaN, high_q = kNaN;
+  int phi_updates = 0, low_updates = 0, high_updates = 0;
+  double train_success = 0;   // 1 if any step of the episode succeeded
+  double final_distance = kNaN;  // distance to the goal at the last step (maze envs)
+  double high_reward = 0;     // sum of the episode's high-level rewards
+  double coverage = kNaN;     // NChain only
+};
+
+struct EvalStats {
+  long episode = 0, env_steps = 0;
+  double hard_success = 0, random_success = 0;
+};
+
+// Timing of the loop's parts, for `lesson bench train` (wall-clock, not checkpointed).
+struct LoopTimers {
+  double env = 0, act = 0, phi_encode = 0, phi_update = 0, high_update = 0, low_update = 0;
+  long phi_updates = 0, high_updates = 0, low_updates = 0, steps = 0;
+};
+
+class Trainer {
+ public:
+  explicit Trainer(TrainConfig config);
+  ~Trainer();
+
+  // One training episode, with its updates, as spec 2.4 steps 1-18.
+  EpisodeStats train_episode();
+  // Whether an evaluation is due after the episode just trained (spec 2.4 step 19).
+  bool evaluation_due() const;
+  // Hard-goal and random-goal success (10 deterministic rollouts each by default), then the
+  // early-stopping rule.
+  EvalStats evaluate();
+  double evaluate_success(envs::GoalEnv& env, int episodes);
+
+  bool finished() const { return env_steps_ >= config_.run.total_steps; }
+  long episode() const { return episode_; }  // episodes trained so far
+  long env_steps() const { return env_steps_; }
+  bool low_frozen() const { return low_frozen_; }
+  bool phi_frozen() const;
+  const TrainConfig& config() const { return config_; }
+  envs::GoalEnv& train_env() { return *train_env_; }
+  envs::GoalEnv& test_env() { return *test_env_; }
+  subgoal::Space& space() { return *space_; }
+  LowLevel& low() { return *low_; }
+  rl::Sac& high() { return *high_; }
+  const rl::EpisodeReplay& low_replay() const { return low_replay_; }
+  LoopTimers& timers() { return timers_; }
+  // Multiply-adds per update, for GFLOP/s accounting.
+  int64_t macs_low_update() const;
+  int64_t macs_high_update() const;
+  int64_t macs_phi_update() const;
+
+  void save(exp::Archive& ar);
+  void load(const exp::Archive& ar);
+  // Transfer (Fig. 6): phi and the low level from another run; high level stays fresh.
+  void load_transfer(const exp::Archive& ar, bool with_low_critic = true);
+
+ private:
+  void high_input(const envs::Obs& obs, std::vector<float>& x) const;
+  void choose_subgoal(const std::vector<float>& x, std::span<const float> base);
+  void maybe_update_high(EpisodeStats& stats);
+  void update_phi(EpisodeStats& stats);
+
+  TrainConfig config_;
+  std::unique_ptr<envs::GoalEnv> train_env_, test_env_, random_env_;
+  int obs_dim_, goal_dim_, act_dim_, T_;
+  double action_max_;
+  Rng init_rng_, explore_rng_, replay_rng_, sac_rng_;
+  std::unique_ptr<subgoal::Space> space_;
+  int k_;  // subgoal dimension, from the space
+  std::unique_ptr<LowLevel> low_;
+  std::unique_ptr<rl::Sac> high_;
+  rl::EpisodeReplay low_replay_;
+  rl::TransitionReplay high_replay_;
+  rl::TransitionReplay::Batch high_sampled_;
+
+  long episode_ = 0, env_steps_ = 0;
+  long furthest_task_episodes_ = 0;  // Quirk 6 logging: training goals with y >= 8
+  bool low_frozen_ = false;
+  std::vector<double> hard_success_log_;
+
+  // Per-episode scratch (no allocation per step).
+  rl::Episode episode_data_;
+  std::vector<float> x_, last_x_, delta_, last_delta_, subgoal_, ag_, ag_next_, action_,
+      replay_action_;
+  LoopTimers timers_;
+};
+
+// Builds the subgoal space named by config.phi.method.
+std::unique_ptr<subgoal::Space> make_space(const TrainConfig& config, int obs_dim, Rng& init_rng);
+
+}  // namespace lesson::hrl

@@ -1,0 +1,39 @@
+#include "lesson/rl/adam.h"
+
+#include <cmath>
+
+namespace lesson::rl {
+
+FlatAdam::FlatAdam(ParamBuffer& params, AdamConfig config) : params_(&params), config_(config) {}
+
+void FlatAdam::ensure_state() {
+  if (static_cast<int64_t>(m_.size()) != params_->numel()) {
+    m_.assign(params_->numel(), 0.f);
+    v_.assign(params_->numel(), 0.f);
+  }
+}
+
+void FlatAdam::step() {
+  ensure_state();
+  ++step_;
+  const double bc1 = 1.0 - std::pow(config_.beta1, step_);
+  const double bc2 = 1.0 - std::pow(config_.beta2, step_);
+  const float b1 = static_cast<float>(config_.beta1), b2 = static_cast<float>(config_.beta2);
+  const float wd = static_cast<float>(config_.weight_decay);
+  const float step_size = static_cast<float>(config_.lr / bc1);
+  const float inv_sqrt_bc2 = static_cast<float>(1.0 / std::sqrt(bc2));
+  const float eps = static_cast<float>(config_.eps);
+  float* p = params_->data();
+  const float* g = params_->grad_data();
+  float* m = m_.data();
+  float* v = v_.data();
+  const int64_t n = params_->numel();
+  for (int64_t i = 0; i < n; ++i) {
+    const float gi = g[i] + wd * p[i];
+    m[i] = b1 * m[i] + (1.f - b1) * gi;
+    v[i] = b2 * v[i] + (1.f - b2) * gi * gi;
+    p[i] -= step_size * m[i] / (std::sqrt(v[i]) * inv_sqrt_bc2 + eps);
+  }
+}
+
+}  // namespace lesson::rl

@@ -1,0 +1,42 @@
+// Adam over one ParamBuffer in a single fused pass (torch.optim.Adam's arithmetic, with coupled
+// L2 weight decay as torch's `weight_decay`, not AdamW).
+#pragma once
+
+#include <vector>
+
+#include "lesson/rl/params.h"
+
+namespace lesson::rl {
+
+struct AdamConfig {
+  double lr = 1e-3;
+  double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
+  double weight_decay = 0.0;
+};
+
+class FlatAdam {
+ public:
+  // The moment buffers are sized on the first step, so the optimizer may be built before its
+  // ParamBuffer is finalized.
+  FlatAdam(ParamBuffer& params, AdamConfig config);
+
+  void step();
+  void set_lr(double lr) { config_.lr = lr; }
+  double lr() const { return config_.lr; }
+  int64_t steps() const { return step_; }
+
+  // State, for checkpoints.
+  std::vector<float>& exp_avg() { ensure_state(); return m_; }
+  std::vector<float>& exp_avg_sq() { ensure_state(); return v_; }
+  void set_steps(int64_t s) { step_ = s; }
+
+ private:
+  void ensure_state();
+
+  ParamBuffer* params_;
+  AdamConfig config_;
+  std::vector<float> m_, v_;
+  int64_t step_ = 0;
+};
+
+}  // namespace lesson::rl

@@ -1,0 +1,74 @@
+// The reference's low-level learner (spec algorithm.md 2.6): a deterministic goal-conditioned
+// actor and a single critic whose raw output d is read as a distance in steps,
+// Q = -(1 - gamma^d) / (1 - gamma). Gradient-norm clipping, coupled critic weight decay.
+#pragma once
+
+#include <torch/types.h>
+
+#include <span>
+#include <vector>
+
+#include "lesson/rl/adam.h"
+#include "lesson/rl/mlp.h"
+#include "lesson/rl/params.h"
+
+namespace lesson::rl {
+
+struct DdpgConfig {
+  std::vector<int> actor_hidden{400, 400, 400, 400};
+  std::vector<int> critic_hidden{400, 400, 400, 400, 400};
+  double lr_actor = 2e-4;
+  double lr_critic = 2e-4;
+  double critic_weight_decay = 1e-5;
+  double gamma = 0.99;
+  double polyak = 0.99;  // target = polyak * target + (1 - polyak) * online
+  double grad_clip = 1.0;
+  double action_l2 = 0.0;
+  bool distance_transform = true;  // Quirk 15; false: the critic's output is Q itself
+};
+
+struct LowBatch {
+  torch::Tensor obs, goal, action, reward, next_obs, not_done;  // reward, not_done: [B, 1]
+};
+
+struct LowLosses {
+  double actor = 0, critic = 0, q_mean = 0;
+};
+
+class Ddpg {
+ public:
+  Ddpg(int obs_dim, int goal_dim, int act_dim, double action_max, const DdpgConfig& config,
+       Rng& init_rng);
+
+  // mu(s, g) at batch 1, without autograd.
+  void act(std::span<const float> obs, std::span<const float> goal, std::span<float> action) const;
+
+  // One update: the actor step (on the critic before its step), then the critic step.
+  LowLosses update(const LowBatch& batch);
+  void soft_update_targets();
+  void set_lr(double lr);
+
+  torch::Tensor actor(const torch::Tensor& obs, const torch::Tensor& goal, bool target) const;
+  torch::Tensor q(const torch::Tensor& obs, const torch::Tensor& goal, const torch::Tensor& action,
+                  bool target) const;
+  // The output transform: Q(d) = -(1 - gamma^d) / (1 - gamma).
+  torch::Tensor distance_to_q(const torch::Tensor& d) const;
+
+  ParamBuffer& actor_params() { return actor_params_; }
+  ParamBuffer& critic_params() { return critic_params_; }
+  ParamBuffer& actor_target_params() { return actor_target_params_; }
+  ParamBuffer& critic_target_params() { return critic_target_params_; }
+  FlatAdam& actor_optimizer() { return actor_adam_; }
+  FlatAdam& critic_optimizer() { return critic_adam_; }
+  int64_t macs_per_update_row() const;
+
+ private:
+  DdpgConfig config_;
+  int act_dim_;
+  double action_max_;
+  ParamBuffer actor_params_, critic_params_, actor_target_params_, critic_target_params_;
+  Mlp actor_, critic_, actor_target_, critic_target_;
+  FlatAdam actor_adam_, critic_adam_;
+};
+
+}  // namespace lesson::rl

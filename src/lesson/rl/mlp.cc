@@ -1,0 +1,36 @@
+#include "lesson/rl/mlp.h"
+
+#include <stdexcept>
+
+namespace lesson::rl {
+
+Mlp::Mlp(ParamBuffer& params, std::vector<int> dims, Init init)
+    : params_(&params), dims_(std::move(dims)) {
+  if (dims_.size() < 2) throw std::invalid_argument("Mlp needs at least input and output dims");
+  for (size_t i = 0; i + 1 < dims_.size(); ++i)
+    layers_.push_back(params.add_linear(dims_[i], dims_[i + 1], init));
+}
+
+torch::Tensor Mlp::trunk(const torch::Tensor& x) const {
+  torch::Tensor h = x;
+  for (size_t i = 0; i + 1 < layers_.size(); ++i) {
+    const Linear& l = params_->linear(layers_[i]);
+    h = torch::relu(torch::addmm(l.bias, h, l.weight.t()));
+  }
+  return h;
+}
+
+torch::Tensor Mlp::head(const torch::Tensor& hidden) const {
+  const Linear& l = params_->linear(layers_.back());
+  return torch::addmm(l.bias, hidden, l.weight.t());
+}
+
+torch::Tensor Mlp::forward(const torch::Tensor& x) const { return head(trunk(x)); }
+
+int64_t Mlp::macs() const {
+  int64_t n = 0;
+  for (size_t i = 0; i + 1 < dims_.size(); ++i) n += static_cast<int64_t>(dims_[i]) * dims_[i + 1];
+  return n;
+}
+
+}  // namespace lesson::rl

@@ -1,0 +1,36 @@
+// A ReLU multilayer perceptron whose layers live in a ParamBuffer (possibly shared with other
+// networks trained by the same optimizer, e.g. a twin critic).
+#pragma once
+
+#include <torch/types.h>
+
+#include <vector>
+
+#include "lesson/rl/params.h"
+
+namespace lesson::rl {
+
+class Mlp {
+ public:
+  Mlp() = default;
+  // dims = {input, hidden..., output}. Declares the layers; they exist once params is finalized.
+  Mlp(ParamBuffer& params, std::vector<int> dims, Init init);
+
+  // ReLU after every layer but the last; no output activation.
+  torch::Tensor forward(const torch::Tensor& x) const;
+  // The hidden features (ReLU after every layer but the last), without the output layer.
+  torch::Tensor trunk(const torch::Tensor& x) const;
+  torch::Tensor head(const torch::Tensor& hidden) const;
+
+  int in_dim() const { return dims_.front(); }
+  int out_dim() const { return dims_.back(); }
+  // Multiply-adds per input row (for FLOP accounting).
+  int64_t macs() const;
+
+ private:
+  const ParamBuffer* params_ = nullptr;
+  std::vector<int> dims_;
+  std::vector<int> layers_;
+};
+
+}  // namespace lesson::rl

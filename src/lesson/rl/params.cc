@@ -1,0 +1,88 @@
+#include "lesson/rl/params.h"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace lesson::rl {
+
+int ParamBuffer::add_linear(int in, int out, Init init) {
+  if (flat_.defined()) throw std::logic_error("ParamBuffer: add_linear after finalize");
+  decls_.push_back({in, out, init});
+  return static_cast<int>(decls_.size()) - 1;
+}
+
+void ParamBuffer::finalize(Rng& rng) {
+  numel_ = 0;
+  for (const auto& d : decls_) numel_ += static_cast<int64_t>(d.out) * d.in + d.out;
+  flat_ = torch::empty({numel_}, torch::kFloat32);
+  grad_ = torch::zeros({numel_}, torch::kFloat32);
+  float* p = flat_.data_ptr<float>();
+  int64_t offset = 0;
+  for (const auto& d : decls_) {
+    const int64_t nw = static_cast<int64_t>(d.out) * d.in;
+    // Initialise in place: weights then biases, row-major, from our own seeded stream.
+    if (d.init == Init::kTorchDefault) {
+      const double bound = 1.0 / std::sqrt(static_cast<double>(d.in));
+      for (int64_t i = 0; i < nw + d.out; ++i) p[offset + i] = static_cast<float>(rng.uniform(-bound, bound));
+    } else {
+      const double bound = std::sqrt(6.0 / (d.in + d.out));
+      for (int64_t i = 0; i < nw; ++i) p[offset + i] = static_cast<float>(rng.uniform(-bound, bound));
+      for (int64_t i = 0; i < d.out; ++i) p[offset + nw + i] = 0.f;
+    }
+    Linear l;
+    l.in = d.in;
+    l.out = d.out;
+    // detach() shares storage: the leaf views the flat buffer. Its .grad views the flat
+    // gradient, into which autograd accumulates in place.
+    l.weight = flat_.narrow(0, offset, nw).view({d.out, d.in}).detach().requires_grad_(true);
+    l.weight.mutable_grad() = grad_.narrow(0, offset, nw).view({d.out, d.in});
+    l.bias = flat_.narrow(0, offset + nw, d.out).detach().requires_grad_(true);
+    l.bias.mutable_grad() = grad_.narrow(0, offset + nw, d.out);
+    layers_.push_back(l);
+    offset += nw + d.out;
+  }
+}
+
+void ParamBuffer::zero_grad() { grad_.zero_(); }
+
+void ParamBuffer::set_requires_grad(bool on) {
+  for (auto& l : layers_) {
+    l.weight.requires_grad_(on);
+    l.bias.requires_grad_(on);
+  }
+}
+
+double ParamBuffer::clip_grad_norm(double max_norm) {
+  float* g = grad_data();
+  double sq = 0.0;
+  for (int64_t i = 0; i < numel_; ++i) sq += static_cast<double>(g[i]) * g[i];
+  const double norm = std::sqrt(sq);
+  const double coef = max_norm / (norm + 1e-6);
+  if (coef < 1.0) {
+    const float c = static_cast<float>(coef);
+    for (int64_t i = 0; i < numel_; ++i) g[i] *= c;
+  }
+  return norm;
+}
+
+bool ParamBuffer::same_layout(const ParamBuffer& o) const {
+  if (decls_.size() != o.decls_.size()) return false;
+  for (size_t i = 0; i < decls_.size(); ++i)
+    if (decls_[i].in != o.decls_[i].in || decls_[i].out != o.decls_[i].out) return false;
+  return true;
+}
+
+void ParamBuffer::copy_from(const ParamBuffer& src) {
+  if (!same_layout(src)) throw std::logic_error("ParamBuffer::copy_from: layouts differ");
+  std::copy(src.data(), src.data() + numel_, data());
+}
+
+void ParamBuffer::soft_update_from(const ParamBuffer& src, double polyak) {
+  if (!same_layout(src)) throw std::logic_error("ParamBuffer::soft_update_from: layouts differ");
+  float* t = data();
+  const float* s = src.data();
+  const float a = static_cast<float>(polyak), b = static_cast<float>(1.0 - polyak);
+  for (int64_t i = 0; i < numel_; ++i) t[i] = a * t[i] + b * s[i];
+}
+
+}  // namespace lesson::rl

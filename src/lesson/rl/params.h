@@ -1,0 +1,74 @@
+// One network's parameters (or several networks trained by one optimizer) in one flat float
+// buffer, with its gradient in a second flat buffer. Each weight and bias is a leaf tensor that
+// views the buffer, so autograd works as usual while Adam, gradient clipping and target updates
+// are single passes over contiguous memory (spec performance.md: per-tensor optimizer chains
+// dominate small-network updates in LibTorch).
+#pragma once
+
+#include <torch/types.h>
+
+#include <vector>
+
+#include "lesson/util/rng.h"
+
+namespace lesson::rl {
+
+enum class Init {
+  kTorchDefault,  // nn.Linear's default: W, b ~ U(-1/sqrt(fan_in), 1/sqrt(fan_in))
+  kXavier,        // W ~ U(-sqrt(6/(fan_in+fan_out)), +...), b = 0
+};
+
+struct Linear {
+  torch::Tensor weight;  // [out, in]
+  torch::Tensor bias;    // [out]
+  int in = 0, out = 0;
+};
+
+class ParamBuffer {
+ public:
+  ParamBuffer() = default;
+  ParamBuffer(const ParamBuffer&) = delete;
+  ParamBuffer& operator=(const ParamBuffer&) = delete;
+
+  // Declares a linear layer; returns its index. All layers are declared before finalize().
+  int add_linear(int in, int out, Init init);
+  // Allocates the buffers and initialises every layer from rng.
+  void finalize(Rng& rng);
+
+  const Linear& linear(int i) const { return layers_[i]; }
+  int num_layers() const { return static_cast<int>(layers_.size()); }
+  int64_t numel() const { return numel_; }
+
+  torch::Tensor& flat() { return flat_; }
+  const torch::Tensor& flat() const { return flat_; }
+  torch::Tensor& grad() { return grad_; }
+  float* data() { return flat_.data_ptr<float>(); }
+  const float* data() const { return flat_.data_ptr<float>(); }
+  float* grad_data() { return grad_.data_ptr<float>(); }
+
+  void zero_grad();
+  // Off while another network's loss backpropagates through this one, so autograd skips
+  // weight gradients that would be thrown away.
+  void set_requires_grad(bool on);
+  // Scales the gradient so its global L2 norm is at most max_norm (as torch's clip_grad_norm_);
+  // returns the norm before clipping.
+  double clip_grad_norm(double max_norm);
+  // this = src (same layout required).
+  void copy_from(const ParamBuffer& src);
+  // this = polyak * this + (1 - polyak) * src.
+  void soft_update_from(const ParamBuffer& src, double polyak);
+  // True when both declare the same layer shapes in the same order.
+  bool same_layout(const ParamBuffer& other) const;
+
+ private:
+  struct Decl {
+    int in, out;
+    Init init;
+  };
+  std::vector<Decl> decls_;
+  std::vector<Linear> layers_;
+  torch::Tensor flat_, grad_;
+  int64_t numel_ = 0;
+};
+
+}  // namespace lesson::rl

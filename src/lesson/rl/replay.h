@@ -1,0 +1,100 @@
+// Replay memories (spec algorithm.md 2.5-2.7).
+//   EpisodeReplay: the low-level buffer, whole episodes of fixed length T, FIFO by episode. It
+//     also serves the representation's triplets.
+//   TransitionReplay: the high-level buffer, a ring of transitions sampled without replacement.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "lesson/util/rng.h"
+
+namespace lesson::rl {
+
+struct EpisodeLayout {
+  int T = 0;  // steps per episode
+  int obs_dim = 0, goal_dim = 0, act_dim = 0;
+  int pos_dim = 0;  // true robot position, stored for analyses only (Quirk 12)
+};
+
+// One episode as collected: obs and ag have T + 1 rows, goal and action T rows.
+struct Episode {
+  std::vector<float> obs, ag, goal, action, pos;
+  void resize(const EpisodeLayout& l);
+};
+
+class EpisodeReplay {
+ public:
+  EpisodeReplay(int capacity_episodes, EpisodeLayout layout);
+
+  void store(const Episode& episode);
+  int size() const { return size_; }
+  int capacity() const { return capacity_; }
+  int position() const { return position_; }  // next slot to write (the oldest once full)
+  const EpisodeLayout& layout() const { return layout_; }
+
+  // One low-level transition per row: s_t, s_{t+1}, ag_{t+1}, g_t, a_t, with the episode
+  // uniform among the stored ones and t uniform in [0, T).
+  struct TransitionBatch {
+    std::vector<float> obs, next_obs, next_ag, goal, action;
+  };
+  void sample_transitions(int batch, Rng& rng, TransitionBatch& out) const;
+
+  // Triplets from one episode each: anchor s_t, positive s_{t+1}, negative s_{t+c}, with
+  // t uniform in [0, T - c) (spec 2.7).
+  struct TripletBatch {
+    std::vector<float> anchor, positive, negative;
+  };
+  void sample_triplets(int batch, int c, Rng& rng, TripletBatch& out) const;
+
+  // Direct access to a stored episode's rows (slot in [0, size)).
+  const float* obs(int slot, int t) const;
+  const float* ag(int slot, int t) const;
+  const float* goal(int slot, int t) const;
+  const float* action(int slot, int t) const;
+  const float* pos(int slot, int t) const;
+
+  // Raw storage, for checkpoints: only the first size() episodes are meaningful.
+  std::vector<float>& obs_data() { return obs_; }
+  std::vector<float>& ag_data() { return ag_; }
+  std::vector<float>& goal_data() { return goal_; }
+  std::vector<float>& action_data() { return action_; }
+  std::vector<float>& pos_data() { return pos_; }
+  void restore_counters(int size, int position);
+  // Makes room for n stored episodes (storage grows with the buffer, up to capacity).
+  void reserve_episodes(int n);
+
+ private:
+  int capacity_;
+  EpisodeLayout layout_;
+  int size_ = 0, position_ = 0;
+  std::vector<float> obs_, ag_, goal_, action_, pos_;
+};
+
+class TransitionReplay {
+ public:
+  TransitionReplay(int capacity, int obs_dim, int act_dim);
+
+  void push(std::span<const float> obs, std::span<const float> action, float reward,
+            std::span<const float> next_obs, float mask);
+  int size() const { return size_; }
+  int position() const { return position_; }
+
+  struct Batch {
+    std::vector<float> obs, action, reward, next_obs, mask;
+  };
+  // `batch` distinct transitions, uniformly (as Python's random.sample).
+  void sample(int batch, Rng& rng, Batch& out) const;
+
+  std::vector<float>& data() { return data_; }
+  void restore_counters(int size, int position);
+  int row_width() const { return width_; }
+
+ private:
+  int capacity_, obs_dim_, act_dim_, width_;
+  int size_ = 0, position_ = 0;
+  std::vector<float> data_;  // rows of [obs, action, reward, next_obs, mask], grown on demand
+};
+
+}  // namespace lesson::rl

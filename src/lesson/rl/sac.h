@@ -1,0 +1,77 @@
+// Soft actor-critic with a tanh-squashed Gaussian policy and a twin Q critic, fixed entropy
+// coefficient (spec algorithm.md 2.5). LESSON's high level, and the paper's Appendix-B low level.
+#pragma once
+
+#include <torch/types.h>
+
+#include <limits>
+#include <span>
+#include <vector>
+
+#include "lesson/rl/adam.h"
+#include "lesson/rl/mlp.h"
+#include "lesson/rl/params.h"
+
+namespace lesson::rl {
+
+struct SacConfig {
+  std::vector<int> hidden{256, 256};
+  double lr = 3e-4;
+  double gamma = 0.99;
+  double tau = 0.005;
+  double alpha = 0.2;
+  // Target clamp (Quirk 8: the reference clamps to [-T, 0] when the env's reward is "sparse").
+  double target_low = -std::numeric_limits<double>::infinity();
+  double target_high = std::numeric_limits<double>::infinity();
+};
+
+struct SacBatch {
+  torch::Tensor obs, action, reward, next_obs, mask;  // reward, mask: [B, 1]
+};
+
+struct SacLosses {
+  double critic = 0, policy = 0, q_mean = 0, log_prob = 0;
+};
+
+class Sac {
+ public:
+  Sac(int obs_dim, int act_dim, double action_scale, const SacConfig& config, Rng& init_rng);
+
+  // Batch-1 action without autograd: a stochastic draw, or tanh(mean) * scale.
+  void act(std::span<const float> obs, std::span<float> action, bool deterministic, Rng& rng) const;
+
+  // One update: twin-Q regression to the soft target, then the policy step, then the target
+  // critic's soft update. The policy loss uses the critic after its step (Quirk 5), and both Q
+  // losses share one Adam step (Quirk 4, the set-to-None behaviour).
+  SacLosses update(const SacBatch& batch, Rng& rng);
+
+  // Reparameterised sample: returns (action, log_prob [B, 1]); eps ~ N(0, 1) of shape [B, act].
+  std::pair<torch::Tensor, torch::Tensor> sample(const torch::Tensor& obs,
+                                                 const torch::Tensor& eps) const;
+  torch::Tensor mean_action(const torch::Tensor& obs) const;
+  // min(Q1, Q2) of the online (target = false) or target critic.
+  torch::Tensor min_q(const torch::Tensor& obs, const torch::Tensor& action, bool target) const;
+  std::pair<torch::Tensor, torch::Tensor> twin_q(const torch::Tensor& obs,
+                                                 const torch::Tensor& action) const;
+
+  ParamBuffer& policy_params() { return policy_params_; }
+  ParamBuffer& critic_params() { return critic_params_; }
+  ParamBuffer& target_params() { return target_params_; }
+  FlatAdam& policy_optimizer() { return policy_adam_; }
+  FlatAdam& critic_optimizer() { return critic_adam_; }
+  const SacConfig& config() const { return config_; }
+  int64_t macs_per_update_row() const;
+
+ private:
+  std::pair<torch::Tensor, torch::Tensor> heads(const torch::Tensor& obs) const;
+
+  SacConfig config_;
+  int act_dim_;
+  double scale_;
+  ParamBuffer policy_params_, critic_params_, target_params_;
+  Mlp body_, mean_head_, log_std_head_;
+  Mlp q1_, q2_, q1_target_, q2_target_;
+  FlatAdam policy_adam_, critic_adam_;
+};
+
+}  // namespace lesson::rl

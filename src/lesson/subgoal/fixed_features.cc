@@ -1,0 +1,23 @@
+#include "lesson/subgoal/fixed_features.h"
+
+#include <fmt/format.h>
+
+#include <stdexcept>
+
+namespace lesson::subgoal {
+
+FixedFeatures::FixedFeatures(std::string name, int obs_dim, std::vector<int> indices)
+    : name_(std::move(name)), obs_dim_(obs_dim), indices_(std::move(indices)) {
+  for (int i : indices_)
+    if (i < 0 || i >= obs_dim_)
+      throw std::invalid_argument(
+          fmt::format("{}: feature index {} outside the observation's {} entries", name_, i, obs_dim_));
+}
+
+void FixedFeatures::encode(const float* obs, int n, float* out) const {
+  const int k = dim();
+  for (int r = 0; r < n; ++r)
+    for (int j = 0; j < k; ++j) out[r * k + j] = obs[r * obs_dim_ + indices_[j]];
+}
+
+}  // namespace lesson::subgoal

@@ -1,0 +1,59 @@
+// LESSON's learned subgoal space: phi trained with slowness + margin (spec algorithm.md 1.2, 2.7).
+#pragma once
+
+#include <torch/types.h>
+
+#include <vector>
+
+#include "lesson/rl/adam.h"
+#include "lesson/rl/mlp.h"
+#include "lesson/subgoal/space.h"
+
+namespace lesson::subgoal {
+
+struct SlownessConfig {
+  std::vector<int> hidden{100, 100};  // reference: two hidden layers; paper: one
+  int dim = 2;
+  double lr = 1e-4;
+  int batch = 100;
+  int c = 20;  // the negative's offset: the high-level interval
+  // reference: mean over dims of squared differences, hinge max(0, m - mean sq);
+  // paper: Eq. 2 with L2 norms, hinge max(0, m - ||.||).
+  std::string loss = "reference";
+  double margin = 1.0;
+};
+
+// Per-sample terms and the batch loss, exposed for tests.
+struct SlownessLoss {
+  torch::Tensor loss, slowness, push, hinge_active;
+};
+SlownessLoss slowness_loss(const torch::Tensor& phi_anchor, const torch::Tensor& phi_positive,
+                           const torch::Tensor& phi_negative, const std::string& variant,
+                           double margin);
+
+class Slowness final : public Space {
+ public:
+  Slowness(int obs_dim, const SlownessConfig& config, Rng& init_rng);
+  std::string name() const override { return "lesson"; }
+  int dim() const override { return config_.dim; }
+  void encode(const float* obs, int n, float* out) const override;
+  bool learnable() const override { return true; }
+  UpdateStats update(const rl::EpisodeReplay& replay, Rng& rng) override;
+  void save(exp::Archive& archive, const std::string& prefix) const override;
+  void load(const exp::Archive& archive, const std::string& prefix) override;
+
+  torch::Tensor forward(const torch::Tensor& obs) const { return net_.forward(obs); }
+  rl::ParamBuffer& params() { return params_; }
+  rl::FlatAdam& optimizer() { return adam_; }
+  int64_t macs_per_update() const { return 3 * 3 * net_.macs() * config_.batch; }
+
+ private:
+  SlownessConfig config_;
+  int obs_dim_;
+  rl::ParamBuffer params_;
+  rl::Mlp net_;
+  rl::FlatAdam adam_;
+  rl::EpisodeReplay::TripletBatch triplets_;
+};
+
+}  // namespace lesson::subgoal

@@ -1,0 +1,42 @@
+// Subgoal spaces (DESIGN.md): the map phi from observations to the space the high level picks
+// subgoals in. LESSON learns phi with the slowness objective (slowness.h); Oracle and the
+// NChain bit selectors are fixed coordinate selections (fixed_features.h).
+#pragma once
+
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "lesson/rl/replay.h"
+#include "lesson/util/rng.h"
+
+namespace lesson::exp {
+class Archive;
+}
+
+namespace lesson::subgoal {
+
+struct UpdateStats {
+  double loss = 0, slowness = 0, push = 0;
+  double hinge_active = 0;  // fraction of triplets whose margin term is active
+};
+
+class Space {
+ public:
+  virtual ~Space() = default;
+  virtual std::string name() const = 0;
+  virtual int dim() const = 0;
+  // phi for n observations (rows of obs_dim floats), without autograd.
+  virtual void encode(const float* obs, int n, float* out) const = 0;
+  void encode_one(std::span<const float> obs, std::span<float> out) const {
+    encode(obs.data(), 1, out.data());
+  }
+  virtual bool learnable() const { return false; }
+  // One representation update from the episode buffer (no-op for fixed spaces).
+  virtual UpdateStats update(const rl::EpisodeReplay& replay, Rng& rng) { return {}; }
+  virtual void save(exp::Archive& archive, const std::string& prefix) const {}
+  virtual void load(const exp::Archive& archive, const std::string& prefix) {}
+};
+
+}  // namespace lesson::subgoal
