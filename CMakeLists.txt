@@ -92,6 +92,9 @@ gtest_discover_tests(lesson_tests DISCOVERY_TIMEOUT 60)
 add_executable(lesson_exp_tests tests/exp_test.cc)
 target_link_libraries(lesson_exp_tests PRIVATE lesson_exp GTest::gtest_main)
 gtest_discover_tests(lesson_exp_tests DISCOVERY_TIMEOUT 60)
+add_executable(lesson_agent_tests tests/learners_test.cc tests/replay_test.cc tests/trainer_test.cc)
+target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
+gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)
 
 # ---- benchmarks -------------------------------------------------------------------------------

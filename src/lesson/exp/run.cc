@@ -119,7 +119,7 @@ const std::vector<std::string>& progress_columns() {
       "phi_push",         "phi_hinge_active", "phi_updates",     "low_actor_loss",
       "low_critic_loss",  "low_q",            "low_updates",     "high_critic_loss",
       "high_policy_loss", "high_q",           "high_updates",    "train_success",
-      "final_distance",   "high_reward",      "coverage",        "wall_time_s",
+      "final_distance",   "high_reward",      "subgoal_distance", "coverage",        "wall_time_s",
       "wall_steps_per_s"};
   return c;
 }
@@ -139,7 +139,7 @@ std::vector<std::string> progress_row(const hrl::EpisodeStats& s, double wall, d
           fmt_num(s.low_q),           fmt_num(s.low_updates),      fmt_num(s.high_critic_loss),
           fmt_num(s.high_policy_loss), fmt_num(s.high_q),          fmt_num(s.high_updates),
           fmt_num(s.train_success),   fmt_num(s.final_distance),   fmt_num(s.high_reward),
-          fmt_num(s.coverage),        fmt_num(wall),               fmt_num(rate)};
+          fmt_num(s.subgoal_distance), fmt_num(s.coverage),        fmt_num(wall),               fmt_num(rate)};
 }
 
 void write_checkpoint(hrl::Trainer& trainer, const RunFiles& files, bool keep_copy) {
@@ -197,7 +197,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
                         [&](const std::vector<std::string>& row) { return std::stol(row[0]) < episodes; });
     if (fs::exists(files.eval()))
       truncate_csv_rows(files.eval(),
-                        [&](const std::vector<std::string>& row) { return std::stol(row[0]) <= episodes; });
+                        [&](const std::vector<std::string>& row) { return std::stol(row[0]) < episodes; });
     if (fs::exists(files.eval()))
       for (const auto& row : read_csv(files.eval())) {
         if (row.empty() || row[0] == "episode") continue;

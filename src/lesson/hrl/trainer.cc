@@ -197,6 +197,7 @@ EpisodeStats Trainer::train_episode() {
 
   bool have_last = false, done = false;
   float last_reward = 0.f;
+  double subgoal_distance_sum = 0;
   const bool phi_learns = space_->learnable();
   for (int t = 0; t < T_; ++t) {
     if (t % c == 0) {
@@ -230,6 +231,9 @@ EpisodeStats Trainer::train_episode() {
     space_->encode_one(obs.observation, ag_next_);
     timers_.phi_encode += seconds_since(t_enc);
     if (!done) last_reward += static_cast<float>(step.reward);  // stops at the first success
+    double sq = 0;
+    for (int j = 0; j < k_; ++j) sq += (ag_next_[j] - subgoal_[j]) * (ag_next_[j] - subgoal_[j]);
+    subgoal_distance_sum += std::sqrt(sq);
     st.high_reward += step.reward;
 
     std::copy(ag_.begin(), ag_.end(), episode_data_.ag.begin() + t * k_);
@@ -253,6 +257,7 @@ EpisodeStats Trainer::train_episode() {
   high_input(obs, x_);
   high_replay_.push(last_x_, last_delta_, last_reward, x_, done ? 0.f : 1.f);  // not terminal
   low_replay_.store(episode_data_);
+  st.subgoal_distance = subgoal_distance_sum / T_;
 
   if (obs.achieved_goal.size() == obs.desired_goal.size()) {
     double sq = 0;
@@ -310,7 +315,7 @@ double Trainer::evaluate_success(envs::GoalEnv& env, int episodes) {
 
 EvalStats Trainer::evaluate() {
   EvalStats e;
-  e.episode = episode_;
+  e.episode = episode_ - 1;  // the episode after which it ran
   e.env_steps = env_steps_;
   e.hard_success = evaluate_success(*test_env_, config_.eval.episodes);
   e.random_success = evaluate_success(random_env_ ? *random_env_ : *train_env_, config_.eval.episodes);

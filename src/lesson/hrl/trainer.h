@@ -32,7 +32,8 @@ struct EpisodeStats {
   int phi_updates = 0, low_updates = 0, high_updates = 0;
   double train_success = 0;   // 1 if any step of the episode succeeded
   double final_distance = kNaN;  // distance to the goal at the last step (maze envs)
-  double high_reward = 0;     // sum of the episode's high-level rewards
+  double high_reward = 0;     // sum of the episode's env rewards
+  double subgoal_distance = kNaN;  // mean over steps of ||phi(s_t+1) - g_t|| (low-level progress)
   double coverage = kNaN;     // NChain only
 };
 

@@ -1,0 +1,194 @@
+// The learners' arithmetic against hand-computed values and against plain LibTorch, and
+// learning on small problems that a broken learner cannot solve.
+#include <gtest/gtest.h>
+#include <torch/nn/modules/linear.h>
+#include <torch/nn/utils/clip_grad.h>
+#include <torch/optim/adam.h>
+
+#include <cmath>
+
+#include "lesson/exp/run.h"
+#include "lesson/rl/adam.h"
+#include "lesson/rl/ddpg.h"
+#include "lesson/rl/mlp.h"
+#include "lesson/rl/sac.h"
+#include "lesson/rl/tensor_util.h"
+#include "lesson/subgoal/slowness.h"
+
+namespace lesson::rl {
+namespace {
+
+class Learners : public ::testing::Test {
+ protected:
+  void SetUp() override { exp::configure_threads(1); }
+};
+
+TEST_F(Learners, SlownessLossReferenceAndPaperByHand) {
+  // k = 2, two samples.
+  const auto a = torch::tensor({{0.f, 0.f}, {1.f, 1.f}});
+  const auto p = torch::tensor({{0.3f, 0.4f}, {1.f, 1.f}});
+  const auto n = torch::tensor({{1.f, 0.f}, {3.f, 1.f}});
+  // Reference: slow = mean sq = (0.09 + 0.16)/2 = 0.125 and 0; push = max(0, 1 - (1 + 0)/2) =
+  // 0.5 and max(0, 1 - 4/2) = 0. Loss = (0.125 + 0.5 + 0 + 0) / 2.
+  auto r = subgoal::slowness_loss(a, p, n, "reference", 1.0);
+  EXPECT_NEAR(r.loss.item<double>(), 0.3125, 1e-6);
+  EXPECT_NEAR(r.hinge_active.mean().item<double>(), 0.5, 1e-9);
+  // Paper (Eq. 2), m = 1.5: slow = ||(0.3, 0.4)|| = 0.5 and 0; push = 1.5 - 1 = 0.5 and
+  // max(0, 1.5 - 2) = 0. Loss = (0.5 + 0.5) / 2.
+  auto q = subgoal::slowness_loss(a, p, n, "paper", 1.5);
+  EXPECT_NEAR(q.loss.item<double>(), 0.5, 1e-5);
+}
+
+TEST_F(Learners, DistanceTransformValues) {
+  Rng rng(0);
+  Ddpg ddpg(3, 2, 1, 1.0, DdpgConfig{.actor_hidden = {8}, .critic_hidden = {8}}, rng);
+  const auto q = ddpg.distance_to_q(torch::tensor({0.0, 1.0, 10.0, 100.0, -10.0, 1e4}));
+  EXPECT_NEAR(q[0].item<double>(), 0.0, 1e-9);
+  EXPECT_NEAR(q[1].item<double>(), -1.0, 1e-5);
+  EXPECT_NEAR(q[2].item<double>(), -(1 - std::pow(0.99, 10)) / 0.01, 1e-3);  // -9.56
+  EXPECT_NEAR(q[3].item<double>(), -63.4, 0.01);
+  EXPECT_NEAR(q[4].item<double>(), 10.57, 0.01);
+  EXPECT_NEAR(q[5].item<double>(), -100.0, 1e-3);  // bounded below by -1 / (1 - gamma)
+}
+
+TEST_F(Learners, SoftUpdateAndCopy) {
+  Rng rng(1);
+  ParamBuffer a, b;
+  a.add_linear(3, 2, Init::kTorchDefault);
+  b.add_linear(3, 2, Init::kTorchDefault);
+  a.finalize(rng);
+  b.finalize(rng);
+  const auto before = a.flat().clone();
+  a.soft_update_from(b, 0.99);
+  EXPECT_TRUE(torch::allclose(a.flat(), 0.99 * before + 0.01 * b.flat(), 1e-6, 1e-7));
+  a.copy_from(b);
+  EXPECT_TRUE(torch::equal(a.flat(), b.flat()));
+}
+
+// The flat-buffer path against torch::nn::Linear + torch::optim::Adam on identical inputs:
+// forward, gradients, clipping and several Adam steps with coupled weight decay.
+TEST_F(Learners, FlatPathMatchesPlainLibTorch) {
+  Rng rng(2);
+  ParamBuffer params;
+  Mlp mlp(params, {5, 16, 16, 3}, Init::kTorchDefault);
+  params.finalize(rng);
+  FlatAdam adam(params, {.lr = 1e-2, .weight_decay = 1e-3});
+
+  torch::nn::Linear l1(5, 16), l2(16, 16), l3(16, 3);
+  std::vector<torch::nn::Linear> plain{l1, l2, l3};
+  std::vector<torch::Tensor> plain_params;
+  {
+    torch::NoGradGuard g;
+    for (int i = 0; i < 3; ++i) {
+      plain[i]->weight.copy_(params.linear(i).weight);
+      plain[i]->bias.copy_(params.linear(i).bias);
+      plain_params.push_back(plain[i]->weight);
+      plain_params.push_back(plain[i]->bias);
+    }
+  }
+  torch::optim::Adam torch_adam(plain_params, torch::optim::AdamOptions(1e-2).weight_decay(1e-3));
+  auto plain_forward = [&](const torch::Tensor& x) {
+    return l3(torch::relu(l2(torch::relu(l1(x)))));
+  };
+  torch::manual_seed(0);
+  for (int step = 0; step < 5; ++step) {
+    const auto x = torch::randn({32, 5});
+    const auto target = torch::randn({32, 3});
+    params.zero_grad();
+    const auto y = mlp.forward(x);
+    ((y - target).pow(2).mean() * 50).backward();
+    torch_adam.zero_grad();
+    const auto y_plain = plain_forward(x);
+    ((y_plain - target).pow(2).mean() * 50).backward();
+    ASSERT_TRUE(torch::allclose(y, y_plain, 1e-4, 1e-5))
+        << "step " << step << " max diff " << (y - y_plain).abs().max().item<float>();
+    ASSERT_TRUE(torch::allclose(params.linear(0).weight.grad(), l1->weight.grad(), 1e-4, 1e-6));
+    const double norm = params.clip_grad_norm(1.0);
+    const double plain_norm = torch::nn::utils::clip_grad_norm_(plain_params, 1.0);
+    ASSERT_NEAR(norm, plain_norm, 1e-4 * plain_norm);
+    adam.step();
+    torch_adam.step();
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_TRUE(torch::allclose(params.linear(i).weight, plain[i]->weight, 1e-4, 1e-5)) << i;
+      ASSERT_TRUE(torch::allclose(params.linear(i).bias, plain[i]->bias, 1e-4, 1e-5)) << i;
+    }
+  }
+}
+
+// A contextual bandit: the goal g in [-0.8, 0.8], reward -(a - g)^2, every step terminal.
+// A correct DDPG learns a ~= g; a sign error or a dead actor gradient cannot.
+TEST_F(Learners, DdpgLearnsGoalConditionedBandit) {
+  Rng rng(3);
+  Ddpg ddpg(1, 1, 1, 1.0, DdpgConfig{.actor_hidden = {64, 64}, .critic_hidden = {64, 64},
+                                     .lr_actor = 1e-3, .lr_critic = 1e-3},
+            rng);
+  const int64_t b = 128;
+  Rng data(4);
+  for (int it = 0; it < 1500; ++it) {
+    auto g = (torch::rand({b, 1}) * 1.6 - 0.8);
+    auto a = torch::rand({b, 1}) * 2 - 1;
+    auto r = -(a - g).pow(2);
+    ddpg.update({torch::zeros({b, 1}), g, a, r, torch::zeros({b, 1}), torch::zeros({b, 1})});
+    if (it % 3 == 0) ddpg.soft_update_targets();
+  }
+  double worst = 0;
+  for (float g : {-0.7f, -0.3f, 0.f, 0.4f, 0.7f}) {
+    std::vector<float> obs{0.f}, goal{g}, action(1);
+    ddpg.act(obs, goal, action);
+    worst = std::max<double>(worst, std::abs(action[0] - g));
+  }
+  EXPECT_LT(worst, 0.15);
+}
+
+TEST_F(Learners, SacLearnsGoalConditionedBandit) {
+  Rng rng(5);
+  Sac sac(1, 1, 1.0, SacConfig{.hidden = {64, 64}, .lr = 1e-3, .alpha = 0.01}, rng);
+  const int64_t b = 128;
+  for (int it = 0; it < 1500; ++it) {
+    auto g = (torch::rand({b, 1}) * 1.6 - 0.8);
+    auto a = torch::rand({b, 1}) * 2 - 1;
+    auto r = -(a - g).pow(2) * 10;
+    sac.update({g, a, r, g, torch::zeros({b, 1})}, rng);
+  }
+  double worst = 0;
+  for (float g : {-0.7f, -0.3f, 0.f, 0.4f, 0.7f}) {
+    std::vector<float> obs{g}, action(1);
+    sac.act(obs, action, /*deterministic=*/true, rng);
+    worst = std::max<double>(worst, std::abs(action[0] - g));
+  }
+  EXPECT_LT(worst, 0.15);
+}
+
+TEST_F(Learners, SacTargetWithoutBootstrapIsTheReward) {
+  // mask = 0: the critic regresses onto r alone; after training Q1 and Q2 both read r.
+  Rng rng(6);
+  Sac sac(2, 1, 1.0, SacConfig{.hidden = {32}, .lr = 3e-3}, rng);
+  const auto obs = torch::tensor({{0.f, 1.f}, {1.f, 0.f}});
+  const auto act = torch::tensor({{0.5f}, {-0.5f}});
+  const auto r = torch::tensor({{-2.f}, {3.f}});
+  for (int it = 0; it < 400; ++it) sac.update({obs, act, r, obs, torch::zeros({2, 1})}, rng);
+  auto [q1, q2] = sac.twin_q(obs, act);
+  EXPECT_TRUE(torch::allclose(q1, r, 0, 0.05)) << q1;
+  EXPECT_TRUE(torch::allclose(q2, r, 0, 0.05)) << q2;
+}
+
+TEST_F(Learners, SacLogProbMatchesTheSquashedGaussianDensity) {
+  Rng rng(7);
+  Sac sac(3, 2, 10.0, SacConfig{.hidden = {16}}, rng);
+  const auto obs = torch::randn({4, 3});
+  const auto eps = torch::zeros({4, 2});
+  auto [a, log_prob] = sac.sample(obs, eps);
+  // With eps = 0, u = mean: log N(u; mean, std) = -log std - log sqrt(2 pi); the action is the
+  // deterministic one.
+  EXPECT_TRUE(torch::allclose(a, sac.mean_action(obs), 1e-6, 1e-6));
+  auto eps1 = torch::ones({4, 2});
+  auto [a1, lp1] = sac.sample(obs, eps1);
+  // Moving eps from 0 to 1 changes the Gaussian part by -1/2 per dim: check via the Jacobian.
+  auto jac = [](const torch::Tensor& act) {
+    return torch::log(10.0 * (1 - (act / 10.0).pow(2)) + 1e-6).sum(1, true);
+  };
+  EXPECT_TRUE(torch::allclose((lp1 + jac(a1)) - (log_prob + jac(a)), torch::full({4, 1}, -1.0), 1e-3, 1e-3));
+}
+
+}  // namespace
+}  // namespace lesson::rl

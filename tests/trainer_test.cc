@@ -1,0 +1,250 @@
+// The training loop end to end on short runs: config errors, reproducibility, checkpoints,
+// resume, early stopping, freezing and transfer.
+#include "lesson/hrl/trainer.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "lesson/exp/archive.h"
+#include "lesson/exp/csv.h"
+#include "lesson/exp/run.h"
+#include "lesson/rl/serialize.h"
+
+namespace lesson {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Small networks so that a run of a few episodes takes a second or two.
+hrl::TrainConfig small(const std::string& preset, long steps, std::vector<std::string> sets = {},
+                       uint64_t seed = 1) {
+  exp::PresetRequest r;
+  r.preset = preset;
+  r.seed = seed;
+  r.steps = steps;
+  r.sets = {"low.actor_hidden=32,32", "low.critic_hidden=32,32", "high.hidden=32,32",
+            "phi.hidden=16,16", "low.updates_per_episode=20", "eval.interval=3", "eval.episodes=2"};
+  r.sets.insert(r.sets.end(), sets.begin(), sets.end());
+  return exp::resolve_config(r);
+}
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("lesson_test_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  return d;
+}
+
+// CSV contents without the wall_ columns.
+std::vector<std::vector<std::string>> comparable(const fs::path& csv) {
+  auto rows = exp::read_csv(csv);
+  std::vector<size_t> keep;
+  for (size_t i = 0; i < rows[0].size(); ++i)
+    if (!rows[0][i].starts_with("wall_")) keep.push_back(i);
+  std::vector<std::vector<std::string>> out;
+  for (const auto& r : rows) {
+    std::vector<std::string> o;
+    for (size_t i : keep) o.push_back(r.at(i));
+    out.push_back(o);
+  }
+  return out;
+}
+
+exp::TrainResult run(const hrl::TrainConfig& c, const fs::path& dir, long stop_after = -1) {
+  exp::TrainOptions o;
+  o.out = dir;
+  o.progress = false;
+  o.stop_after_episodes = stop_after;
+  return exp::train_run(c, o);
+}
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(TrainConfig, ErrorsNameTheKey) {
+  auto e = error_of([] { small("nchain", 100, {"high.cc=3"}); });
+  EXPECT_NE(e.find("unknown option 'high.cc'"), std::string::npos) << e;
+  e = error_of([] { small("nchain", 100, {"high.c=three"}); });
+  EXPECT_NE(e.find("'high.c'"), std::string::npos) << e;
+  e = error_of([] { small("nchain", 100, {"low.random_eps=1.5"}); });
+  EXPECT_NE(e.find("low.random_eps"), std::string::npos) << e;
+  EXPECT_NE(e.find("outside"), std::string::npos) << e;
+  e = error_of([] { small("no-such-task", 100); });
+  EXPECT_NE(e.find("unknown preset 'no-such-task'"), std::string::npos) << e;
+  EXPECT_NE(e.find("ant-maze"), std::string::npos) << e;
+  // A bad key inside a preset file names the file and the key.
+  const fs::path bad = fs::temp_directory_path() / "lesson_bad_preset.toml";
+  std::ofstream(bad) << "[run]\nenv = \"nchain\"\n[phi]\nmargn = 1.0\n";
+  exp::PresetRequest r;
+  r.preset = bad.string();
+  e = error_of([&] { exp::resolve_config(r); });
+  EXPECT_NE(e.find("lesson_bad_preset.toml"), std::string::npos) << e;
+  EXPECT_NE(e.find("phi.margn"), std::string::npos) << e;
+  // c must fit in an episode.
+  e = error_of([] { hrl::Trainer t(small("nchain", 100, {"high.c=80"})); });
+  EXPECT_NE(e.find("high.c"), std::string::npos) << e;
+}
+
+TEST(TrainConfig, EveryPresetResolvesInBothVariants) {
+  for (const auto& name : exp::preset_names())
+    for (const char* variant : {"reference", "paper"}) {
+      exp::PresetRequest r;
+      r.preset = name;
+      r.variant = variant;
+      const hrl::TrainConfig c = exp::resolve_config(r);
+      EXPECT_EQ(c.low.algo, std::string(variant) == "paper" ? "sac" : "ddpg") << name;
+    }
+  exp::PresetRequest push{.preset = "ant-push"};
+  const auto c = exp::resolve_config(push);
+  EXPECT_EQ(c.high.c, 50);
+  EXPECT_EQ(c.high.abs_range, 20.0);
+  exp::PresetRequest point{.preset = "point-maze"};
+  EXPECT_EQ(exp::resolve_config(point).high.c, 10);
+}
+
+TEST(Trainer, SameSeedSameLogsDifferentSeedDiffers) {
+  for (const char* preset : {"nchain", "point-maze"}) {
+    const long steps = std::string(preset) == "nchain" ? 740 : 4000;
+    std::vector<std::string> sets;
+    if (std::string(preset) == "point-maze")
+      sets = {"env.max_episode_steps=400", "high.random_episodes=4", "phi.start_episode=1"};
+    const auto a = fresh_dir("seed_a"), b = fresh_dir("seed_b"), c = fresh_dir("seed_c");
+    run(small(preset, steps, sets, 7), a);
+    run(small(preset, steps, sets, 7), b);
+    run(small(preset, steps, sets, 8), c);
+    EXPECT_EQ(comparable(a / "progress.csv"), comparable(b / "progress.csv")) << preset;
+    EXPECT_EQ(comparable(a / "eval.csv"), comparable(b / "eval.csv")) << preset;
+    EXPECT_NE(comparable(a / "progress.csv"), comparable(c / "progress.csv")) << preset;
+    EXPECT_GT(comparable(a / "eval.csv").size(), 1u) << preset;
+    for (const auto& d : {a, b, c}) fs::remove_all(d);
+  }
+}
+
+TEST(Trainer, CheckpointRoundTripIsExact) {
+  hrl::Trainer a(small("point-maze", 100000, {"env.max_episode_steps=100", "phi.start_episode=0"}));
+  for (int i = 0; i < 4; ++i) a.train_episode();
+  exp::Archive saved;
+  a.save(saved);
+  hrl::Trainer b(small("point-maze", 100000, {"env.max_episode_steps=100", "phi.start_episode=0"}, 99));
+  b.load(saved);
+  exp::Archive again;
+  b.save(again);
+  ASSERT_EQ(saved.keys(), again.keys());
+  for (const auto& k : saved.keys()) EXPECT_EQ(saved.raw(k), again.raw(k)) << k;
+  // And both continue identically.
+  const auto sa = a.train_episode(), sb = b.train_episode();
+  EXPECT_EQ(sa.phi_loss, sb.phi_loss);
+  EXPECT_EQ(sa.low_critic_loss, sb.low_critic_loss);
+  EXPECT_EQ(sa.final_distance, sb.final_distance);
+}
+
+TEST(Trainer, ResumedRunEqualsUninterruptedRun) {
+  const auto config = small("nchain", 74 * 11, {"phi.start_episode=1"});
+  const auto whole = fresh_dir("whole"), parts = fresh_dir("parts");
+  run(config, whole);
+  // Killed after 8 episodes: the last checkpoint is from the evaluation after episode 6, so
+  // episode 7's row is redone on resume.
+  const auto partial = run(config, parts, 8);
+  EXPECT_FALSE(partial.finished);
+  exp::TrainOptions o;
+  o.out = parts;
+  o.resume = true;
+  o.progress = false;
+  const auto resumed = exp::train_run(hrl::TrainConfig{}, o);
+  EXPECT_TRUE(resumed.finished);
+  EXPECT_EQ(comparable(whole / "progress.csv"), comparable(parts / "progress.csv"));
+  EXPECT_EQ(comparable(whole / "eval.csv"), comparable(parts / "eval.csv"));
+  // The coverage column (cumulative NChain visits) survived the checkpoint too.
+  fs::remove_all(whole);
+  fs::remove_all(parts);
+}
+
+TEST(Trainer, RefusesToOverwriteARun) {
+  const auto d = fresh_dir("twice");
+  run(small("nchain", 74), d);
+  const auto e = error_of([&] { run(small("nchain", 74), d); });
+  EXPECT_NE(e.find("already holds a run"), std::string::npos) << e;
+  fs::remove_all(d);
+}
+
+TEST(Trainer, EarlyStopFreezesPhiAndTheLowLevel) {
+  hrl::Trainer t(small("nchain", 100000, {"eval.early_stop=true", "eval.early_stop_episode=2",
+                                         "phi.start_episode=0"}));
+  for (int i = 0; i < 4; ++i) t.train_episode();  // episodes 0..3: evaluation after 3
+  EXPECT_TRUE(t.evaluation_due());
+  t.evaluate();
+  EXPECT_TRUE(t.low_frozen());
+  EXPECT_TRUE(t.phi_frozen());
+  const auto s = t.train_episode();
+  EXPECT_EQ(s.low_updates, 0);
+  EXPECT_EQ(s.phi_updates, 0);
+}
+
+TEST(Trainer, PhiFreezesAtTheGivenStep) {
+  hrl::Trainer t(small("nchain", 100000, {"phi.freeze_at_step=200", "phi.start_episode=0"}));
+  const auto first = t.train_episode();   // steps 0..73: no buffer yet
+  const auto second = t.train_episode();  // 74..147
+  const auto third = t.train_episode();   // 148..221: stops at 200
+  const auto fourth = t.train_episode();
+  EXPECT_EQ(first.phi_updates, 0);
+  EXPECT_EQ(second.phi_updates, 74);
+  EXPECT_EQ(third.phi_updates, 199 - 148);  // after env steps 149..199
+  EXPECT_EQ(fourth.phi_updates, 0);
+  EXPECT_GT(fourth.low_updates, 0);  // the rest keeps learning
+}
+
+TEST(Trainer, UpdateCountsPerEpisode) {
+  // Ant-like schedule on the Point: T = 100, c = 10: 10 high transitions per episode; high
+  // updates start once the buffer holds more than the batch.
+  hrl::Trainer t(small("point-maze", 100000, {"env.max_episode_steps=100", "high.batch=16"}));
+  const auto e0 = t.train_episode();
+  EXPECT_EQ(e0.low_updates, 20);
+  EXPECT_EQ(e0.high_updates, 0);  // 9 transitions pushed during the episode
+  const auto e1 = t.train_episode();
+  EXPECT_EQ(e1.high_updates, 3);  // decisions at t = 70, 80, 90 see more than 16
+  EXPECT_EQ(e1.phi_updates, 0);   // phi starts after episode 10
+}
+
+TEST(Trainer, PaperVariantRuns) {
+  exp::PresetRequest r{.preset = "point-maze", .variant = "paper", .seed = 3, .steps = 600};
+  r.sets = {"env.max_episode_steps=200", "low.sac_hidden=32,32", "high.hidden=32,32",
+            "phi.start_episode=0", "eval.interval=1", "eval.episodes=1"};
+  hrl::Trainer t(exp::resolve_config(r));
+  t.train_episode();
+  const auto s = t.train_episode();
+  EXPECT_EQ(s.low_updates, 200);  // one per env step
+  EXPECT_EQ(s.phi_updates, 200);
+  EXPECT_TRUE(std::isfinite(s.low_critic_loss));
+  t.evaluate();
+}
+
+TEST(Trainer, TransferLoadsPhiAndTheLowLevel) {
+  const auto src = fresh_dir("source");
+  run(small("point-maze", 600, {"env.max_episode_steps=200", "phi.start_episode=0"}), src);
+  exp::TrainOptions o;
+  o.out = fresh_dir("target");
+  o.progress = false;
+  o.init_from = src;
+  auto target_config = small("point-maze", 200, {"env.max_episode_steps=200"}, 5);
+  // Compare the loaded weights with the source checkpoint.
+  hrl::Trainer t(target_config);
+  const auto ar = exp::Archive::load(src / "checkpoints" / "latest.ckpt");
+  t.load_transfer(ar);
+  EXPECT_EQ(ar.floats("low.actor"), std::vector<float>(t.low().ddpg()->actor_params().data(),
+                                                       t.low().ddpg()->actor_params().data() +
+                                                           t.low().ddpg()->actor_params().numel()));
+  EXPECT_EQ(t.episode(), 0);  // a fresh run otherwise
+  exp::train_run(target_config, o);
+  fs::remove_all(src);
+  fs::remove_all(o.out);
+}
+
+}  // namespace
+}  // namespace lesson
