@@ -31,4 +31,22 @@ grep -q "ant-fourrooms" <<<"$err" || fail "unknown env error does not list the v
 if err=$("$lesson" env rollout ant-maze --option reset_noise=1 2>&1); then fail "unknown option accepted"; fi
 grep -q "reset_noise_scale" <<<"$err" || fail "unknown option error does not list the valid keys: $err"
 if "$lesson" env rollout ant-maze --bogus >/dev/null 2>&1; then fail "unknown flag accepted"; fi
+# Training, evaluation and resume on a tiny NChain run.
+tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+small=(--set low.actor_hidden=16 --set low.critic_hidden=16 --set high.hidden=16 --set phi.hidden=8
+       --set low.updates_per_episode=5 --set eval.interval=2 --set eval.episodes=2)
+"$lesson" train --preset nchain --steps 370 --seed 3 --out "$tmp/run" --quiet "${small[@]}" >/dev/null
+[ "$(wc -l < "$tmp/run/progress.csv")" -eq 6 ] || fail "train: progress.csv should have 5 episode rows"
+head -1 "$tmp/run/progress.csv" | grep -q "coverage" || fail "train: progress.csv lacks coverage"
+head -1 "$tmp/run/eval.csv" | grep -q "^episode,env_steps,hard_success,random_success" || fail "train: eval.csv header"
+[ -f "$tmp/run/checkpoints/latest.ckpt" ] && [ -f "$tmp/run/summary.json" ] || fail "train: checkpoint or summary missing"
+grep -q '^seed = 3$' "$tmp/run/config.toml" || fail "train: config.toml lacks the resolved seed"
+json=$("$lesson" eval "$tmp/run" --episodes 2 --json)
+python3 -c 'import json,sys; j=json.loads(sys.argv[1]); assert 0 <= j["hard_success"] <= 1 and "random_success" in j, j' "$json" \
+  || fail "eval --json"
+"$lesson" train --resume "$tmp/run" --steps 518 --quiet >/dev/null
+[ "$(wc -l < "$tmp/run/progress.csv")" -eq 8 ] || fail "resume: progress.csv should reach 7 episode rows"
+if err=$("$lesson" train --preset nchain --set phi.margn=1 --out "$tmp/bad" 2>&1); then fail "bad key accepted"; fi
+grep -q "phi.margn" <<<"$err" || fail "bad key error does not name the key: $err"
+if "$lesson" train --preset nope --out "$tmp/bad" >/dev/null 2>&1; then fail "unknown preset accepted"; fi
 echo "cli smoke: ok"
