@@ -18,6 +18,9 @@ find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(Torch REQUIRED)
+# oneDNN's own CMake config insists on OpenCL; its library and header are all we need.
+find_library(DNNL_LIBRARY NAMES dnnl REQUIRED)
+find_path(DNNL_INCLUDE_DIR oneapi/dnnl/dnnl.h REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
@@ -53,6 +56,7 @@ add_library(lesson_agent STATIC
   src/lesson/rl/params.cc
   src/lesson/rl/adam.cc
   src/lesson/rl/mlp.cc
+  src/lesson/rl/onednn_linear.cc
   src/lesson/rl/sac.cc
   src/lesson/rl/ddpg.cc
   src/lesson/rl/replay.cc
@@ -64,7 +68,7 @@ add_library(lesson_agent STATIC
   src/lesson/hrl/trainer.cc
 )
 target_include_directories(lesson_agent PUBLIC src)
-target_link_libraries(lesson_agent PUBLIC lesson_envs lesson_exp ${TORCH_LIBRARIES})
+target_link_libraries(lesson_agent PUBLIC lesson_envs lesson_exp ${TORCH_LIBRARIES} ${DNNL_LIBRARY})
 
 # ---- a run on disk: presets, run directory, resume ------------------------------------------------
 add_library(lesson_run STATIC src/lesson/exp/run.cc)
@@ -72,7 +76,7 @@ target_link_libraries(lesson_run PUBLIC lesson_agent nlohmann_json::nlohmann_jso
 target_compile_definitions(lesson_run PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
 
 # ---- command-line tool ------------------------------------------------------------------------
-add_executable(lesson apps/lesson.cc apps/env_commands.cc apps/train_commands.cc)
+add_executable(lesson apps/lesson.cc apps/env_commands.cc apps/train_commands.cc apps/bench_train.cc)
 target_link_libraries(lesson PRIVATE lesson_run CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # ---- tests ------------------------------------------------------------------------------------

@@ -8,5 +8,6 @@ namespace lesson::cli {
 void add_env_commands(CLI::App& app);
 void add_bench_commands(CLI::App& app);
 void add_train_commands(CLI::App& app);
+void add_bench_train_command(CLI::App* bench);
 
 }  // namespace lesson::cli

@@ -236,6 +236,7 @@ void add_env_commands(CLI::App& app) {
 void add_bench_commands(CLI::App& app) {
   auto* bench = app.add_subcommand("bench", "measure throughput");
   bench->require_subcommand(1);
+  add_bench_train_command(bench);
   auto* cmd = bench->add_subcommand("env", "env steps/s vs bare mj_step steps/s per MuJoCo env");
   static bool json = false;
   static long steps = 3000;

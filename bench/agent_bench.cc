@@ -15,6 +15,7 @@ void BM_DdpgUpdate(benchmark::State& state) {
   exp::configure_threads(1);
   Rng rng(1);
   rl::Ddpg ddpg(29, 2, 8, 16.0, {}, rng);
+  ddpg.use_onednn(state.range(0) != 0);
   const int64_t b = 128;
   rl::LowBatch batch{torch::randn({b, 29}), torch::randn({b, 2}), torch::randn({b, 8}),
                      -torch::rand({b, 1}), torch::randn({b, 29}), torch::ones({b, 1})};
@@ -22,12 +23,13 @@ void BM_DdpgUpdate(benchmark::State& state) {
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * ddpg.macs_per_update_row() * b,
                                                  benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(BM_DdpgUpdate)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DdpgUpdate)->Arg(0)->Arg(1)->ArgName("onednn")->Unit(benchmark::kMillisecond);
 
 void BM_SacUpdate(benchmark::State& state) {
   exp::configure_threads(1);
   Rng rng(1);
   rl::Sac sac(31, 2, 10.0, {}, rng);
+  sac.use_onednn(state.range(0) != 0);
   const int64_t b = 128;
   rl::SacBatch batch{torch::randn({b, 31}), torch::randn({b, 2}), -torch::rand({b, 1}),
                      torch::randn({b, 31}), torch::ones({b, 1})};
@@ -35,7 +37,7 @@ void BM_SacUpdate(benchmark::State& state) {
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * sac.macs_per_update_row() * b,
                                                  benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(BM_SacUpdate)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SacUpdate)->Arg(0)->Arg(1)->ArgName("onednn")->Unit(benchmark::kMillisecond);
 
 void BM_DdpgAct(benchmark::State& state) {
   exp::configure_threads(1);

@@ -115,6 +115,34 @@ TEST_F(Learners, FlatPathMatchesPlainLibTorch) {
   }
 }
 
+// The oneDNN GEMM path against LibTorch's addmm: outputs, input gradients and weight gradients
+// (accumulated over two backward passes, as the flat gradient buffer does).
+TEST_F(Learners, OneDnnLinearMatchesAddmm) {
+  Rng rng(8);
+  ParamBuffer a, b;
+  Mlp ma(a, {29, 400, 400, 8}, Init::kTorchDefault), mb(b, {29, 400, 400, 8}, Init::kTorchDefault);
+  a.finalize(rng);
+  b.finalize(rng);
+  b.copy_from(a);
+  b.set_onednn(true);
+  torch::manual_seed(1);
+  for (int pass = 0; pass < 2; ++pass) {
+    const auto x = torch::randn({128, 29});
+    const auto xa = x.clone().requires_grad_(true), xb = x.clone().requires_grad_(true);
+    const auto ya = ma.forward(xa), yb = mb.forward(xb);
+    EXPECT_TRUE(torch::allclose(ya, yb, 1e-4, 1e-5)) << (ya - yb).abs().max();
+    const auto w = torch::randn({128, 8});
+    (ya * w).sum().backward();
+    (yb * w).sum().backward();
+    EXPECT_TRUE(torch::allclose(xa.grad(), xb.grad(), 1e-4, 1e-5));
+    EXPECT_TRUE(torch::allclose(a.grad(), b.grad(), 1e-4, 1e-4)) << (a.grad() - b.grad()).abs().max();
+  }
+  // Without autograd (acting) the same numbers come out.
+  torch::NoGradGuard g;
+  const auto x = torch::randn({1, 29});
+  EXPECT_TRUE(torch::allclose(ma.forward(x), mb.forward(x), 1e-4, 1e-5));
+}
+
 // A contextual bandit: the goal g in [-0.8, 0.8], reward -(a - g)^2, every step terminal.
 // A correct DDPG learns a ~= g; a sign error or a dead actor gradient cannot.
 TEST_F(Learners, DdpgLearnsGoalConditionedBandit) {

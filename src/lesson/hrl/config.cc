@@ -11,6 +11,7 @@ void TrainConfig::bind(OptionBinder& b) {
   b.add("seed", &run.seed, "seed of every random stream of the run");
   b.add("total_steps", &run.total_steps, "env steps to train for", 1, 10'000'000'000L);
   b.add("threads", &run.threads, "math threads (1 unless a benchmark shows a gain)", 1, 64);
+  b.add("onednn", &run.onednn, "run the networks' GEMMs on oneDNN (false: LibTorch's addmm)");
 
   b.set_prefix("env.");
   env.bind(b);

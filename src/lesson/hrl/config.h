@@ -20,6 +20,7 @@ struct RunSection {
   uint64_t seed = 125;
   long total_steps = 10'000'000;  // training stops at the first episode end at or past this
   int threads = 1;                // math threads (LibTorch and OpenBLAS)
+  bool onednn = true;             // GEMMs on oneDNN (same mathematics, about 2x faster here)
 };
 
 struct HighSection {

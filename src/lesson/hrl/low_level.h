@@ -41,6 +41,7 @@ class LowLevel {
   rl::Ddpg* ddpg() { return ddpg_.get(); }
   rl::Sac* sac() { return sac_.get(); }
   int64_t macs_per_update() const;
+  void use_onednn(bool on) { if (ddpg_) ddpg_->use_onednn(on); else sac_->use_onednn(on); }
 
  private:
   void build_batch(const rl::EpisodeReplay& replay, Rng& rng);

@@ -92,6 +92,10 @@ Trainer::Trainer(TrainConfig config)
   }
   high_ = std::make_unique<rl::Sac>(obs_dim_ + goal_dim_, k_, config_.high.abs_range, high, init_rng_);
 
+  if (auto* slow = dynamic_cast<subgoal::Slowness*>(space_.get())) slow->use_onednn(config_.run.onednn);
+  low_->use_onednn(config_.run.onednn);
+  high_->use_onednn(config_.run.onednn);
+
   episode_data_.resize(low_replay_.layout());
   x_.resize(obs_dim_ + goal_dim_);
   last_x_ = x_;
@@ -164,7 +168,7 @@ void Trainer::update_phi(EpisodeStats& st) {
   ++timers_.phi_updates;
 }
 
-EpisodeStats Trainer::train_episode() {
+EpisodeStats Trainer::train_episode(bool collect_only) {
   EpisodeStats st;
   st.episode = episode_;
   low_->start_episode(episode_);
@@ -212,7 +216,7 @@ EpisodeStats Trainer::train_episode() {
       last_reward = 0.f;
       done = false;
       have_last = true;
-      maybe_update_high(st);
+      if (!collect_only) maybe_update_high(st);
     }
     auto t_act = Clock::now();
     low_->act(obs.observation, subgoal_, /*explore=*/!low_frozen_, explore_rng_, action_);
@@ -248,10 +252,11 @@ EpisodeStats Trainer::train_episode() {
     ++env_steps_;
     ++timers_.steps;
 
-    if (phi_learns && episode_ > config_.phi.start_episode && !phi_frozen() &&
+    if (phi_learns && !collect_only && episode_ > config_.phi.start_episode && !phi_frozen() &&
         low_replay_.size() > 0)
       update_phi(st);
-    if (config_.low.update_every_step && !low_frozen_ && low_replay_.size() > 0) low_update(t);
+    if (config_.low.update_every_step && !collect_only && !low_frozen_ && low_replay_.size() > 0)
+      low_update(t);
   }
   std::copy(ag_.begin(), ag_.end(), episode_data_.ag.begin() + T_ * k_);
   high_input(obs, x_);
@@ -269,7 +274,7 @@ EpisodeStats Trainer::train_episode() {
   }
   if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) st.coverage = chain->coverage();
 
-  if (!low_frozen_ && !config_.low.update_every_step)
+  if (!low_frozen_ && !collect_only && !config_.low.update_every_step)
     for (int n = 0; n < config_.low.updates_per_episode; ++n) low_update(n);
 
   ++episode_;

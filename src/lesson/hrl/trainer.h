@@ -53,8 +53,9 @@ class Trainer {
   explicit Trainer(TrainConfig config);
   ~Trainer();
 
-  // One training episode, with its updates, as spec 2.4 steps 1-18.
-  EpisodeStats train_episode();
+  // One training episode, with its updates, as spec 2.4 steps 1-18. collect_only: the same
+  // collection without any learning (benchmarks pre-fill their buffers this way).
+  EpisodeStats train_episode(bool collect_only = false);
   // Whether an evaluation is due after the episode just trained (spec 2.4 step 19).
   bool evaluation_due() const;
   // Hard-goal and random-goal success (10 deterministic rollouts each by default), then the

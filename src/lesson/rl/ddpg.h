@@ -61,6 +61,7 @@ class Ddpg {
   FlatAdam& actor_optimizer() { return actor_adam_; }
   FlatAdam& critic_optimizer() { return critic_adam_; }
   int64_t macs_per_update_row() const;
+  void use_onednn(bool on) { actor_params_.set_onednn(on); critic_params_.set_onednn(on); actor_target_params_.set_onednn(on); critic_target_params_.set_onednn(on); }
 
  private:
   DdpgConfig config_;

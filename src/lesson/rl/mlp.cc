@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "lesson/rl/onednn_linear.h"
+
 namespace lesson::rl {
 
 Mlp::Mlp(ParamBuffer& params, std::vector<int> dims, Init init)
@@ -15,14 +17,14 @@ torch::Tensor Mlp::trunk(const torch::Tensor& x) const {
   torch::Tensor h = x;
   for (size_t i = 0; i + 1 < layers_.size(); ++i) {
     const Linear& l = params_->linear(layers_[i]);
-    h = torch::relu(torch::addmm(l.bias, h, l.weight.t()));
+    h = torch::relu(params_->onednn() ? onednn_linear(h, l) : torch::addmm(l.bias, h, l.weight.t()));
   }
   return h;
 }
 
 torch::Tensor Mlp::head(const torch::Tensor& hidden) const {
   const Linear& l = params_->linear(layers_.back());
-  return torch::addmm(l.bias, hidden, l.weight.t());
+  return params_->onednn() ? onednn_linear(hidden, l) : torch::addmm(l.bias, hidden, l.weight.t());
 }
 
 torch::Tensor Mlp::forward(const torch::Tensor& x) const { return head(trunk(x)); }

@@ -47,6 +47,10 @@ class ParamBuffer {
   float* grad_data() { return grad_.data_ptr<float>(); }
 
   void zero_grad();
+  // Whether the Mlps over this buffer run their GEMMs on oneDNN (onednn_linear.h) instead of
+  // LibTorch's addmm. Same mathematics; a speed switch.
+  void set_onednn(bool on) { onednn_ = on; }
+  bool onednn() const { return onednn_; }
   // Off while another network's loss backpropagates through this one, so autograd skips
   // weight gradients that would be thrown away.
   void set_requires_grad(bool on);
@@ -69,6 +73,7 @@ class ParamBuffer {
   std::vector<Linear> layers_;
   torch::Tensor flat_, grad_;
   int64_t numel_ = 0;
+  bool onednn_ = false;
 };
 
 }  // namespace lesson::rl

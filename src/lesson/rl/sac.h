@@ -61,6 +61,7 @@ class Sac {
   FlatAdam& critic_optimizer() { return critic_adam_; }
   const SacConfig& config() const { return config_; }
   int64_t macs_per_update_row() const;
+  void use_onednn(bool on) { policy_params_.set_onednn(on); critic_params_.set_onednn(on); target_params_.set_onednn(on); }
 
  private:
   std::pair<torch::Tensor, torch::Tensor> heads(const torch::Tensor& obs) const;

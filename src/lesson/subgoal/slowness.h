@@ -45,6 +45,7 @@ class Slowness final : public Space {
   torch::Tensor forward(const torch::Tensor& obs) const { return net_.forward(obs); }
   rl::ParamBuffer& params() { return params_; }
   rl::FlatAdam& optimizer() { return adam_; }
+  void use_onednn(bool on) { params_.set_onednn(on); }
   int64_t macs_per_update() const { return 3 * 3 * net_.macs() * config_.batch; }
 
  private:
