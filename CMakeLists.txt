@@ -71,12 +71,12 @@ target_include_directories(lesson_agent PUBLIC src)
 target_link_libraries(lesson_agent PUBLIC lesson_envs lesson_exp ${TORCH_LIBRARIES} ${DNNL_LIBRARY})
 
 # ---- a run on disk: presets, run directory, resume ------------------------------------------------
-add_library(lesson_run STATIC src/lesson/exp/run.cc)
+add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc)
 target_link_libraries(lesson_run PUBLIC lesson_agent nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_compile_definitions(lesson_run PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
 
 # ---- command-line tool ------------------------------------------------------------------------
-add_executable(lesson apps/lesson.cc apps/env_commands.cc apps/train_commands.cc apps/bench_train.cc)
+add_executable(lesson apps/lesson.cc apps/env_commands.cc apps/train_commands.cc apps/bench_train.cc apps/experiment_commands.cc)
 target_link_libraries(lesson PRIVATE lesson_run CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # ---- tests ------------------------------------------------------------------------------------
@@ -96,7 +96,8 @@ gtest_discover_tests(lesson_tests DISCOVERY_TIMEOUT 60)
 add_executable(lesson_exp_tests tests/exp_test.cc)
 target_link_libraries(lesson_exp_tests PRIVATE lesson_exp GTest::gtest_main)
 gtest_discover_tests(lesson_exp_tests DISCOVERY_TIMEOUT 60)
-add_executable(lesson_agent_tests tests/learners_test.cc tests/replay_test.cc tests/trainer_test.cc)
+add_executable(lesson_agent_tests tests/learners_test.cc tests/replay_test.cc tests/trainer_test.cc
+  tests/experiment_test.cc)
 target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
 gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)

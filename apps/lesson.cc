@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   lesson::cli::add_env_commands(app);
   lesson::cli::add_bench_commands(app);
   lesson::cli::add_train_commands(app);
+  lesson::cli::add_experiment_commands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

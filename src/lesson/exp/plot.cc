@@ -1,0 +1,156 @@
+#include "lesson/exp/plot.h"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <fstream>
+#include <set>
+#include <stdexcept>
+
+#include "lesson/exp/csv.h"
+#include "lesson/exp/toml_config.h"
+
+namespace lesson::exp {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string config_value(const FlatConfig& c, const std::string& key) {
+  for (const auto& [k, v] : c)
+    if (k == key) return v;
+  return "";
+}
+
+size_t column(const std::vector<std::string>& header, const std::string& name, const fs::path& file) {
+  auto it = std::find(header.begin(), header.end(), name);
+  if (it == header.end()) throw std::runtime_error(fmt::format("{} has no column '{}'", file.string(), name));
+  return static_cast<size_t>(it - header.begin());
+}
+
+}  // namespace
+
+RunCurve read_run_curve(const fs::path& run, const std::string& metric_in) {
+  const FlatConfig config = flatten_toml_file(run / "config.toml");
+  RunCurve c;
+  c.env = config_value(config, "run.env");
+  c.label = config_value(config, "phi.method");
+  if (config_value(config, "low.algo") == "sac") c.label += "-paper";
+  std::string metric = metric_in;
+  if (metric == "auto") metric = c.env == "nchain" ? "coverage" : "hard_success";
+  const bool coverage = metric == "coverage";
+  const fs::path file = run / (coverage ? "progress.csv" : "eval.csv");
+  if (!fs::exists(file)) return c;  // a run that has not logged yet
+  const auto rows = read_csv(file);
+  if (rows.empty()) return c;
+  const size_t xi = column(rows[0], coverage ? "episode" : "env_steps", file);
+  const size_t yi = column(rows[0], metric, file);
+  for (size_t r = 1; r < rows.size(); ++r) {
+    // Episodes are 0-based in the log; the curve counts episodes completed.
+    c.x.push_back(std::stod(rows[r][xi]) + (coverage ? 1 : 0));
+    c.y.push_back(std::stod(rows[r][yi]));
+  }
+  return c;
+}
+
+std::vector<fs::path> find_runs(const std::vector<fs::path>& paths) {
+  std::vector<fs::path> runs;
+  for (const auto& p : paths) {
+    if (fs::exists(p / "config.toml")) {
+      runs.push_back(p);
+      continue;
+    }
+    if (!fs::is_directory(p)) throw std::runtime_error(fmt::format("{} is not a directory", p.string()));
+    std::vector<fs::path> found;
+    for (const auto& e : fs::directory_iterator(p))
+      if (e.is_directory() && fs::exists(e.path() / "config.toml")) found.push_back(e.path());
+    if (found.empty()) throw std::runtime_error(fmt::format("{} holds no run directories", p.string()));
+    std::sort(found.begin(), found.end());
+    runs.insert(runs.end(), found.begin(), found.end());
+  }
+  return runs;
+}
+
+std::vector<GroupCurve> aggregate(const std::vector<RunCurve>& runs) {
+  std::vector<std::string> labels;
+  for (const auto& r : runs)
+    if (std::find(labels.begin(), labels.end(), r.label) == labels.end()) labels.push_back(r.label);
+  std::vector<GroupCurve> out;
+  for (const auto& label : labels) {
+    std::map<double, std::vector<double>> at;
+    for (const auto& r : runs)
+      if (r.label == label)
+        for (size_t i = 0; i < r.x.size(); ++i) at[r.x[i]].push_back(r.y[i]);
+    GroupCurve g{label, {}, {}};
+    for (const auto& [x, ys] : at) {
+      g.x.push_back(x);
+      g.y.push_back(mean_band(ys));
+    }
+    out.push_back(std::move(g));
+  }
+  return out;
+}
+
+void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
+  std::vector<RunCurve> curves;
+  for (const auto& run : find_runs(paths)) curves.push_back(read_run_curve(run, o.metric));
+  const std::string env = curves.front().env;
+  std::string metric = o.metric;
+  if (metric == "auto") metric = env == "nchain" ? "coverage" : "hard_success";
+  const auto groups = aggregate(curves);
+  std::map<std::string, int> seeds;
+  for (const auto& c : curves) ++seeds[c.label];
+
+  // Data blocks, one per group, separated by two blank lines (gnuplot's `index`).
+  const fs::path data = fs::temp_directory_path() / fmt::format("lesson_plot_{}.dat", ::getpid());
+  {
+    std::ofstream f(data);
+    for (const auto& g : groups) {
+      for (size_t i = 0; i < g.x.size(); ++i)
+        f << fmt::format("{} {} {} {}\n", g.x[i], g.y[i].mean, g.y[i].low, g.y[i].high);
+      f << "\n\n";
+    }
+  }
+  const bool coverage = metric == "coverage";
+  const std::string title =
+      !o.title.empty() ? o.title
+                       : fmt::format("{}: {} (mean and 95% CI over seeds)", env,
+                                     coverage ? "states visited" : metric == "hard_success"
+                                                                       ? "hard-goal success rate"
+                                                                       : "random-goal success rate");
+  const fs::path tmp_png = o.out.string() + fmt::format(".tmp.{}.png", ::getpid());
+  std::string script = fmt::format(
+      "set terminal pngcairo size {},{} enhanced font 'sans,11'\n"
+      "set output '{}'\n"
+      "set title '{}' noenhanced\n"
+      "set xlabel '{}'\nset ylabel '{}'\n"
+      "set key top left box opaque noenhanced\nset grid\nset yrange [0:{}]\n"
+      "set style fill transparent solid 0.2 noborder\n",
+      o.width, o.height, tmp_png.string(), title, coverage ? "episodes" : "environment steps",
+      coverage ? "coverage (fraction of the 64 states)" : "success rate", 1.05);
+  if (!coverage) script += "set format x '%.1s%c'\n";
+  std::string plots;
+  const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"};
+  for (size_t i = 0; i < groups.size(); ++i) {
+    const char* color = colors[i % 7];
+    if (!plots.empty()) plots += ", ";
+    plots += fmt::format(
+        "'{0}' index {1} using 1:3:4 with filledcurves lc rgb '{2}' notitle, "
+        "'{0}' index {1} using 1:2 with lines lw 2 lc rgb '{2}' title '{3} ({4} seeds)'",
+        data.string(), i, color, groups[i].label, seeds[groups[i].label]);
+  }
+  script += "plot " + plots + "\n";
+  FILE* gp = popen("gnuplot 2>&1", "w");
+  if (!gp) throw std::runtime_error("could not start gnuplot (install gnuplot-nox: scripts/setup)");
+  std::fputs(script.c_str(), gp);
+  const int rc = pclose(gp);
+  fs::remove(data);
+  if (rc != 0 || !fs::exists(tmp_png)) {
+    fs::remove(tmp_png);
+    throw std::runtime_error(fmt::format("gnuplot failed (exit {}) drawing {}", rc, o.out.string()));
+  }
+  fs::rename(tmp_png, o.out);
+}
+
+}  // namespace lesson::exp

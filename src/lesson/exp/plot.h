@@ -1,0 +1,45 @@
+// Learning curves over seeds (Fig. 3 style) and NChain coverage (Fig. 2b style), drawn by
+// gnuplot (Debian's gnuplot-nox) from the runs' CSV logs.
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "lesson/exp/stats.h"
+
+namespace lesson::exp {
+
+struct RunCurve {
+  std::string label;   // the group it belongs to (method, with "-paper" for the paper variant)
+  std::string env;
+  std::vector<double> x, y;
+};
+
+// One run directory's curve. metric: hard_success | random_success (eval.csv, against
+// env_steps) or coverage (progress.csv, against episodes); "auto": coverage for NChain,
+// hard_success otherwise.
+RunCurve read_run_curve(const std::filesystem::path& run, const std::string& metric);
+
+// Run directories under each path (a path that is itself a run counts as one).
+std::vector<std::filesystem::path> find_runs(const std::vector<std::filesystem::path>& paths);
+
+struct GroupCurve {
+  std::string label;
+  std::vector<double> x;
+  std::vector<MeanBand> y;
+};
+// Per label, the across-run mean and band at every x that at least one run reached.
+std::vector<GroupCurve> aggregate(const std::vector<RunCurve>& runs);
+
+struct PlotOptions {
+  std::filesystem::path out;  // .png
+  int width = 900, height = 560;
+  std::string title;          // default: from the env and metric
+  std::string metric = "auto";
+};
+// Writes the PNG (atomically); throws with gnuplot's message if it fails.
+void plot_runs(const std::vector<std::filesystem::path>& paths, const PlotOptions& options);
+
+}  // namespace lesson::exp

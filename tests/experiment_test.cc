@@ -1,0 +1,83 @@
+// Experiment tools: confidence bands, seed lists, and a real PNG from gnuplot.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "lesson/exp/plot.h"
+#include "lesson/exp/stats.h"
+#include "lesson/exp/sweep.h"
+
+namespace lesson::exp {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(Stats, MeanBandMatchesStudentT) {
+  // Values 1, 2, 3: mean 2, sd 1, se 1/sqrt(3); t(0.975, 2) = 4.303.
+  const MeanBand b = mean_band({1, 2, 3});
+  EXPECT_DOUBLE_EQ(b.mean, 2.0);
+  EXPECT_NEAR(b.high - b.mean, 4.303 / std::sqrt(3.0), 1e-9);
+  EXPECT_NEAR(b.mean - b.low, 4.303 / std::sqrt(3.0), 1e-9);
+  // Ten values 0..9: mean 4.5, sd 3.0277, t(9) = 2.262.
+  std::vector<double> v;
+  for (int i = 0; i < 10; ++i) v.push_back(i);
+  const MeanBand c = mean_band(v);
+  EXPECT_NEAR(c.high - c.mean, 2.262 * 3.0276503540974917 / std::sqrt(10.0), 1e-9);
+  EXPECT_EQ(mean_band({5}).low, 5.0);  // one seed: no band
+  EXPECT_NEAR(t_quantile_975(1000), 1.96, 0.01);
+}
+
+TEST(Sweep, SeedLists) {
+  EXPECT_EQ(parse_seed_list("0-3"), (std::vector<unsigned long>{0, 1, 2, 3}));
+  EXPECT_EQ(parse_seed_list("1,5,7-8"), (std::vector<unsigned long>{1, 5, 7, 8}));
+  EXPECT_THROW(parse_seed_list("3-1"), std::exception);
+  EXPECT_THROW(parse_seed_list("a"), std::exception);
+}
+
+// Two fake runs of one method and one of another: the aggregate and the PNG.
+TEST(Plot, AggregatesSeedsAndWritesAPngOfTheRequestedSize) {
+  const fs::path root = fs::temp_directory_path() / ("lesson_plot_test_" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  auto make_run = [&](const std::string& name, const std::string& method, std::vector<double> hard) {
+    const fs::path d = root / name;
+    fs::create_directories(d);
+    std::ofstream(d / "config.toml") << "[run]\nenv = \"ant-maze\"\n[low]\nalgo = \"ddpg\"\n[phi]\nmethod = \"" << method << "\"\n";
+    std::ofstream f(d / "eval.csv");
+    f << "episode,env_steps,hard_success,random_success,wall_time_s\n";
+    for (size_t i = 0; i < hard.size(); ++i) f << (i + 1) * 50 << "," << (i + 1) * 25000 << "," << hard[i] << ",0,1\n";
+  };
+  make_run("lesson-s0", "lesson", {0.0, 0.2, 0.6});
+  make_run("lesson-s1", "lesson", {0.2, 0.4, 0.8});
+  make_run("oracle-s0", "oracle", {0.1, 0.1});
+  std::vector<RunCurve> curves;
+  for (const auto& r : find_runs({root})) curves.push_back(read_run_curve(r, "auto"));
+  const auto groups = aggregate(curves);
+  ASSERT_EQ(groups.size(), 2u);
+  EXPECT_EQ(groups[0].label, "lesson");
+  EXPECT_EQ(groups[0].x, (std::vector<double>{25000, 50000, 75000}));
+  EXPECT_NEAR(groups[0].y[2].mean, 0.7, 1e-12);
+  EXPECT_EQ(groups[0].y[2].n, 2);
+  EXPECT_NEAR(groups[0].y[2].high - 0.7, 12.706 * (0.1 * std::sqrt(2.0)) / std::sqrt(2.0), 1e-9);
+
+  PlotOptions o;
+  o.out = root / "curve.png";
+  o.width = 640;
+  o.height = 400;
+  plot_runs({root}, o);
+  std::ifstream png(o.out, std::ios::binary);
+  std::vector<unsigned char> head(24);
+  png.read(reinterpret_cast<char*>(head.data()), 24);
+  ASSERT_EQ(png.gcount(), 24);
+  EXPECT_EQ(head[1], 'P');
+  EXPECT_EQ(head[2], 'N');
+  EXPECT_EQ(head[3], 'G');
+  auto be32 = [&](int at) { return (head[at] << 24) | (head[at + 1] << 16) | (head[at + 2] << 8) | head[at + 3]; };
+  EXPECT_EQ(be32(16), 640);  // IHDR width
+  EXPECT_EQ(be32(20), 400);  // IHDR height
+  EXPECT_GT(fs::file_size(o.out), 5000u);  // not an empty canvas
+  fs::remove_all(root);
+}
+
+}  // namespace
+}  // namespace lesson::exp
