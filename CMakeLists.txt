@@ -68,6 +68,9 @@ add_library(lesson_agent STATIC
   src/lesson/hrl/trainer.cc
 )
 target_include_directories(lesson_agent PUBLIC src)
+# The learners' hot loops: vectorise (sqrt without errno), IEEE arithmetic otherwise.
+set_source_files_properties(src/lesson/rl/adam.cc src/lesson/rl/params.cc src/lesson/rl/onednn_linear.cc
+  PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
 target_link_libraries(lesson_agent PUBLIC lesson_envs lesson_exp ${TORCH_LIBRARIES} ${DNNL_LIBRARY})
 
 # ---- a run on disk: presets, run directory, resume ------------------------------------------------

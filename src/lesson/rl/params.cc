@@ -1,9 +1,36 @@
 #include "lesson/rl/params.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
 namespace lesson::rl {
+namespace {
+
+// Hot loops over whole buffers, compiled for AVX2+FMA and for the baseline.
+__attribute__((target_clones("avx2,fma", "default"))) double sum_of_squares(const float* g, int64_t n) {
+  // Float partial sums in blocks (vectorisable), accumulated in double.
+  double total = 0.0;
+  constexpr int64_t kBlock = 4096;
+  for (int64_t start = 0; start < n; start += kBlock) {
+    const int64_t end = std::min(n, start + kBlock);
+    float partial = 0.f;
+    for (int64_t i = start; i < end; ++i) partial += g[i] * g[i];
+    total += partial;
+  }
+  return total;
+}
+
+__attribute__((target_clones("avx2,fma", "default"))) void scale(float* g, int64_t n, float c) {
+  for (int64_t i = 0; i < n; ++i) g[i] *= c;
+}
+
+__attribute__((target_clones("avx2,fma", "default"))) void blend(float* t, const float* s, int64_t n,
+                                                                   float a, float b) {
+  for (int64_t i = 0; i < n; ++i) t[i] = a * t[i] + b * s[i];
+}
+
+}  // namespace
 
 int ParamBuffer::add_linear(int in, int out, Init init) {
   if (flat_.defined()) throw std::logic_error("ParamBuffer: add_linear after finalize");
@@ -54,14 +81,9 @@ void ParamBuffer::set_requires_grad(bool on) {
 
 double ParamBuffer::clip_grad_norm(double max_norm) {
   float* g = grad_data();
-  double sq = 0.0;
-  for (int64_t i = 0; i < numel_; ++i) sq += static_cast<double>(g[i]) * g[i];
-  const double norm = std::sqrt(sq);
+  const double norm = std::sqrt(sum_of_squares(g, numel_));
   const double coef = max_norm / (norm + 1e-6);
-  if (coef < 1.0) {
-    const float c = static_cast<float>(coef);
-    for (int64_t i = 0; i < numel_; ++i) g[i] *= c;
-  }
+  if (coef < 1.0) scale(g, numel_, static_cast<float>(coef));
   return norm;
 }
 
@@ -79,10 +101,7 @@ void ParamBuffer::copy_from(const ParamBuffer& src) {
 
 void ParamBuffer::soft_update_from(const ParamBuffer& src, double polyak) {
   if (!same_layout(src)) throw std::logic_error("ParamBuffer::soft_update_from: layouts differ");
-  float* t = data();
-  const float* s = src.data();
-  const float a = static_cast<float>(polyak), b = static_cast<float>(1.0 - polyak);
-  for (int64_t i = 0; i < numel_; ++i) t[i] = a * t[i] + b * s[i];
+  blend(data(), src.data(), numel_, static_cast<float>(polyak), static_cast<float>(1.0 - polyak));
 }
 
 }  // namespace lesson::rl
