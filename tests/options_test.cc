@@ -2,19 +2,14 @@
 
 #include <gtest/gtest.h>
 
+#include "error_of.h"
+
 #include "lesson/envs/registry.h"
 
 namespace lesson {
 namespace {
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::error_of;
 
 TEST(Options, AppliesTypedValues) {
   envs::EnvOptions o;

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "error_of.h"
+
 #include <filesystem>
 #include <fstream>
 
@@ -59,14 +61,7 @@ exp::TrainResult run(const hrl::TrainConfig& c, const fs::path& dir, long stop_a
   return exp::train_run(c, o);
 }
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::error_of;
 
 TEST(TrainConfig, ErrorsNameTheKey) {
   auto e = error_of([] { small("nchain", 100, {"high.cc=3"}); });

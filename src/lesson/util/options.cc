@@ -19,6 +19,18 @@ std::string join(const std::vector<std::string>& items, std::string_view sep) {
 
 std::string format_double(double v) { return fmt::format("{}", v); }
 
+// Parses a whole integer and checks its range; errors name the option.
+template <class T>
+T parse_integer(const std::string& key, std::string_view v, T low, T high) {
+  T parsed = 0;
+  auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), parsed);
+  if (v.empty() || ec != std::errc() || ptr != v.data() + v.size())
+    throw ConfigError(fmt::format("option '{}': expected an integer, got '{}'", key, v));
+  if (parsed < low || parsed > high)
+    throw ConfigError(fmt::format("option '{}': {} is outside [{}, {}]", key, parsed, low, high));
+  return parsed;
+}
+
 }  // namespace
 
 void OptionBinder::add(std::string key, bool* target, std::string doc) {
@@ -40,15 +52,7 @@ void OptionBinder::add(std::string key, int* target, std::string doc, int low, i
   std::string k = key;
   entries_.push_back({std::move(key), "int", std::move(doc),
                       [target, k, low, high](std::string_view v) {
-                        int parsed = 0;
-                        auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), parsed);
-                        if (ec != std::errc() || ptr != v.data() + v.size())
-                          throw ConfigError(
-                              fmt::format("option '{}': expected an integer, got '{}'", k, v));
-                        if (parsed < low || parsed > high)
-                          throw ConfigError(fmt::format("option '{}': {} is outside [{}, {}]", k,
-                                                        parsed, low, high));
-                        *target = parsed;
+                        *target = parse_integer<int>(k, v, low, high);
                       },
                       [target] { return std::to_string(*target); }});
 }
@@ -87,15 +91,7 @@ void OptionBinder::add(std::string key, std::vector<int>* target, std::string do
                           std::string_view item = v.substr(start, end - start);
                           while (!item.empty() && item.front() == ' ') item.remove_prefix(1);
                           while (!item.empty() && item.back() == ' ') item.remove_suffix(1);
-                          int x = 0;
-                          auto [ptr, ec] = std::from_chars(item.data(), item.data() + item.size(), x);
-                          if (item.empty() || ec != std::errc() || ptr != item.data() + item.size())
-                            throw ConfigError(fmt::format(
-                                "option '{}': expected a list of integers, got '{}'", k, v));
-                          if (x < low || x > high)
-                            throw ConfigError(fmt::format("option '{}': {} is outside [{}, {}]", k,
-                                                          x, low, high));
-                          parsed.push_back(x);
+                          parsed.push_back(parse_integer<int>(k, item, low, high));
                           start = end + 1;
                         }
                         *target = std::move(parsed);
@@ -128,15 +124,7 @@ void OptionBinder::add(std::string key, long* target, std::string doc, long low,
   std::string k = key;
   entries_.push_back({std::move(key), "int", std::move(doc),
                       [target, k, low, high](std::string_view v) {
-                        long parsed = 0;
-                        auto [ptr, ec] = std::from_chars(v.data(), v.data() + v.size(), parsed);
-                        if (ec != std::errc() || ptr != v.data() + v.size())
-                          throw ConfigError(
-                              fmt::format("option '{}': expected an integer, got '{}'", k, v));
-                        if (parsed < low || parsed > high)
-                          throw ConfigError(fmt::format("option '{}': {} is outside [{}, {}]", k,
-                                                        parsed, low, high));
-                        *target = parsed;
+                        *target = parse_integer<long>(k, v, low, high);
                       },
                       [target] { return std::to_string(*target); }});
 }
