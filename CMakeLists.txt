@@ -18,6 +18,7 @@ find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(Torch REQUIRED)
+find_package(Protobuf REQUIRED)
 # oneDNN's own CMake config insists on OpenCL; its library and header are all we need.
 find_library(DNNL_LIBRARY NAMES dnnl REQUIRED)
 find_path(DNNL_INCLUDE_DIR oneapi/dnnl/dnnl.h REQUIRED)
@@ -73,9 +74,15 @@ set_source_files_properties(src/lesson/rl/adam.cc src/lesson/rl/params.cc src/le
   PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
 target_link_libraries(lesson_agent PUBLIC lesson_envs lesson_exp ${TORCH_LIBRARIES} ${DNNL_LIBRARY})
 
+# ---- TensorBoard event files (protobuf) ---------------------------------------------------------
+protobuf_generate_cpp(TB_PROTO_SRCS TB_PROTO_HDRS src/lesson/exp/tensorboard.proto)
+add_library(lesson_tensorboard STATIC src/lesson/exp/event_writer.cc ${TB_PROTO_SRCS})
+target_include_directories(lesson_tensorboard PUBLIC src PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
+target_link_libraries(lesson_tensorboard PUBLIC lesson_exp protobuf::libprotobuf)
+
 # ---- a run on disk: presets, run directory, resume ------------------------------------------------
 add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc)
-target_link_libraries(lesson_run PUBLIC lesson_agent nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+target_link_libraries(lesson_run PUBLIC lesson_agent lesson_tensorboard nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_compile_definitions(lesson_run PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
 
 # ---- command-line tool ------------------------------------------------------------------------

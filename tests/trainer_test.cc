@@ -11,6 +11,7 @@
 
 #include "lesson/exp/archive.h"
 #include "lesson/exp/csv.h"
+#include "lesson/exp/event_writer.h"
 #include "lesson/exp/run.h"
 #include "lesson/rl/serialize.h"
 
@@ -159,6 +160,30 @@ TEST(Trainer, ResumedRunEqualsUninterruptedRun) {
   // The coverage column (cumulative NChain visits) survived the checkpoint too.
   fs::remove_all(whole);
   fs::remove_all(parts);
+}
+
+TEST(Trainer, TensorBoardEventsMirrorTheCsvLogs) {
+  const auto d = fresh_dir("tb");
+  run(small("nchain", 74 * 7), d);
+  fs::path events;
+  for (const auto& e : fs::directory_iterator(d))
+    if (e.path().filename().string().starts_with("events.out.tfevents.")) events = e.path();
+  ASSERT_FALSE(events.empty());
+  const auto scalars = exp::read_scalar_events(events);
+  const auto progress = exp::read_csv(d / "progress.csv");
+  const auto eval = exp::read_csv(d / "eval.csv");
+  std::vector<std::pair<int64_t, float>> coverage, hard;
+  for (const auto& s : scalars) {
+    if (s.tag == "train/coverage") coverage.emplace_back(s.step, s.value);
+    if (s.tag == "eval/hard_success") hard.emplace_back(s.step, s.value);
+  }
+  ASSERT_EQ(coverage.size(), progress.size() - 1);
+  ASSERT_EQ(hard.size(), eval.size() - 1);
+  for (size_t r = 1; r < progress.size(); ++r) {
+    EXPECT_EQ(coverage[r - 1].first, std::stol(progress[r][1]));  // against env steps
+    EXPECT_FLOAT_EQ(coverage[r - 1].second, std::stof(progress[r][19]));
+  }
+  fs::remove_all(d);
 }
 
 TEST(Trainer, RefusesToOverwriteARun) {

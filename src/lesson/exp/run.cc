@@ -14,6 +14,7 @@
 #include "lesson/exp/archive.h"
 #include "lesson/exp/atomic_file.h"
 #include "lesson/exp/csv.h"
+#include "lesson/exp/event_writer.h"
 #include "lesson/exp/progress.h"
 
 #ifndef LESSON_SOURCE_CONFIGS
@@ -132,14 +133,30 @@ const std::vector<std::string>& eval_columns() {
 
 namespace {
 
-std::vector<std::string> progress_row(const hrl::EpisodeStats& s, double wall, double rate) {
-  return {fmt_num(s.episode),         fmt_num(s.env_steps),        fmt_num(s.phi_loss),
-          fmt_num(s.phi_slowness),    fmt_num(s.phi_push),         fmt_num(s.phi_hinge_active),
-          fmt_num(s.phi_updates),     fmt_num(s.low_actor_loss),   fmt_num(s.low_critic_loss),
-          fmt_num(s.low_q),           fmt_num(s.low_updates),      fmt_num(s.high_critic_loss),
-          fmt_num(s.high_policy_loss), fmt_num(s.high_q),          fmt_num(s.high_updates),
-          fmt_num(s.train_success),   fmt_num(s.final_distance),   fmt_num(s.high_reward),
-          fmt_num(s.subgoal_distance), fmt_num(s.coverage),        fmt_num(wall),               fmt_num(rate)};
+// One progress.csv row, in progress_columns() order.
+std::vector<double> progress_values(const hrl::EpisodeStats& s, double wall, double rate) {
+  return {static_cast<double>(s.episode), static_cast<double>(s.env_steps), s.phi_loss,
+          s.phi_slowness, s.phi_push, s.phi_hinge_active, static_cast<double>(s.phi_updates),
+          s.low_actor_loss, s.low_critic_loss, s.low_q, static_cast<double>(s.low_updates),
+          s.high_critic_loss, s.high_policy_loss, s.high_q, static_cast<double>(s.high_updates),
+          s.train_success, s.final_distance, s.high_reward, s.subgoal_distance, s.coverage,
+          wall, rate};
+}
+
+std::vector<std::string> as_row(const std::vector<double>& values) {
+  std::vector<std::string> row;
+  for (double v : values) row.push_back(fmt_num(v));
+  return row;
+}
+
+// The same numbers as the CSV row, as TensorBoard scalars against env steps.
+void log_scalars(EventWriter& events, const std::string& group, const std::vector<std::string>& columns,
+                 const std::vector<double>& values, int64_t env_steps) {
+  for (size_t i = 0; i < columns.size(); ++i) {
+    if (columns[i] == "episode" || columns[i] == "env_steps" || std::isnan(values[i])) continue;
+    events.add_scalar(group + "/" + columns[i], values[i], env_steps);
+  }
+  events.flush();
 }
 
 void write_checkpoint(hrl::Trainer& trainer, const RunFiles& files, bool keep_copy) {
@@ -222,6 +239,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
   CsvWriter progress(files.progress(), progress_columns(), resume_csv);
   CsvWriter eval(files.eval(), eval_columns(), resume_csv);
   ProgressLine line;
+  EventWriter events(o.out);
 
   const auto t0 = Clock::now();
   const long steps_at_start = trainer->env_steps();
@@ -231,12 +249,16 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     const hrl::EpisodeStats s = trainer->train_episode();
     const double w = wall();
     const double rate = (trainer->env_steps() - steps_at_start) / std::max(w, 1e-9);
-    progress.row(progress_row(s, w, rate));
+    const std::vector<double> values = progress_values(s, w, rate);
+    progress.row(as_row(values));
+    log_scalars(events, "train", progress_columns(), values, s.env_steps);
     if (trainer->evaluation_due() || trainer->finished()) {
       if (trainer->evaluation_due()) {
         const hrl::EvalStats e = trainer->evaluate();
-        eval.row({fmt_num(e.episode), fmt_num(e.env_steps), fmt_num(e.hard_success),
-                  fmt_num(e.random_success), fmt_num(wall())});
+        const std::vector<double> ev{static_cast<double>(e.episode), static_cast<double>(e.env_steps),
+                                     e.hard_success, e.random_success, wall()};
+        eval.row(as_row(ev));
+        log_scalars(events, "eval", eval_columns(), ev, e.env_steps);
         result.last_hard_success = e.hard_success;
         result.best_hard_success = std::isnan(result.best_hard_success)
                                        ? e.hard_success

@@ -1,0 +1,125 @@
+#include "lesson/exp/event_writer.h"
+
+#include <fmt/format.h>
+#include <nmmintrin.h>
+#include <unistd.h>
+
+#include <array>
+#include <chrono>
+#include <cstring>
+#include <stdexcept>
+
+#include "lesson/exp/atomic_file.h"
+#include "tensorboard.pb.h"
+
+namespace lesson::exp {
+namespace {
+
+// Table-driven fallback (reflected polynomial 0x82F63B78).
+uint32_t crc32c_table(const unsigned char* p, size_t n) {
+  static const std::array<uint32_t, 256> table = [] {
+    std::array<uint32_t, 256> t{};
+    for (uint32_t i = 0; i < 256; ++i) {
+      uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? (c >> 1) ^ 0x82F63B78u : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  uint32_t crc = ~0u;
+  for (size_t i = 0; i < n; ++i) crc = table[(crc ^ p[i]) & 0xff] ^ (crc >> 8);
+  return ~crc;
+}
+
+__attribute__((target("sse4.2"))) uint32_t crc32c_sse42(const unsigned char* p, size_t n) {
+  uint64_t crc = ~0u;
+  for (; n >= 8; n -= 8, p += 8) {
+    uint64_t word;
+    std::memcpy(&word, p, 8);
+    crc = _mm_crc32_u64(crc, word);
+  }
+  auto c = static_cast<uint32_t>(crc);
+  for (; n > 0; --n, ++p) c = _mm_crc32_u8(c, *p);
+  return ~c;
+}
+
+double now_seconds() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+uint32_t crc32c(const void* data, size_t n) {
+  static const bool sse42 = __builtin_cpu_supports("sse4.2");
+  const auto* p = static_cast<const unsigned char*>(data);
+  return sse42 ? crc32c_sse42(p, n) : crc32c_table(p, n);
+}
+
+EventWriter::EventWriter(const std::filesystem::path& dir) {
+  char host[256] = "localhost";
+  gethostname(host, sizeof(host) - 1);
+  const auto t = static_cast<long>(now_seconds());
+  path_ = dir / fmt::format("events.out.tfevents.{}.{}.{}", t, host, ::getpid());
+  file_ = std::fopen(path_.c_str(), "wb");
+  if (!file_) throw std::runtime_error(fmt::format("cannot create {}", path_.string()));
+  tensorboard::Event e;
+  e.set_wall_time(now_seconds());
+  e.set_file_version("brain.Event:2");
+  write_record(e.SerializeAsString());
+  flush();
+}
+
+EventWriter::~EventWriter() {
+  if (file_) std::fclose(file_);
+}
+
+void EventWriter::write_record(std::string_view payload) {
+  const uint64_t length = payload.size();
+  const uint32_t length_crc = mask_crc(crc32c(&length, 8));
+  const uint32_t data_crc = mask_crc(crc32c(payload.data(), payload.size()));
+  const bool ok = std::fwrite(&length, 8, 1, file_) == 1 && std::fwrite(&length_crc, 4, 1, file_) == 1 &&
+                  std::fwrite(payload.data(), 1, payload.size(), file_) == payload.size() &&
+                  std::fwrite(&data_crc, 4, 1, file_) == 1;
+  if (!ok) throw std::runtime_error(fmt::format("writing {} failed", path_.string()));
+}
+
+void EventWriter::add_scalar(const std::string& tag, double value, int64_t step) {
+  tensorboard::Event e;
+  e.set_wall_time(now_seconds());
+  e.set_step(step);
+  auto* v = e.mutable_summary()->add_value();
+  v->set_tag(tag);
+  v->set_simple_value(static_cast<float>(value));
+  write_record(e.SerializeAsString());
+}
+
+void EventWriter::flush() { std::fflush(file_); }
+
+std::vector<ScalarEvent> read_scalar_events(const std::filesystem::path& path) {
+  const std::string bytes = read_file(path);
+  std::vector<ScalarEvent> out;
+  size_t at = 0;
+  auto fail = [&](const char* what) {
+    throw std::runtime_error(fmt::format("{}: {} at byte {}", path.string(), what, at));
+  };
+  while (at < bytes.size()) {
+    if (bytes.size() - at < 12) fail("truncated record header");
+    uint64_t length;
+    uint32_t length_crc, data_crc;
+    std::memcpy(&length, bytes.data() + at, 8);
+    std::memcpy(&length_crc, bytes.data() + at + 8, 4);
+    if (mask_crc(crc32c(bytes.data() + at, 8)) != length_crc) fail("bad length CRC");
+    if (bytes.size() - at - 12 < length + 4) fail("truncated record");
+    const char* payload = bytes.data() + at + 12;
+    std::memcpy(&data_crc, payload + length, 4);
+    if (mask_crc(crc32c(payload, length)) != data_crc) fail("bad data CRC");
+    tensorboard::Event e;
+    if (!e.ParseFromArray(payload, static_cast<int>(length))) fail("unparsable event");
+    if (e.has_summary())
+      for (const auto& v : e.summary().value()) out.push_back({e.step(), v.tag(), v.simple_value()});
+    at += 12 + length + 4;
+  }
+  return out;
+}
+
+}  // namespace lesson::exp
