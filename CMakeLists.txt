@@ -81,7 +81,8 @@ target_include_directories(lesson_tensorboard PUBLIC src PRIVATE ${CMAKE_CURRENT
 target_link_libraries(lesson_tensorboard PUBLIC lesson_exp protobuf::libprotobuf)
 
 # ---- a run on disk: presets, run directory, resume ------------------------------------------------
-add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc)
+add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc
+  src/lesson/exp/analysis.cc)
 target_link_libraries(lesson_run PUBLIC lesson_agent lesson_tensorboard nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_compile_definitions(lesson_run PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
 

@@ -10,5 +10,6 @@ void add_bench_commands(CLI::App& app);
 void add_train_commands(CLI::App& app);
 void add_bench_train_command(CLI::App* bench);
 void add_experiment_commands(CLI::App& app);
+void add_analysis_commands(CLI::App& app);
 
 }  // namespace lesson::cli

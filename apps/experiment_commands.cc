@@ -77,3 +77,71 @@ void add_experiment_commands(CLI::App& app) {
 }
 
 }  // namespace lesson::cli
+
+#include <nlohmann/json.hpp>
+
+#include "lesson/exp/analysis.h"
+#include "lesson/exp/run.h"
+
+namespace lesson::cli {
+
+void add_analysis_commands(CLI::App& app) {
+  {
+    auto* cmd = app.add_subcommand("slowness", "Table 1: mean ||f(s_t) - f(s_t+1)|| under the run's policy");
+    static std::string dir;
+    static int transitions = 100, rollouts = 5;
+    static uint64_t seed = 0;
+    static bool json = false;
+    cmd->add_option("RUN", dir, "run directory")->required();
+    cmd->add_option("--transitions", transitions, "transitions sampled")->check(CLI::PositiveNumber);
+    cmd->add_option("--rollouts", rollouts, "hard-goal rollouts to sample from")->check(CLI::PositiveNumber);
+    cmd->add_option("--seed", seed, "seed of the sample and of the random representations");
+    cmd->add_flag("--json", json, "print JSON");
+    cmd->callback([] {
+      auto trainer = exp::load_run(dir);
+      exp::configure_threads(trainer->config().run.threads);
+      const auto rows = exp::slowness_table(*trainer, transitions, rollouts, seed);
+      if (json) {
+        nlohmann::json j = nlohmann::json::array();
+        for (const auto& r : rows)
+          j.push_back({{"representation", r.representation}, {"slowness", r.slowness}, {"detail", r.detail}});
+        fmt::print("{}\n", nlohmann::json{{"run", dir}, {"env_steps", trainer->env_steps()}, {"rows", j}}.dump(2));
+        return;
+      }
+      fmt::print("{} at {} env steps ({} transitions from {} hard-goal rollouts)\n", dir,
+                 trainer->env_steps(), transitions, rollouts);
+      for (const auto& r : rows) fmt::print("  {:<20} {:10.4f}   {}\n", r.representation, r.slowness, r.detail);
+    });
+  }
+  {
+    auto* cmd = app.add_subcommand("viz", "a hard-goal rollout over the maze and in phi space (Figs. 4, 5)");
+    static std::string dir, out;
+    static bool stages = false;
+    static exp::VizOptions o;
+    cmd->add_option("RUN", dir, "run directory")->required();
+    cmd->add_option("--out", out, "PNG file")->required();
+    cmd->add_flag("--checkpoints", stages,
+                  "one phi-space panel per kept checkpoint (train with --set eval.keep_all_checkpoints=true)");
+    cmd->add_option("--width", o.width, "pixels")->check(CLI::Range(300, 8000));
+    cmd->add_option("--height", o.height, "pixels")->check(CLI::Range(200, 8000));
+    cmd->callback([] {
+      o.out = out;
+      if (stages) {
+        const exp::RunFiles files{dir};
+        std::vector<std::filesystem::path> all;
+        for (const auto& e : std::filesystem::directory_iterator(files.checkpoints()))
+          if (e.path().filename().string().starts_with("step-")) all.push_back(e.path());
+        std::sort(all.begin(), all.end());
+        if (all.empty())
+          throw std::runtime_error(fmt::format("{} keeps no per-evaluation checkpoints", dir));
+        // At most four stages, spread over the run.
+        const size_t n = std::min<size_t>(4, all.size());
+        for (size_t i = 0; i < n; ++i) o.checkpoints.push_back(all[(all.size() - 1) * i / std::max<size_t>(1, n - 1)]);
+      }
+      exp::draw_rollout(dir, o);
+      fmt::print("wrote {}\n", out);
+    });
+  }
+}
+
+}  // namespace lesson::cli

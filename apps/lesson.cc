@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   lesson::cli::add_bench_commands(app);
   lesson::cli::add_train_commands(app);
   lesson::cli::add_experiment_commands(app);
+  lesson::cli::add_analysis_commands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -49,4 +49,19 @@ python3 -c 'import json,sys; j=json.loads(sys.argv[1]); assert 0 <= j["hard_succ
 if err=$("$lesson" train --preset nchain --set phi.margn=1 --out "$tmp/bad" 2>&1); then fail "bad key accepted"; fi
 grep -q "phi.margn" <<<"$err" || fail "bad key error does not name the key: $err"
 if "$lesson" train --preset nope --out "$tmp/bad" >/dev/null 2>&1; then fail "unknown preset accepted"; fi
+# Analyses: slowness table (JSON) and the rollout picture on a tiny Point Maze run.
+json=$("$lesson" slowness "$tmp/run" --transitions 20 --rollouts 1 --json)
+python3 -c 'import json,sys; j=json.loads(sys.argv[1]); n=[r["representation"] for r in j["rows"]]; assert n[:3]==["lesson","random-init phi","random coordinates"], n' "$json" \
+  || fail "slowness --json"
+"$lesson" train --preset point-maze --steps 400 --out "$tmp/pm" --quiet "${small[@]}" --set env.max_episode_steps=200 >/dev/null
+"$lesson" viz "$tmp/pm" --out "$tmp/pm.png" >/dev/null
+head -c 4 "$tmp/pm.png" | grep -q PNG || fail "viz did not write a PNG"
+"$lesson" slowness "$tmp/pm" --transitions 20 --rollouts 1 | grep -q "oracle (x, y)" || fail "slowness lacks the oracle row"
+# A sweep of two methods, resumable, and its coverage plot.
+"$lesson" sweep --preset nchain --methods lesson,lowest-bit --seeds 0-1 --jobs 2 --steps 148 --out "$tmp/sweep" "${small[@]}" >/dev/null
+[ "$(ls -d "$tmp"/sweep/*/ | wc -l)" -eq 4 ] || fail "sweep: expected four run directories"
+"$lesson" sweep --preset nchain --methods lesson,lowest-bit --seeds 0-1 --out "$tmp/sweep" | grep -q "4 skipped as finished" \
+  || fail "sweep: finished runs were not skipped"
+"$lesson" plot "$tmp/sweep" --out "$tmp/coverage.png" >/dev/null
+head -c 4 "$tmp/coverage.png" | grep -q PNG || fail "plot did not write a PNG"
 echo "cli smoke: ok"

@@ -92,6 +92,18 @@ std::vector<GroupCurve> aggregate(const std::vector<RunCurve>& runs) {
   return out;
 }
 
+void run_gnuplot(const std::string& script, const fs::path& png, const fs::path& tmp_png) {
+  FILE* gp = popen("gnuplot 2>&1", "w");
+  if (!gp) throw std::runtime_error("could not start gnuplot (install gnuplot-nox: scripts/setup)");
+  std::fputs(script.c_str(), gp);
+  const int rc = pclose(gp);
+  if (rc != 0 || !fs::exists(tmp_png)) {
+    fs::remove(tmp_png);
+    throw std::runtime_error(fmt::format("gnuplot failed (exit {}) drawing {}", rc, png.string()));
+  }
+  fs::rename(tmp_png, png);
+}
+
 void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
   std::vector<RunCurve> curves;
   for (const auto& run : find_runs(paths)) curves.push_back(read_run_curve(run, o.metric));
@@ -141,16 +153,13 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
         data.string(), i, color, groups[i].label, seeds[groups[i].label]);
   }
   script += "plot " + plots + "\n";
-  FILE* gp = popen("gnuplot 2>&1", "w");
-  if (!gp) throw std::runtime_error("could not start gnuplot (install gnuplot-nox: scripts/setup)");
-  std::fputs(script.c_str(), gp);
-  const int rc = pclose(gp);
-  fs::remove(data);
-  if (rc != 0 || !fs::exists(tmp_png)) {
-    fs::remove(tmp_png);
-    throw std::runtime_error(fmt::format("gnuplot failed (exit {}) drawing {}", rc, o.out.string()));
+  try {
+    run_gnuplot(script, o.out, tmp_png);
+  } catch (...) {
+    fs::remove(data);
+    throw;
   }
-  fs::rename(tmp_png, o.out);
+  fs::remove(data);
 }
 
 }  // namespace lesson::exp

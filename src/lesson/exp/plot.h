@@ -39,6 +39,11 @@ struct PlotOptions {
   std::string title;          // default: from the env and metric
   std::string metric = "auto";
 };
+// Runs gnuplot on a script that draws into tmp_png, then renames it to png (so a failed
+// drawing never replaces a good one); throws with gnuplot's exit code.
+void run_gnuplot(const std::string& script, const std::filesystem::path& png,
+                 const std::filesystem::path& tmp_png);
+
 // Writes the PNG (atomically); throws with gnuplot's message if it fails.
 void plot_runs(const std::vector<std::filesystem::path>& paths, const PlotOptions& options);
 

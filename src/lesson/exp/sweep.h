@@ -18,7 +18,7 @@ struct SweepOptions {
   long steps = 0;      // 0: the preset's
   std::vector<std::string> sets;
   std::filesystem::path lesson_binary;  // the `lesson` executable to launch
-  double report_seconds = 10;           // progress summary interval
+  double report_seconds = 30;           // progress summary interval
 };
 
 // Parses "0-9", "1,3,5" or "0-2,7".

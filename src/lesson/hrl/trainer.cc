@@ -287,34 +287,44 @@ bool Trainer::evaluation_due() const {
   return e > 0 && e % config_.eval.interval == 0;
 }
 
-double Trainer::evaluate_success(envs::GoalEnv& env, int episodes) {
+bool Trainer::rollout(envs::GoalEnv& env, const std::function<void(const RolloutStep&)>& on_step) {
   const int c = config_.high.c;
   std::vector<float> x(obs_dim_ + goal_dim_), base(k_), delta(k_), goal(k_), action(act_dim_);
+  std::vector<float> latent(k_);
   const double clip = config_.high.subgoal_clip;
   const int limit = env.spec().max_episode_steps;
-  int successes = 0;
-  for (int i = 0; i < episodes; ++i) {
-    const envs::Obs& obs = env.reset();
-    bool success = false;
-    for (int t = 0; t < limit; ++t) {
-      if (t % c == 0) {
-        high_input(obs, x);
-        high_->act(x, delta, /*deterministic=*/true, sac_rng_);
-        space_->encode_one(obs.observation, base);
-        for (int j = 0; j < k_; ++j)
-          goal[j] = static_cast<float>(std::clamp<double>(base[j] + delta[j], -clip, clip));
-      }
-      low_->act(obs.observation, goal, /*explore=*/false, explore_rng_, action);
-      const envs::Step s = env.step(action);
-      // The rollout ends at the env's done (success for mazes) or the time limit; its success
-      // is the success flag of that last step.
-      if ((s.success && env.spec().success_ends_episode) || s.truncated) {
-        success = s.success;
-        break;
-      }
+  const envs::Obs& obs = env.reset();
+  for (int t = 0; t < limit; ++t) {
+    const bool decision = t % c == 0;
+    if (decision) {
+      high_input(obs, x);
+      high_->act(x, delta, /*deterministic=*/true, sac_rng_);
+      space_->encode_one(obs.observation, base);
+      for (int j = 0; j < k_; ++j)
+        goal[j] = static_cast<float>(std::clamp<double>(base[j] + delta[j], -clip, clip));
     }
-    successes += success;
+    if (on_step) {
+      space_->encode_one(obs.observation, latent);
+      on_step({t, decision, obs.observation, obs.achieved_goal, latent, delta, goal});
+    }
+    low_->act(obs.observation, goal, /*explore=*/false, explore_rng_, action);
+    const envs::Step s = env.step(action);
+    // The rollout ends at the env's done (success for mazes) or the time limit; its success
+    // is the success flag of that last step.
+    if ((s.success && env.spec().success_ends_episode) || s.truncated) {
+      if (on_step) {
+        space_->encode_one(obs.observation, latent);
+        on_step({t + 1, false, obs.observation, obs.achieved_goal, latent, delta, goal});
+      }
+      return s.success;
+    }
   }
+  return false;
+}
+
+double Trainer::evaluate_success(envs::GoalEnv& env, int episodes) {
+  int successes = 0;
+  for (int i = 0; i < episodes; ++i) successes += rollout(env, {});
   return static_cast<double>(successes) / episodes;
 }
 

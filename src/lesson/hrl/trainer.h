@@ -3,6 +3,7 @@
 // and load() capture all of it, so a resumed run continues exactly.
 #pragma once
 
+#include <functional>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -62,6 +63,19 @@ class Trainer {
   // early-stopping rule.
   EvalStats evaluate();
   double evaluate_success(envs::GoalEnv& env, int episodes);
+
+  // One deterministic rollout as evaluation runs it (spec 2.8); on_step sees every state,
+  // the final one included. Returns the rollout's success.
+  struct RolloutStep {
+    int t;
+    bool decision;  // a high-level decision was taken at this state
+    const std::vector<float>& observation;
+    const std::vector<float>& position;  // the env's achieved goal: true x, y (z)
+    const std::vector<float>& latent;    // phi(s_t)
+    const std::vector<float>& delta;     // the current segment's high-level action
+    const std::vector<float>& subgoal;   // and its absolute subgoal
+  };
+  bool rollout(envs::GoalEnv& env, const std::function<void(const RolloutStep&)>& on_step);
 
   bool finished() const { return env_steps_ >= config_.run.total_steps; }
   long episode() const { return episode_; }  // episodes trained so far

@@ -1,0 +1,37 @@
+// The paper's analyses of a trained run: the slowness table (Table 1) and trajectory /
+// representation pictures (Figs. 4 and 5).
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "lesson/hrl/trainer.h"
+
+namespace lesson::exp {
+
+struct SlownessRow {
+  std::string representation;
+  double slowness = 0;  // mean ||f(s_t) - f(s_t+1)||_2 over the sampled transitions
+  std::string detail;
+};
+
+// Transitions from `rollouts` deterministic hard-goal rollouts of the run's final policy;
+// `transitions` of them sampled (the same ones for every representation). Compared: the run's
+// own subgoal space, a randomly initialised phi, k raw coordinates chosen at random and, in
+// mazes, the oracle (x, y).
+std::vector<SlownessRow> slowness_table(hrl::Trainer& trainer, int transitions, int rollouts,
+                                        uint64_t seed);
+
+struct VizOptions {
+  std::filesystem::path out;
+  int width = 1400, height = 620;
+  // Draw the latent space at these checkpoints (files) instead of the final rollout only.
+  std::vector<std::filesystem::path> checkpoints;
+};
+// One hard-goal rollout over the maze (trajectory coloured by time, start, goal) beside the
+// same rollout in phi space with arrows from phi(s_decision) to each subgoal. With
+// checkpoints: one latent panel per checkpoint (the policy and phi of that stage).
+void draw_rollout(const std::filesystem::path& run, const VizOptions& options);
+
+}  // namespace lesson::exp
