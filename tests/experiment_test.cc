@@ -128,3 +128,23 @@ TEST(TensorBoard, EventsParseBackWithValidCrcs) {
 
 }  // namespace
 }  // namespace lesson::exp
+
+#include "lesson/exp/analysis.h"
+#include "lesson/subgoal/fixed_features.h"
+
+namespace lesson::exp {
+namespace {
+
+TEST(Slowness, MetricOnAHandBuiltPhi) {
+  // phi(s) = (s[0], s[2]); two transitions moving phi by (3, 4) and by (0, 1): mean (5 + 1) / 2.
+  const subgoal::FixedFeatures phi("hand", 3, {0, 2});
+  const std::vector<std::pair<std::vector<float>, std::vector<float>>> pairs = {
+      {{0, 9, 0}, {3, -9, 4}}, {{1, 1, 1}, {1, 5, 2}}};
+  EXPECT_DOUBLE_EQ(mean_slowness(phi, pairs), 3.0);
+  // Another selection sees only what its coordinate does.
+  const subgoal::FixedFeatures middle("middle", 3, {1});
+  EXPECT_DOUBLE_EQ(mean_slowness(middle, pairs), (18.0 + 4.0) / 2);
+}
+
+}  // namespace
+}  // namespace lesson::exp

@@ -26,19 +26,26 @@ struct Transition {
 };
 
 double mean_change(const subgoal::Space& f, const std::vector<Transition>& ts) {
+  std::vector<std::pair<std::vector<float>, std::vector<float>>> pairs;
+  for (const auto& t : ts) pairs.emplace_back(t.obs, t.next_obs);
+  return mean_slowness(f, pairs);
+}
+
+}  // namespace
+
+double mean_slowness(const subgoal::Space& f,
+                     const std::vector<std::pair<std::vector<float>, std::vector<float>>>& pairs) {
   std::vector<float> a(f.dim()), b(f.dim());
   double sum = 0;
-  for (const auto& t : ts) {
-    f.encode_one(t.obs, a);
-    f.encode_one(t.next_obs, b);
+  for (const auto& [s, next] : pairs) {
+    f.encode_one(s, a);
+    f.encode_one(next, b);
     double sq = 0;
     for (int j = 0; j < f.dim(); ++j) sq += (a[j] - b[j]) * (a[j] - b[j]);
     sum += std::sqrt(sq);
   }
-  return sum / ts.size();
+  return sum / pairs.size();
 }
-
-}  // namespace
 
 std::vector<SlownessRow> slowness_table(hrl::Trainer& trainer, int transitions, int rollouts,
                                         uint64_t seed) {

@@ -10,6 +10,10 @@
 
 namespace lesson::exp {
 
+// Mean ||f(s) - f(s')||_2 over (s, s') pairs: the Table 1 metric of one representation.
+double mean_slowness(const subgoal::Space& f,
+                     const std::vector<std::pair<std::vector<float>, std::vector<float>>>& pairs);
+
 struct SlownessRow {
   std::string representation;
   double slowness = 0;  // mean ||f(s_t) - f(s_t+1)||_2 over the sampled transitions
