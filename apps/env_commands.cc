@@ -85,11 +85,10 @@ void show(const std::string& name, const std::vector<std::string>& assignments) 
     fmt::print("\n{}", l.draw());
   } else if (auto* chain = dynamic_cast<envs::NChain*>(env.get())) {
     const int n = static_cast<int>(s.desired_goal.dim());
-    fmt::print("  chain           {} states, binary observation (LSB first), slip {:g}\n", n, 0.1);
+    fmt::print("  chain           {} states, binary observation (LSB first), slip {:g}\n", n, chain->slip());
     fmt::print("  reward          {:g} for a step back, {:g} at the last state (success)\n",
                envs::NChain::kSmallReward, envs::NChain::kLargeReward);
     fmt::print("\n  0 - 1 - 2 - ... - {}   (start at 0; action > 0 moves right, < 0 left)\n", n - 1);
-    (void)chain;
   }
 }
 

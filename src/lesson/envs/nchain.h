@@ -18,6 +18,7 @@ class NChain final : public GoalEnv {
   explicit NChain(const NChainOptions& options = {});
 
   int state() const { return state_; }
+  double slip() const { return options_.slip; }
   // Fraction of the n states visited since construction (never cleared: Quirk Q7).
   double coverage() const { return static_cast<double>(visited_count_) / options_.n; }
   int visited_count() const { return visited_count_; }

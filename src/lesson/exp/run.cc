@@ -233,8 +233,6 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     if (o.init_from) trainer->load_transfer(Archive::load(RunFiles{*o.init_from}.latest()));
     write_file_atomic(files.config(), config_to_toml(config));
   }
-  if (config.run.total_steps != trainer->config().run.total_steps)
-    config.run.total_steps = trainer->config().run.total_steps;
   const bool resume_csv = o.resume;
   CsvWriter progress(files.progress(), progress_columns(), resume_csv);
   CsvWriter eval(files.eval(), eval_columns(), resume_csv);
@@ -266,7 +264,8 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
       }
       write_checkpoint(*trainer, files, config.eval.keep_all_checkpoints);
     }
-    if (o.progress) line.update(trainer->env_steps(), config.run.total_steps, rate, result.last_hard_success);
+    if (o.progress)
+      line.update(trainer->env_steps(), trainer->config().run.total_steps, rate, result.last_hard_success);
     if (o.stop_after_episodes >= 0 && ++episodes_this_call >= o.stop_after_episodes) break;
   }
   if (o.progress) line.finish();

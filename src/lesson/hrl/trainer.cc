@@ -389,7 +389,7 @@ void Trainer::save(exp::Archive& ar) {
   const int n = low_replay_.size();
   const int64_t low_counters[2] = {n, low_replay_.position()};
   ar.put_i64s("low_replay.counters", low_counters, 2);
-  auto& lr = const_cast<rl::EpisodeReplay&>(low_replay_);
+  auto& lr = low_replay_;
   ar.put_floats("low_replay.obs", lr.obs_data().data(), static_cast<size_t>(n) * (l.T + 1) * l.obs_dim);
   ar.put_floats("low_replay.ag", lr.ag_data().data(), static_cast<size_t>(n) * (l.T + 1) * l.goal_dim);
   ar.put_floats("low_replay.goal", lr.goal_data().data(), static_cast<size_t>(n) * l.T * l.goal_dim);
