@@ -204,13 +204,7 @@ void draw_rollout(const fs::path& run, const VizOptions& o) {
         latents[i].first, data.string(), 1 + 2 * i, data.string(), 2 + 2 * i);
   }
   s += "unset multiplot\n";
-  try {
-    run_gnuplot(s, o.out, tmp_png);
-  } catch (...) {
-    fs::remove(data);
-    throw;
-  }
-  fs::remove(data);
+  run_gnuplot(s, o.out, tmp_png, data);
 }
 
 }  // namespace lesson::exp

@@ -92,11 +92,16 @@ std::vector<GroupCurve> aggregate(const std::vector<RunCurve>& runs) {
   return out;
 }
 
-void run_gnuplot(const std::string& script, const fs::path& png, const fs::path& tmp_png) {
+void run_gnuplot(const std::string& script, const fs::path& png, const fs::path& tmp_png,
+                 const fs::path& data) {
   FILE* gp = popen("gnuplot 2>&1", "w");
-  if (!gp) throw std::runtime_error("could not start gnuplot (install gnuplot-nox: scripts/setup)");
+  if (!gp) {
+    fs::remove(data);
+    throw std::runtime_error("could not start gnuplot (install gnuplot-nox: scripts/setup)");
+  }
   std::fputs(script.c_str(), gp);
   const int rc = pclose(gp);
+  fs::remove(data);
   if (rc != 0 || !fs::exists(tmp_png)) {
     fs::remove(tmp_png);
     throw std::runtime_error(fmt::format("gnuplot failed (exit {}) drawing {}", rc, png.string()));
@@ -153,13 +158,7 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
         data.string(), i, color, groups[i].label, seeds[groups[i].label]);
   }
   script += "plot " + plots + "\n";
-  try {
-    run_gnuplot(script, o.out, tmp_png);
-  } catch (...) {
-    fs::remove(data);
-    throw;
-  }
-  fs::remove(data);
+  run_gnuplot(script, o.out, tmp_png, data);
 }
 
 }  // namespace lesson::exp

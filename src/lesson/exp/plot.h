@@ -41,8 +41,9 @@ struct PlotOptions {
 };
 // Runs gnuplot on a script that draws into tmp_png, then renames it to png (so a failed
 // drawing never replaces a good one); throws with gnuplot's exit code.
+// The data file the script reads is removed afterwards, whatever happens.
 void run_gnuplot(const std::string& script, const std::filesystem::path& png,
-                 const std::filesystem::path& tmp_png);
+                 const std::filesystem::path& tmp_png, const std::filesystem::path& data);
 
 // Writes the PNG (atomically); throws with gnuplot's message if it fails.
 void plot_runs(const std::vector<std::filesystem::path>& paths, const PlotOptions& options);

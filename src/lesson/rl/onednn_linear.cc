@@ -19,16 +19,22 @@ void sgemm(char ta, char tb, int64_t m, int64_t n, int64_t k, const float* a, in
     throw std::runtime_error("dnnl_sgemm failed");
 }
 
+// y = x W^T + b for a contiguous x: bias rows first, then the GEMM accumulates onto them.
+torch::Tensor affine(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b) {
+  const int64_t n = x.size(0), in = w.size(1), out = w.size(0);
+  torch::Tensor y = torch::empty({n, out}, x.options());
+  float* yp = y.data_ptr<float>();
+  const float* bp = b.data_ptr<float>();
+  for (int64_t r = 0; r < n; ++r) std::memcpy(yp + r * out, bp, out * sizeof(float));
+  sgemm('N', 'T', n, out, in, x.data_ptr<float>(), in, w.data_ptr<float>(), in, 1.f, yp, out);
+  return y;
+}
+
 struct OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
   static torch::Tensor forward(AutogradContext* ctx, const torch::Tensor& x_in,
                                const torch::Tensor& w, const torch::Tensor& b) {
     const torch::Tensor x = x_in.contiguous();
-    const int64_t n = x.size(0), in = w.size(1), out = w.size(0);
-    torch::Tensor y = torch::empty({n, out}, x.options());
-    float* yp = y.data_ptr<float>();
-    const float* bp = b.data_ptr<float>();
-    for (int64_t r = 0; r < n; ++r) std::memcpy(yp + r * out, bp, out * sizeof(float));
-    sgemm('N', 'T', n, out, in, x.data_ptr<float>(), in, w.data_ptr<float>(), in, 1.f, yp, out);
+    torch::Tensor y = affine(x, w, b);
     ctx->save_for_backward({x, w});
     // The gradient buffers of the leaves (views into the ParamBuffer's flat gradient).
     ctx->saved_data["gw"] = w.grad();
@@ -69,17 +75,8 @@ torch::Tensor onednn_linear(const torch::Tensor& x, const Linear& layer) {
     throw std::logic_error("onednn_linear: the layer must come from a finalized ParamBuffer");
   // Without autograd (acting, targets) a plain forward is enough.
   if (!torch::GradMode::is_enabled() ||
-      (!x.requires_grad() && !layer.weight.requires_grad())) {
-    const torch::Tensor xc = x.contiguous();
-    const int64_t n = xc.size(0);
-    torch::Tensor y = torch::empty({n, layer.out}, xc.options());
-    float* yp = y.data_ptr<float>();
-    const float* bp = layer.bias.data_ptr<float>();
-    for (int64_t r = 0; r < n; ++r) std::memcpy(yp + r * layer.out, bp, layer.out * sizeof(float));
-    sgemm('N', 'T', n, layer.out, layer.in, xc.data_ptr<float>(), layer.in,
-          layer.weight.data_ptr<float>(), layer.in, 1.f, yp, layer.out);
-    return y;
-  }
+      (!x.requires_grad() && !layer.weight.requires_grad()))
+    return affine(x.contiguous(), layer.weight, layer.bias);
   return OneDnnLinear::apply(x, layer.weight, layer.bias);
 }
 
