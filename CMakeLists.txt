@@ -58,6 +58,8 @@ add_library(lesson_agent STATIC
   src/lesson/rl/adam.cc
   src/lesson/rl/mlp.cc
   src/lesson/rl/onednn_linear.cc
+  src/lesson/rl/raw_mlp.cc
+  src/lesson/rl/worker.cc
   src/lesson/rl/sac.cc
   src/lesson/rl/ddpg.cc
   src/lesson/rl/replay.cc
@@ -71,7 +73,7 @@ add_library(lesson_agent STATIC
 target_include_directories(lesson_agent PUBLIC src)
 # The learners' hot loops: vectorise (sqrt without errno), IEEE arithmetic otherwise.
 set_source_files_properties(src/lesson/rl/adam.cc src/lesson/rl/params.cc src/lesson/rl/onednn_linear.cc
-  PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
+  src/lesson/rl/raw_mlp.cc  PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
 target_link_libraries(lesson_agent PUBLIC lesson_envs lesson_exp ${TORCH_LIBRARIES} ${DNNL_LIBRARY})
 
 # ---- TensorBoard event files (protobuf) ---------------------------------------------------------
@@ -107,7 +109,7 @@ gtest_discover_tests(lesson_tests DISCOVERY_TIMEOUT 60)
 add_executable(lesson_exp_tests tests/exp_test.cc)
 target_link_libraries(lesson_exp_tests PRIVATE lesson_exp GTest::gtest_main)
 gtest_discover_tests(lesson_exp_tests DISCOVERY_TIMEOUT 60)
-add_executable(lesson_agent_tests tests/learners_test.cc tests/replay_test.cc tests/trainer_test.cc
+add_executable(lesson_agent_tests tests/learners_test.cc tests/fast_path_test.cc tests/replay_test.cc tests/trainer_test.cc
   tests/experiment_test.cc)
 target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
 gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60)

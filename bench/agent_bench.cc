@@ -25,6 +25,42 @@ void BM_DdpgUpdate(benchmark::State& state) {
 }
 BENCHMARK(BM_DdpgUpdate)->Arg(0)->Arg(1)->ArgName("onednn")->Unit(benchmark::kMillisecond);
 
+// The hand-written update; Arg = learner threads (2: the critic step on a worker thread).
+void BM_DdpgRawUpdate(benchmark::State& state) {
+  exp::configure_threads(1);
+  Rng rng(1);
+  rl::Ddpg ddpg(29, 2, 8, 16.0, {}, rng);
+  std::unique_ptr<rl::Worker> worker;
+  if (state.range(0) == 2) worker = std::make_unique<rl::Worker>();
+  const int64_t b = 128;
+  std::vector<torch::Tensor> t{torch::randn({b, 29}), torch::randn({b, 2}), torch::randn({b, 8}),
+                               -torch::rand({b, 1}), torch::randn({b, 29}), torch::ones({b, 1})};
+  const rl::RawLowBatch batch{t[0].data_ptr<float>(), t[1].data_ptr<float>(),
+                              t[2].data_ptr<float>(), t[3].data_ptr<float>(),
+                              t[4].data_ptr<float>(), t[5].data_ptr<float>(), static_cast<int>(b)};
+  for (auto _ : state) ddpg.update_raw(batch, worker.get());
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * ddpg.macs_per_update_row() * b,
+                                                 benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_DdpgRawUpdate)->Arg(1)->Arg(2)->ArgName("threads")->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// oneDNN's sgemm at the critic's hidden shape, the three GEMMs of a layer (forward NT, input
+// gradient NN, weight gradient TN); Arg = 0, 1, 2.
+void BM_Sgemm400(benchmark::State& state) {
+  exp::configure_threads(1);
+  const int64_t n = 128, d = 400;
+  std::vector<float> a(n * d, 0.5f), w(d * d, 0.01f), c(std::max(n, d) * d);
+  const int kind = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    if (kind == 0) rl::raw_sgemm('N', 'T', n, d, d, a.data(), d, w.data(), d, 0.f, c.data(), d);
+    if (kind == 1) rl::raw_sgemm('N', 'N', n, d, d, a.data(), d, w.data(), d, 0.f, c.data(), d);
+    if (kind == 2) rl::raw_sgemm('T', 'N', d, d, n, a.data(), d, a.data(), d, 1.f, c.data(), d);
+  }
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(2.0 * n * d * d, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_Sgemm400)->DenseRange(0, 2)->ArgName("nt_nn_tn")->Unit(benchmark::kMicrosecond);
+
 void BM_SacUpdate(benchmark::State& state) {
   exp::configure_threads(1);
   Rng rng(1);

@@ -120,6 +120,8 @@ SweepResult run_sweep(const SweepOptions& o) {
         j.args = {"train", "--preset", o.preset, "--method", m, "--variant", o.variant,
                   "--seed", std::to_string(s), "--out", j.dir.string(), "--quiet"};
         if (o.steps > 0) j.args.insert(j.args.end(), {"--steps", std::to_string(o.steps)});
+        // Several runs at a time share the cores: one learner thread each (same results).
+        if (jobs > 1) j.args.insert(j.args.end(), {"--set", "run.learner_threads=1"});
         for (const auto& kv : o.sets) j.args.insert(j.args.end(), {"--set", kv});
       }
       pending.push_back(std::move(j));

@@ -12,6 +12,13 @@ void TrainConfig::bind(OptionBinder& b) {
   b.add("total_steps", &run.total_steps, "env steps to train for", 1, 10'000'000'000L);
   b.add("threads", &run.threads, "math threads (1 unless a benchmark shows a gain)", 1, 64);
   b.add("onednn", &run.onednn, "run the networks' GEMMs on oneDNN (false: LibTorch's addmm)");
+  b.add("raw_passes", &run.raw_passes,
+        "hand-written forward/backward passes on oneDNN, no autograd (false: LibTorch autograd; "
+        "same mathematics within float rounding)");
+  b.add("learner_threads", &run.learner_threads,
+        "2: the critic step beside the actor step, the env step beside the per-step updates, on a "
+        "second thread (same results bit for bit); 1: all on one thread",
+        1, 2);
 
   b.set_prefix("env.");
   env.bind(b);

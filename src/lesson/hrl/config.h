@@ -21,6 +21,8 @@ struct RunSection {
   long total_steps = 10'000'000;  // training stops at the first episode end at or past this
   int threads = 1;                // math threads (LibTorch and OpenBLAS)
   bool onednn = true;             // GEMMs on oneDNN (same mathematics, about 2x faster here)
+  bool raw_passes = true;         // hand-written forward/backward passes (false: LibTorch autograd)
+  int learner_threads = 2;        // 2: independent halves of the work on a second thread (same bits)
 };
 
 struct HighSection {

@@ -66,6 +66,14 @@ rl::LowLosses LowLevel::update(const rl::EpisodeReplay& replay, int index, Rng& 
   auto t = [b](std::vector<float>& v, int64_t width) {
     return torch::from_blob(v.data(), {b, width}, torch::kFloat32);
   };
+  if (ddpg_ && raw_) {
+    const rl::LowLosses l = ddpg_->update_raw(
+        {sampled_.obs.data(), sampled_.goal.data(), sampled_.action.data(), reward_.data(),
+         sampled_.next_obs.data(), not_done_.data(), static_cast<int>(b)},
+        worker_);
+    if (index % config_.target_update_period == 0) ddpg_->soft_update_targets();
+    return l;
+  }
   if (ddpg_) {
     rl::LowBatch batch{t(sampled_.obs, obs_dim_),    t(sampled_.goal, goal_dim_),
                        t(sampled_.action, act_dim_), t(reward_, 1),

@@ -42,6 +42,12 @@ class LowLevel {
   rl::Sac* sac() { return sac_.get(); }
   int64_t macs_per_update() const;
   void use_onednn(bool on) { if (ddpg_) ddpg_->use_onednn(on); else sac_->use_onednn(on); }
+  // Hand-written passes (raw_mlp.h) for acting and updates, and the second thread they may use.
+  void use_raw(bool on, rl::Worker* worker) {
+    raw_ = on;
+    worker_ = worker;
+    if (ddpg_) ddpg_->use_raw(on);
+  }
 
  private:
   void build_batch(const rl::EpisodeReplay& replay, Rng& rng);
@@ -53,6 +59,8 @@ class LowLevel {
   std::unique_ptr<rl::Sac> sac_;
   rl::EpisodeReplay::TransitionBatch sampled_;
   std::vector<float> reward_, not_done_, input_;
+  bool raw_ = false;
+  rl::Worker* worker_ = nullptr;
 };
 
 }  // namespace lesson::hrl

@@ -94,6 +94,8 @@ Trainer::Trainer(TrainConfig config)
 
   if (auto* slow = dynamic_cast<subgoal::Slowness*>(space_.get())) slow->use_onednn(config_.run.onednn);
   low_->use_onednn(config_.run.onednn);
+  if (config_.run.learner_threads >= 2) worker_ = std::make_unique<rl::Worker>();
+  low_->use_raw(config_.run.raw_passes, worker_.get());
   high_->use_onednn(config_.run.onednn);
 
   episode_data_.resize(low_replay_.layout());

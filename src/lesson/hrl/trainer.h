@@ -115,6 +115,7 @@ class Trainer {
   int k_;  // subgoal dimension, from the space
   std::unique_ptr<LowLevel> low_;
   std::unique_ptr<rl::Sac> high_;
+  std::unique_ptr<rl::Worker> worker_;  // run.learner_threads = 2
   rl::EpisodeReplay low_replay_;
   rl::TransitionReplay high_replay_;
   rl::TransitionReplay::Batch high_sampled_;

@@ -15,11 +15,38 @@ std::vector<int> dims_of(int in, const std::vector<int>& hidden, int out) {
   d.push_back(out);
   return d;
 }
+
+// x[r] = [a[r], b[r] / b_div, c[r]] for n rows of widths wa, wb, wc (the critic's input layout,
+// or the actor's with wb = 0).
+void concat_rows(std::vector<float>& x, int n, const float* a, int wa, const float* b, int wb,
+                 float b_div, const float* c, int wc) {
+  const int w = wa + wb + wc;
+  x.resize(static_cast<size_t>(n) * w);
+  for (int r = 0; r < n; ++r) {
+    float* row = x.data() + static_cast<size_t>(r) * w;
+    std::copy_n(a + static_cast<size_t>(r) * wa, wa, row);
+    for (int j = 0; j < wb; ++j) row[wa + j] = b[static_cast<size_t>(r) * wb + j] / b_div;
+    std::copy_n(c + static_cast<size_t>(r) * wc, wc, row + wa + wb);
+  }
+}
+
+// The distance transform and its derivative, in the float operation order of distance_to_q.
+struct DistanceToQ {
+  bool on;
+  float log_gamma, one_minus_gamma;
+  float q(float d) const { return on ? -(1.f - std::exp(d * log_gamma)) / one_minus_gamma : d; }
+  // dL/dd from dL/dq.
+  float grad(float d, float gq) const {
+    return on ? gq / one_minus_gamma * std::exp(d * log_gamma) * log_gamma : gq;
+  }
+};
 }  // namespace
 
 Ddpg::Ddpg(int obs_dim, int goal_dim, int act_dim, double action_max, const DdpgConfig& config,
            Rng& init_rng)
     : config_(config),
+      obs_dim_(obs_dim),
+      goal_dim_(goal_dim),
       act_dim_(act_dim),
       action_max_(action_max),
       actor_(actor_params_, dims_of(obs_dim + goal_dim, config.actor_hidden, act_dim),
@@ -64,6 +91,14 @@ torch::Tensor Ddpg::q(const torch::Tensor& obs, const torch::Tensor& goal,
 
 void Ddpg::act(std::span<const float> obs, std::span<const float> goal,
                std::span<float> action) const {
+  if (raw_) {
+    act_in_.assign(obs.begin(), obs.end());
+    act_in_.insert(act_in_.end(), goal.begin(), goal.end());
+    const float* z = act_pass_.forward(actor_, act_in_.data(), 1);
+    const float a_max = static_cast<float>(action_max_);
+    for (int i = 0; i < act_dim_; ++i) action[i] = a_max * std::tanh(z[i]);
+    return;
+  }
   c10::InferenceMode guard;
   const torch::Tensor a = actor(row_view(obs), row_view(goal), /*target=*/false);
   const float* p = a.data_ptr<float>();
@@ -102,6 +137,97 @@ LowLosses Ddpg::update(const LowBatch& b) {
   out.actor = actor_loss.item<double>();
   out.critic = critic_loss.item<double>();
   out.q_mean = q_sa.mean().item<double>();
+  return out;
+}
+
+LowLosses Ddpg::update_raw(const RawLowBatch& b, Worker* worker) {
+  const int n = b.n, O = obs_dim_, G = goal_dim_, A = act_dim_;
+  const float a_max = static_cast<float>(action_max_);
+  const float gamma = static_cast<float>(config_.gamma);
+  const DistanceToQ dq{config_.distance_transform, static_cast<float>(std::log(config_.gamma)),
+                       static_cast<float>(1.0 - config_.gamma)};
+  Scratch& s = s_;
+  s.critic_free.reset();
+  LowLosses out;
+
+  // Actor step: -mean Q(s, g, mu(s, g)) (+ action_l2 * mean (mu / a_max)^2), through the
+  // critic as it is before its own step; the critic's weight gradients are not computed.
+  auto actor_step = [&] {
+    struct Release {  // the critic step must never wait forever, even if this step throws
+      Signal& s;
+      ~Release() { s.set(); }
+    } release{s.critic_free};
+    concat_rows(s.xa, n, b.obs, O, nullptr, 0, 1.f, b.goal, G);
+    const float* z = s.actor.forward(actor_, s.xa.data(), n);
+    s.tanh_z.resize(static_cast<size_t>(n) * A);
+    s.mu.resize(static_cast<size_t>(n) * A);
+    for (int i = 0; i < n * A; ++i) {
+      s.tanh_z[i] = std::tanh(z[i]);
+      s.mu[i] = a_max * s.tanh_z[i];
+    }
+    concat_rows(s.xc_mu, n, b.obs, O, s.mu.data(), A, a_max, b.goal, G);
+    const float* d = s.critic_mu.forward(critic_, s.xc_mu.data(), n);
+    s.g_critic_mu.resize(n);
+    double q_sum = 0;
+    for (int i = 0; i < n; ++i) {
+      q_sum += dq.q(d[i]);
+      s.g_critic_mu[i] = dq.grad(d[i], -1.f / static_cast<float>(n));
+    }
+    double loss = -q_sum / n;
+    // dL/d(mu / a_max): the critic's action columns only.
+    s.g_z.resize(static_cast<size_t>(n) * A);
+    s.critic_mu.backward(s.g_critic_mu.data(), WeightGrads::kNone, s.g_z.data(), O, A);
+    s.critic_free.set();
+    const float l2 = static_cast<float>(config_.action_l2);
+    double l2_sum = 0;
+    for (int i = 0; i < n * A; ++i) {
+      float g = s.g_z[i] / a_max;  // dL/dmu
+      if (l2 > 0) {
+        const float m = s.mu[i] / a_max;
+        l2_sum += static_cast<double>(m) * m;
+        g += l2 * (2.f * m / static_cast<float>(n * A)) / a_max;
+      }
+      s.g_z[i] = g * a_max * (1.f - s.tanh_z[i] * s.tanh_z[i]);  // dL/dz
+    }
+    if (l2 > 0) loss += config_.action_l2 * l2_sum / (n * A);
+    out.actor = loss;
+    s.actor.backward(s.g_z.data(), WeightGrads::kOverwrite);
+    actor_params_.clip_grad_norm(config_.grad_clip);
+    actor_adam_.step();
+  };
+
+  // Critic step: y = r + gamma * Q_targ(s', g, mu_targ(s', g)) * not_done, then
+  // mean (y - Q(s, g, a))^2; its Adam step waits until the actor step is done with the critic.
+  auto critic_step = [&] {
+    concat_rows(s.xa_t, n, b.next_obs, O, nullptr, 0, 1.f, b.goal, G);
+    const float* z = s.actor_target.forward(actor_target_, s.xa_t.data(), n);
+    s.y.resize(static_cast<size_t>(n) * A);
+    for (int i = 0; i < n * A; ++i) s.y[i] = a_max * std::tanh(z[i]);  // next action
+    concat_rows(s.xc_t, n, b.next_obs, O, s.y.data(), A, a_max, b.goal, G);
+    const float* d_t = s.critic_target.forward(critic_target_, s.xc_t.data(), n);
+    s.y.resize(n);
+    for (int i = 0; i < n; ++i) s.y[i] = b.reward[i] + gamma * dq.q(d_t[i]) * b.not_done[i];
+
+    concat_rows(s.xc, n, b.obs, O, b.action, A, a_max, b.goal, G);
+    const float* d = s.critic.forward(critic_, s.xc.data(), n);
+    s.g_critic.resize(n);
+    double sq = 0, q_sum = 0;
+    for (int i = 0; i < n; ++i) {
+      const float q = dq.q(d[i]);
+      const float diff = s.y[i] - q;
+      sq += static_cast<double>(diff) * diff;
+      q_sum += q;
+      s.g_critic[i] = dq.grad(d[i], -2.f * diff / static_cast<float>(n));
+    }
+    out.critic = sq / n;
+    out.q_mean = q_sum / n;
+    s.critic.backward(s.g_critic.data(), WeightGrads::kOverwrite);
+    critic_params_.clip_grad_norm(config_.grad_clip);
+    s.critic_free.wait();
+    critic_adam_.step();
+  };
+
+  run_pair(worker, actor_step, critic_step);
   return out;
 }
 

@@ -11,6 +11,8 @@
 #include "lesson/rl/adam.h"
 #include "lesson/rl/mlp.h"
 #include "lesson/rl/params.h"
+#include "lesson/rl/raw_mlp.h"
+#include "lesson/rl/worker.h"
 
 namespace lesson::rl {
 
@@ -31,6 +33,12 @@ struct LowBatch {
   torch::Tensor obs, goal, action, reward, next_obs, not_done;  // reward, not_done: [B, 1]
 };
 
+// The same batch as raw row-major arrays of n rows (reward, not_done: one value per row).
+struct RawLowBatch {
+  const float *obs, *goal, *action, *reward, *next_obs, *not_done;
+  int n;
+};
+
 struct LowLosses {
   double actor = 0, critic = 0, q_mean = 0;
 };
@@ -45,6 +53,10 @@ class Ddpg {
 
   // One update: the actor step (on the critic before its step), then the critic step.
   LowLosses update(const LowBatch& batch);
+  // The same update by hand-written passes (raw_mlp.h), with the critic step (target included)
+  // on worker's thread beside the actor step where worker is not null. Same mathematics as
+  // update() within float rounding; the same bits with or without the worker.
+  LowLosses update_raw(const RawLowBatch& batch, Worker* worker);
   void soft_update_targets();
   void set_lr(double lr);
 
@@ -61,15 +73,28 @@ class Ddpg {
   FlatAdam& actor_optimizer() { return actor_adam_; }
   FlatAdam& critic_optimizer() { return critic_adam_; }
   int64_t macs_per_update_row() const;
+  // act() by a hand-written pass (raw_mlp.h) instead of LibTorch.
+  void use_raw(bool on) { raw_ = on; }
   void use_onednn(bool on) { actor_params_.set_onednn(on); critic_params_.set_onednn(on); actor_target_params_.set_onednn(on); critic_target_params_.set_onednn(on); }
 
  private:
   DdpgConfig config_;
-  int act_dim_;
+  int obs_dim_, goal_dim_, act_dim_;
   double action_max_;
   ParamBuffer actor_params_, critic_params_, actor_target_params_, critic_target_params_;
   Mlp actor_, critic_, actor_target_, critic_target_;
   FlatAdam actor_adam_, critic_adam_;
+
+  // update_raw's passes and buffers (reused, so nothing is allocated per update).
+  struct Scratch {
+    MlpPass actor_target, critic_target, actor, critic_mu, critic;
+    std::vector<float> xa_t, xc_t, xa, xc_mu, xc, y, g_critic, g_critic_mu, tanh_z, mu, g_z;
+    Signal critic_free;  // the actor step no longer reads the critic's weights
+  };
+  Scratch s_;
+  bool raw_ = false;
+  mutable MlpPass act_pass_;
+  mutable std::vector<float> act_in_;
 };
 
 }  // namespace lesson::rl

@@ -23,6 +23,8 @@ class Mlp {
   torch::Tensor head(const torch::Tensor& hidden) const;
 
   int in_dim() const { return dims_.front(); }
+  int depth() const { return static_cast<int>(layers_.size()); }
+  const Linear& layer(int i) const { return params_->linear(layers_[i]); }
   int out_dim() const { return dims_.back(); }
   // Multiply-adds per input row (for FLOP accounting).
   int64_t macs() const;

@@ -65,6 +65,10 @@ void ParamBuffer::finalize(Rng& rng) {
     l.weight.mutable_grad() = grad_.narrow(0, offset, nw).view({d.out, d.in});
     l.bias = flat_.narrow(0, offset + nw, d.out).detach().requires_grad_(true);
     l.bias.mutable_grad() = grad_.narrow(0, offset + nw, d.out);
+    l.w = p + offset;
+    l.b = p + offset + nw;
+    l.gw = grad_.data_ptr<float>() + offset;
+    l.gb = l.gw + nw;
     layers_.push_back(l);
     offset += nw + d.out;
   }

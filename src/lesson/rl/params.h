@@ -22,6 +22,11 @@ struct Linear {
   torch::Tensor weight;  // [out, in]
   torch::Tensor bias;    // [out]
   int in = 0, out = 0;
+  // The same storage as raw pointers, for the hand-written passes (raw_mlp.h).
+  float* w = nullptr;
+  float* b = nullptr;
+  float* gw = nullptr;
+  float* gb = nullptr;
 };
 
 class ParamBuffer {

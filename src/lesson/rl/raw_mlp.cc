@@ -1,0 +1,99 @@
+#include "lesson/rl/raw_mlp.h"
+
+#include <oneapi/dnnl/dnnl.h>
+
+#include <algorithm>
+#include <cstring>
+#include <stdexcept>
+
+namespace lesson::rl {
+namespace {
+
+// y[r, :] = max(y[r, :] + b, 0) (relu) or y[r, :] + b.
+__attribute__((target_clones("avx2,fma", "default"))) void add_bias(float* y, const float* b,
+                                                                      int64_t n, int64_t out,
+                                                                      bool relu) {
+  for (int64_t r = 0; r < n; ++r) {
+    float* row = y + r * out;
+    if (relu)
+      for (int64_t j = 0; j < out; ++j) row[j] = std::max(row[j] + b[j], 0.f);
+    else
+      for (int64_t j = 0; j < out; ++j) row[j] += b[j];
+  }
+}
+
+// g *= (h > 0), the ReLU's backward, given its output h.
+__attribute__((target_clones("avx2,fma", "default"))) void relu_backward(float* g, const float* h,
+                                                                           int64_t count) {
+  for (int64_t i = 0; i < count; ++i) g[i] = h[i] > 0.f ? g[i] : 0.f;
+}
+
+// gb (=|+=) column sums of g [n, out].
+__attribute__((target_clones("avx2,fma", "default"))) void column_sums(const float* g, int64_t n,
+                                                                         int64_t out, float* gb,
+                                                                         bool accumulate) {
+  if (!accumulate) std::fill(gb, gb + out, 0.f);
+  for (int64_t r = 0; r < n; ++r) {
+    const float* row = g + r * out;
+    for (int64_t j = 0; j < out; ++j) gb[j] += row[j];
+  }
+}
+
+}  // namespace
+
+void raw_sgemm(char ta, char tb, int64_t m, int64_t n, int64_t k, const float* a, int64_t lda,
+               const float* b, int64_t ldb, float beta, float* c, int64_t ldc) {
+  if (dnnl_sgemm(ta, tb, m, n, k, 1.f, a, lda, b, ldb, beta, c, ldc) != dnnl_success)
+    throw std::runtime_error("dnnl_sgemm failed");
+}
+
+const float* MlpPass::forward(const Mlp& net, const float* x, int n) {
+  net_ = &net;
+  x_ = x;
+  n_ = n;
+  const int depth = net.depth();
+  acts_.resize(depth);
+  const float* in = x;
+  for (int i = 0; i < depth; ++i) {
+    const Linear& l = net.layer(i);
+    std::vector<float>& y = acts_[i];
+    y.resize(static_cast<size_t>(n) * l.out);
+    raw_sgemm('N', 'T', n, l.out, l.in, in, l.in, l.w, l.in, 0.f, y.data(), l.out);
+    add_bias(y.data(), l.b, n, l.out, /*relu=*/i + 1 < depth);
+    in = y.data();
+  }
+  return acts_.back().data();
+}
+
+void MlpPass::backward(const float* gy, WeightGrads mode, float* gx, int gx_begin, int gx_cols) {
+  if (net_ == nullptr) throw std::logic_error("MlpPass::backward before forward");
+  const int depth = net_->depth();
+  const int n = n_;
+  const bool accumulate = mode == WeightGrads::kAccumulate;
+  const float beta = accumulate ? 1.f : 0.f;
+  // g: dL/d(pre-activation) of layer i; the output layer has no activation.
+  const Linear& last = net_->layer(depth - 1);
+  g_.assign(gy, gy + static_cast<size_t>(n) * last.out);
+  for (int i = depth - 1; i >= 0; --i) {
+    const Linear& l = net_->layer(i);
+    const float* in = i == 0 ? x_ : acts_[i - 1].data();
+    if (mode != WeightGrads::kNone) {
+      raw_sgemm('T', 'N', l.out, l.in, n, g_.data(), l.out, in, l.in, beta, l.gw, l.in);
+      column_sums(g_.data(), n, l.out, l.gb, accumulate);
+    }
+    if (i > 0) {
+      g_next_.resize(static_cast<size_t>(n) * l.in);
+      raw_sgemm('N', 'N', n, l.in, l.out, g_.data(), l.out, l.w, l.in, 0.f, g_next_.data(), l.in);
+      relu_backward(g_next_.data(), acts_[i - 1].data(), static_cast<int64_t>(n) * l.in);
+      std::swap(g_, g_next_);
+    } else if (gx != nullptr) {
+      if (gx_begin < 0 || gx_cols <= 0 || gx_begin + gx_cols > l.in)
+        throw std::out_of_range("MlpPass::backward: input-gradient columns out of range");
+      // gx = g W[:, begin:begin+cols]: only the input columns that are asked for.
+      raw_sgemm('N', 'N', n, gx_cols, l.out, g_.data(), l.out, l.w + gx_begin, l.in, 0.f, gx,
+                gx_cols);
+    }
+  }
+}
+
+}  // namespace lesson::rl

@@ -1,0 +1,49 @@
+// Hand-written forward and backward passes of the ReLU MLPs over raw float arrays: no autograd,
+// no tensors, no allocation after the first call at a given batch size. Every GEMM is oneDNN's
+// sgemm (one thread); bias and ReLU are one fused pass after each GEMM, and the backward pass
+// writes weight gradients straight into the ParamBuffer's flat gradient. The autograd path
+// (Mlp::forward, onednn_linear) stays the definition: tests compare the two on the same inputs.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "lesson/rl/mlp.h"
+
+namespace lesson::rl {
+
+// How a backward pass treats the network's parameter gradients.
+enum class WeightGrads {
+  kNone,        // input gradient only (the network is held fixed)
+  kOverwrite,   // gradient = this pass's (no zero_grad needed)
+  kAccumulate,  // gradient += this pass's
+};
+
+// Row-major C[m, n] = op(A) op(B) + beta * C on oneDNN, one thread.
+void raw_sgemm(char ta, char tb, int64_t m, int64_t n, int64_t k, const float* a, int64_t lda,
+               const float* b, int64_t ldb, float beta, float* c, int64_t ldc);
+
+// One forward pass of one Mlp, keeping what its backward pass needs. Not thread-safe; give each
+// concurrent pass its own object.
+class MlpPass {
+ public:
+  // y = net(x) for x [n, in] (row-major, kept by pointer until backward). Returns [n, out],
+  // valid until the next forward on this object.
+  const float* forward(const Mlp& net, const float* x, int n);
+  const float* output() const { return acts_.back().data(); }
+  int rows() const { return n_; }
+
+  // From dL/dy [n, out]: the parameter gradients (per mode) and, where gx is not null, the
+  // input-gradient columns [gx_begin, gx_begin + gx_cols) into gx [n, gx_cols].
+  void backward(const float* gy, WeightGrads mode, float* gx = nullptr, int gx_begin = 0,
+                int gx_cols = 0);
+
+ private:
+  const Mlp* net_ = nullptr;
+  const float* x_ = nullptr;
+  int n_ = 0;
+  std::vector<std::vector<float>> acts_;  // output of every layer (post-ReLU for hidden ones)
+  std::vector<float> g_, g_next_;         // gradient wrt the current layer's output
+};
+
+}  // namespace lesson::rl

@@ -1,0 +1,58 @@
+// A second thread for the independent halves of the learner's work (the actor and critic steps
+// of one update, the env step beside the learners' per-step updates). One job at a time; the
+// caller works on its own half meanwhile and then waits. Every GEMM on either thread stays
+// single-threaded, so results are the same bit for bit as running both halves in turn.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <thread>
+
+namespace lesson::rl {
+
+class Worker {
+ public:
+  Worker();
+  ~Worker();
+  Worker(const Worker&) = delete;
+  Worker& operator=(const Worker&) = delete;
+
+  // Starts job on the worker thread; at most one job in flight (a second submit waits first).
+  void submit(std::function<void()> job);
+  // Waits for the job in flight, if any; rethrows what it threw.
+  void wait();
+
+ private:
+  void loop();
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::function<void()> job_;
+  bool has_job_ = false, busy_ = false, stop_ = false;
+  std::exception_ptr error_;
+  std::thread thread_;
+};
+
+// A one-shot signal from one thread to another (C++20 atomic wait: a short spin, then a futex).
+class Signal {
+ public:
+  void reset() { flag_.store(false, std::memory_order_relaxed); }
+  void set() {
+    flag_.store(true, std::memory_order_release);
+    flag_.notify_one();
+  }
+  void wait() const {
+    while (!flag_.load(std::memory_order_acquire)) flag_.wait(false, std::memory_order_acquire);
+  }
+
+ private:
+  std::atomic<bool> flag_{false};
+};
+
+// Runs a then b, on two threads when worker is not null (b on the worker).
+void run_pair(Worker* worker, const std::function<void()>& a, const std::function<void()>& b);
+
+}  // namespace lesson::rl

@@ -1,0 +1,143 @@
+// Every fast path against the plain LibTorch path on the same inputs: the hand-written MLP
+// passes against autograd, the hand-written DDPG update against the autograd update, and the
+// two-thread update against the one-thread one (bit for bit).
+#include <gtest/gtest.h>
+
+#include <ATen/core/grad_mode.h>
+
+#include "lesson/exp/run.h"
+#include "lesson/rl/ddpg.h"
+#include "lesson/rl/raw_mlp.h"
+#include "lesson/rl/worker.h"
+
+namespace lesson::rl {
+namespace {
+
+class FastPath : public ::testing::Test {
+ protected:
+  void SetUp() override { exp::configure_threads(1); }
+};
+
+torch::Tensor view(const float* p, int64_t rows, int64_t cols) {
+  return torch::from_blob(const_cast<float*>(p), {rows, cols}, torch::kFloat32);
+}
+
+// Forward, input gradient (a column range), and weight gradients in all three modes.
+TEST_F(FastPath, MlpPassMatchesAutograd) {
+  Rng rng(11);
+  ParamBuffer a, b;
+  Mlp ma(a, {37, 400, 400, 3}, Init::kTorchDefault), mb(b, {37, 400, 400, 3}, Init::kTorchDefault);
+  a.finalize(rng);
+  b.finalize(rng);
+  b.copy_from(a);
+  torch::manual_seed(3);
+  const auto x = torch::randn({128, 37});
+  const auto gy = torch::randn({128, 3});
+
+  const auto xa = x.clone().requires_grad_(true);
+  const auto ya = ma.forward(xa);
+  (ya * gy).sum().backward();
+
+  MlpPass pass;
+  const float* yb = pass.forward(mb, x.data_ptr<float>(), 128);
+  EXPECT_TRUE(torch::allclose(ya, view(yb, 128, 3), 1e-4, 1e-5));
+  std::vector<float> gx(128 * 5);
+  b.grad().fill_(7.f);  // overwritten, not added to
+  pass.backward(gy.data_ptr<float>(), WeightGrads::kOverwrite, gx.data(), 30, 5);
+  EXPECT_TRUE(torch::allclose(xa.grad().narrow(1, 30, 5), view(gx.data(), 128, 5), 1e-4, 1e-5));
+  EXPECT_TRUE(torch::allclose(a.grad(), b.grad(), 1e-4, 1e-4)) << (a.grad() - b.grad()).abs().max();
+
+  pass.backward(gy.data_ptr<float>(), WeightGrads::kAccumulate);
+  EXPECT_TRUE(torch::allclose(2 * a.grad(), b.grad(), 1e-4, 1e-4));
+  const auto before = b.grad().clone();
+  pass.backward(gy.data_ptr<float>(), WeightGrads::kNone, gx.data(), 0, 5);
+  EXPECT_TRUE(torch::equal(before, b.grad()));
+  EXPECT_TRUE(torch::allclose(xa.grad().narrow(1, 0, 5), view(gx.data(), 128, 5), 1e-4, 1e-5));
+
+  // Batch 1 (acting) gives the same numbers as the no-grad forward.
+  torch::NoGradGuard no_grad;
+  const auto x1 = torch::randn({1, 37});
+  EXPECT_TRUE(torch::allclose(ma.forward(x1), view(pass.forward(mb, x1.data_ptr<float>(), 1), 1, 3),
+                              1e-4, 1e-5));
+}
+
+struct Batch {
+  torch::Tensor obs, goal, action, reward, next_obs, not_done;
+  LowBatch tensors() const { return {obs, goal, action, reward, next_obs, not_done}; }
+  RawLowBatch raw() const {
+    return {obs.data_ptr<float>(),      goal.data_ptr<float>(),     action.data_ptr<float>(),
+            reward.data_ptr<float>(),   next_obs.data_ptr<float>(), not_done.data_ptr<float>(),
+            static_cast<int>(obs.size(0))};
+  }
+};
+
+Batch random_batch(int n, int obs, int goal, int act, double a_max) {
+  return {torch::randn({n, obs}), torch::randn({n, goal}),
+          (torch::rand({n, act}) * 2 - 1) * a_max, -torch::rand({n, 1}) * 3,
+          torch::randn({n, obs}), (torch::rand({n, 1}) > 0.2).to(torch::kFloat32)};
+}
+
+DdpgConfig small_config(double action_l2) {
+  return {.actor_hidden = {64, 64}, .critic_hidden = {64, 64, 64}, .lr_actor = 1e-3,
+          .lr_critic = 1e-3, .critic_weight_decay = 1e-5, .action_l2 = action_l2};
+}
+
+void expect_close(ParamBuffer& a, ParamBuffer& b, double tol, const char* what) {
+  EXPECT_TRUE(torch::allclose(a.flat(), b.flat(), tol, tol))
+      << what << ": max diff " << (a.flat() - b.flat()).abs().max().item<double>();
+}
+
+// The hand-written update against the autograd update over several steps (Adam, clipping,
+// weight decay, targets), with and without the action penalty.
+TEST_F(FastPath, DdpgRawUpdateMatchesAutograd) {
+  for (double l2 : {0.0, 0.5}) {
+    Rng r1(21), r2(21);
+    const double a_max = 3.0;
+    Ddpg plain(9, 2, 4, a_max, small_config(l2), r1), fast(9, 2, 4, a_max, small_config(l2), r2);
+    torch::manual_seed(5);
+    for (int it = 0; it < 6; ++it) {
+      const Batch b = random_batch(128, 9, 2, 4, a_max);
+      const LowLosses lp = plain.update(b.tensors());
+      const LowLosses lf = fast.update_raw(b.raw(), nullptr);
+      EXPECT_NEAR(lp.actor, lf.actor, 1e-4 * (1 + std::abs(lp.actor)));
+      EXPECT_NEAR(lp.critic, lf.critic, 1e-4 * (1 + std::abs(lp.critic)));
+      EXPECT_NEAR(lp.q_mean, lf.q_mean, 1e-4 * (1 + std::abs(lp.q_mean)));
+      plain.soft_update_targets();
+      fast.soft_update_targets();
+    }
+    expect_close(plain.actor_params(), fast.actor_params(), 1e-4, "actor");
+    expect_close(plain.critic_params(), fast.critic_params(), 1e-4, "critic");
+    expect_close(plain.critic_target_params(), fast.critic_target_params(), 1e-4, "critic target");
+    // A changed parameter shows the comparison has teeth.
+    EXPECT_FALSE(torch::allclose(plain.actor_params().flat(), plain.actor_target_params().flat()));
+  }
+}
+
+// The two-thread update (critic step on the worker) gives the same bits as one thread.
+TEST_F(FastPath, DdpgTwoThreadsSameBitsAsOne) {
+  Rng r1(31), r2(31);
+  Ddpg one(9, 2, 4, 1.0, DdpgConfig{}, r1), two(9, 2, 4, 1.0, DdpgConfig{}, r2);
+  Worker worker;
+  torch::manual_seed(6);
+  for (int it = 0; it < 4; ++it) {
+    const Batch b = random_batch(128, 9, 2, 4, 1.0);
+    const LowLosses l1 = one.update_raw(b.raw(), nullptr);
+    const LowLosses l2 = two.update_raw(b.raw(), &worker);
+    EXPECT_EQ(l1.actor, l2.actor);
+    EXPECT_EQ(l1.critic, l2.critic);
+  }
+  EXPECT_TRUE(torch::equal(one.actor_params().flat(), two.actor_params().flat()));
+  EXPECT_TRUE(torch::equal(one.critic_params().flat(), two.critic_params().flat()));
+}
+
+TEST_F(FastPath, WorkerRethrowsAndRecovers) {
+  Worker worker;
+  int ran = 0;
+  EXPECT_THROW(run_pair(&worker, [&] { ++ran; }, [] { throw std::runtime_error("boom"); }),
+               std::runtime_error);
+  run_pair(&worker, [&] { ++ran; }, [&] { ++ran; });
+  EXPECT_EQ(ran, 3);
+}
+
+}  // namespace
+}  // namespace lesson::rl
