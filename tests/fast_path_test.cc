@@ -9,6 +9,7 @@
 #include "lesson/rl/ddpg.h"
 #include "lesson/rl/raw_mlp.h"
 #include "lesson/rl/worker.h"
+#include "lesson/subgoal/slowness.h"
 
 namespace lesson::rl {
 namespace {
@@ -98,16 +99,16 @@ TEST_F(FastPath, DdpgRawUpdateMatchesAutograd) {
     for (int it = 0; it < 6; ++it) {
       const Batch b = random_batch(128, 9, 2, 4, a_max);
       const LowLosses lp = plain.update(b.tensors());
-      const LowLosses lf = fast.update_raw(b.raw(), nullptr);
+      const LowLosses lf = fast.update_raw(b.raw(), nullptr, /*soft_update=*/true);
       EXPECT_NEAR(lp.actor, lf.actor, 1e-4 * (1 + std::abs(lp.actor)));
       EXPECT_NEAR(lp.critic, lf.critic, 1e-4 * (1 + std::abs(lp.critic)));
       EXPECT_NEAR(lp.q_mean, lf.q_mean, 1e-4 * (1 + std::abs(lp.q_mean)));
       plain.soft_update_targets();
-      fast.soft_update_targets();
     }
     expect_close(plain.actor_params(), fast.actor_params(), 1e-4, "actor");
     expect_close(plain.critic_params(), fast.critic_params(), 1e-4, "critic");
     expect_close(plain.critic_target_params(), fast.critic_target_params(), 1e-4, "critic target");
+    expect_close(plain.actor_target_params(), fast.actor_target_params(), 1e-4, "actor target");
     // A changed parameter shows the comparison has teeth.
     EXPECT_FALSE(torch::allclose(plain.actor_params().flat(), plain.actor_target_params().flat()));
   }
@@ -121,13 +122,56 @@ TEST_F(FastPath, DdpgTwoThreadsSameBitsAsOne) {
   torch::manual_seed(6);
   for (int it = 0; it < 4; ++it) {
     const Batch b = random_batch(128, 9, 2, 4, 1.0);
-    const LowLosses l1 = one.update_raw(b.raw(), nullptr);
-    const LowLosses l2 = two.update_raw(b.raw(), &worker);
+    const LowLosses l1 = one.update_raw(b.raw(), nullptr, it % 2 == 0);
+    const LowLosses l2 = two.update_raw(b.raw(), &worker, it % 2 == 0);
     EXPECT_EQ(l1.actor, l2.actor);
     EXPECT_EQ(l1.critic, l2.critic);
   }
   EXPECT_TRUE(torch::equal(one.actor_params().flat(), two.actor_params().flat()));
   EXPECT_TRUE(torch::equal(one.critic_params().flat(), two.critic_params().flat()));
+  EXPECT_TRUE(torch::equal(one.critic_target_params().flat(), two.critic_target_params().flat()));
+}
+
+// phi's hand-written triplet update against the autograd one, both loss variants: the same
+// statistics and the same parameters after several Adam steps; and the same encodings.
+TEST_F(FastPath, SlownessRawUpdateMatchesAutograd) {
+  const EpisodeLayout layout{40, 7, 2, 3, 0};
+  EpisodeReplay replay(4, layout);
+  torch::manual_seed(9);
+  for (int e = 0; e < 3; ++e) {
+    Episode ep;
+    ep.resize(layout);
+    const auto obs = torch::randn({layout.T + 1, layout.obs_dim}).cumsum(0) * 0.3;
+    std::copy_n(obs.data_ptr<float>(), ep.obs.size(), ep.obs.begin());
+    replay.store(ep);
+  }
+  for (const char* loss : {"reference", "paper"}) {
+    subgoal::SlownessConfig config{.hidden = {32, 32}, .lr = 3e-3, .batch = 50, .c = 5,
+                                   .loss = loss, .margin = 2.0};
+    Rng i1(41), i2(41);
+    subgoal::Slowness plain(7, config, i1), fast(7, config, i2);
+    fast.use_raw(true);
+    Rng s1(42), s2(42);
+    for (int it = 0; it < 5; ++it) {
+      const subgoal::UpdateStats a = plain.update(replay, s1), b = fast.update(replay, s2);
+      EXPECT_NEAR(a.loss, b.loss, 1e-5 * (1 + a.loss)) << loss;
+      EXPECT_NEAR(a.slowness, b.slowness, 1e-5 * (1 + a.slowness)) << loss;
+      EXPECT_NEAR(a.push, b.push, 1e-5 * (1 + a.push)) << loss;
+      EXPECT_EQ(a.hinge_active, b.hinge_active) << loss;
+      // The gradients, not the parameters: the loss is invariant to translating phi, so the
+      // output bias (and the bias of any always-active unit) has a zero gradient up to
+      // rounding, which Adam turns into steps of either sign.
+      const double scale = plain.params().grad().abs().max().item<double>();
+      EXPECT_TRUE(torch::allclose(plain.params().grad(), fast.params().grad(), 1e-3, 1e-5 * scale))
+          << loss << " step " << it;
+    }
+    std::vector<float> ea(2 * 5), eb(2 * 5);
+    plain.encode(replay.obs(0, 0), 5, ea.data());
+    fast.encode(replay.obs(0, 0), 5, eb.data());
+    // Encodings agree up to their common offset.
+    for (size_t i = 2; i < ea.size(); ++i)
+      EXPECT_NEAR(ea[i] - ea[i % 2], eb[i] - eb[i % 2], 1e-5);
+  }
 }
 
 TEST_F(FastPath, WorkerRethrowsAndRecovers) {

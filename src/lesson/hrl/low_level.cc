@@ -70,8 +70,7 @@ rl::LowLosses LowLevel::update(const rl::EpisodeReplay& replay, int index, Rng& 
     const rl::LowLosses l = ddpg_->update_raw(
         {sampled_.obs.data(), sampled_.goal.data(), sampled_.action.data(), reward_.data(),
          sampled_.next_obs.data(), not_done_.data(), static_cast<int>(b)},
-        worker_);
-    if (index % config_.target_update_period == 0) ddpg_->soft_update_targets();
+        worker_, /*soft_update=*/index % config_.target_update_period == 0);
     return l;
   }
   if (ddpg_) {

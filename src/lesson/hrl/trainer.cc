@@ -92,7 +92,10 @@ Trainer::Trainer(TrainConfig config)
   }
   high_ = std::make_unique<rl::Sac>(obs_dim_ + goal_dim_, k_, config_.high.abs_range, high, init_rng_);
 
-  if (auto* slow = dynamic_cast<subgoal::Slowness*>(space_.get())) slow->use_onednn(config_.run.onednn);
+  if (auto* slow = dynamic_cast<subgoal::Slowness*>(space_.get())) {
+    slow->use_onednn(config_.run.onednn);
+    slow->use_raw(config_.run.raw_passes);
+  }
   low_->use_onednn(config_.run.onednn);
   if (config_.run.learner_threads >= 2) worker_ = std::make_unique<rl::Worker>();
   low_->use_raw(config_.run.raw_passes, worker_.get());
@@ -155,9 +158,9 @@ void Trainer::maybe_update_high(EpisodeStats& st) {
   ++timers_.high_updates;
 }
 
-void Trainer::update_phi(EpisodeStats& st) {
+void Trainer::learn_phi(EpisodeStats& st) {
   const auto t0 = Clock::now();
-  const subgoal::UpdateStats u = space_->update(low_replay_, replay_rng_);
+  const subgoal::UpdateStats u = space_->learn();
   auto acc = [&](double& mean, double v) {
     mean = st.phi_updates == 0 ? v : mean + (v - mean) / (st.phi_updates + 1);
   };
@@ -202,6 +205,7 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
   std::copy(obs.achieved_goal.begin(), obs.achieved_goal.end(), episode_data_.pos.begin());
 
   bool have_last = false, done = false;
+  bool high_due = false, phi_pending = false;
   float last_reward = 0.f;
   double subgoal_distance_sum = 0;
   const bool phi_learns = space_->learnable();
@@ -218,7 +222,7 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
       last_reward = 0.f;
       done = false;
       have_last = true;
-      if (!collect_only) maybe_update_high(st);
+      high_due = !collect_only;
     }
     auto t_act = Clock::now();
     low_->act(obs.observation, subgoal_, /*explore=*/!low_frozen_, explore_rng_, action_);
@@ -226,9 +230,24 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     replay_action_ = action_;
     train_env_->to_replay_action(replay_action_);  // Quirk Q2 (Point)
 
-    t_env = Clock::now();
-    const envs::Step step = train_env_->step(action_);
-    timers_.env += seconds_since(t_env);
+    // The env step (on the worker thread with run.learner_threads = 2) beside the learner work
+    // that does not need its result: this interval's high-level update and the previous step's
+    // phi update (its batch already drawn). Each stream is drawn in the same order as one after
+    // the other, and nothing either side reads is written by the other: the same run bit for bit.
+    envs::Step step;
+    rl::run_pair(
+        worker_.get(),
+        [&] {
+          if (high_due) maybe_update_high(st);
+          high_due = false;
+          if (phi_pending) learn_phi(st);
+          phi_pending = false;
+        },
+        [&] {
+          const auto t0 = Clock::now();
+          step = train_env_->step(action_);
+          timers_.env += seconds_since(t0);
+        });
     if (step.success) {
       done = true;
       st.train_success = 1;
@@ -255,11 +274,14 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     ++timers_.steps;
 
     if (phi_learns && !collect_only && episode_ > config_.phi.start_episode && !phi_frozen() &&
-        low_replay_.size() > 0)
-      update_phi(st);
+        low_replay_.size() > 0) {
+      space_->sample(low_replay_, replay_rng_);  // here, in stream order
+      phi_pending = true;                          // learnt beside the next env step
+    }
     if (config_.low.update_every_step && !collect_only && !low_frozen_ && low_replay_.size() > 0)
       low_update(t);
   }
+  if (phi_pending) learn_phi(st);
   std::copy(ag_.begin(), ag_.end(), episode_data_.ag.begin() + T_ * k_);
   high_input(obs, x_);
   high_replay_.push(last_x_, last_delta_, last_reward, x_, done ? 0.f : 1.f);  // not terminal

@@ -104,7 +104,7 @@ class Trainer {
   void high_input(const envs::Obs& obs, std::vector<float>& x) const;
   void choose_subgoal(const std::vector<float>& x, std::span<const float> base);
   void maybe_update_high(EpisodeStats& stats);
-  void update_phi(EpisodeStats& stats);
+  void learn_phi(EpisodeStats& stats);
 
   TrainConfig config_;
   std::unique_ptr<envs::GoalEnv> train_env_, test_env_, random_env_;

@@ -16,11 +16,11 @@ void FlatAdam::ensure_state() {
 namespace {
 // The fused update over one contiguous buffer; compiled for AVX2+FMA and for the baseline,
 // the loader picks the best the CPU has.
-__attribute__((target_clones("avx2,fma", "default"))) void adam_pass(
-    int64_t n, float* p, const float* g, float* m, float* v, float b1, float b2, float wd,
+__attribute__((target_clones("arch=x86-64-v4", "avx2,fma", "default"))) void adam_pass(
+    int64_t n, float* p, const float* g, float gs, float* m, float* v, float b1, float b2, float wd,
     float step_size, float inv_sqrt_bc2, float eps) {
   for (int64_t i = 0; i < n; ++i) {
-    const float gi = g[i] + wd * p[i];
+    const float gi = g[i] * gs + wd * p[i];
     m[i] = b1 * m[i] + (1.f - b1) * gi;
     v[i] = b2 * v[i] + (1.f - b2) * gi * gi;
     p[i] -= step_size * m[i] / (__builtin_sqrtf(v[i]) * inv_sqrt_bc2 + eps);
@@ -28,7 +28,7 @@ __attribute__((target_clones("avx2,fma", "default"))) void adam_pass(
 }
 }  // namespace
 
-void FlatAdam::step() {
+void FlatAdam::step(float grad_scale) {
   ensure_state();
   ++step_;
   const double bc1 = 1.0 - std::pow(config_.beta1, step_);
@@ -38,7 +38,8 @@ void FlatAdam::step() {
   const float step_size = static_cast<float>(config_.lr / bc1);
   const float inv_sqrt_bc2 = static_cast<float>(1.0 / std::sqrt(bc2));
   const float eps = static_cast<float>(config_.eps);
-  adam_pass(params_->numel(), params_->data(), params_->grad_data(), m_.data(), v_.data(), b1, b2,
+  adam_pass(params_->numel(), params_->data(), params_->grad_data(), grad_scale, m_.data(),
+            v_.data(), b1, b2,
             wd, step_size, inv_sqrt_bc2, eps);
 }
 

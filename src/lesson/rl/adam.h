@@ -20,7 +20,9 @@ class FlatAdam {
   // ParamBuffer is finalized.
   FlatAdam(ParamBuffer& params, AdamConfig config);
 
-  void step();
+  // One step on grad_scale * gradient (a folded gradient-norm clip; the gradient buffer itself
+  // is left as it is).
+  void step(float grad_scale = 1.f);
   void set_lr(double lr) { config_.lr = lr; }
   double lr() const { return config_.lr; }
   int64_t steps() const { return step_; }

@@ -140,7 +140,7 @@ LowLosses Ddpg::update(const LowBatch& b) {
   return out;
 }
 
-LowLosses Ddpg::update_raw(const RawLowBatch& b, Worker* worker) {
+LowLosses Ddpg::update_raw(const RawLowBatch& b, Worker* worker, bool soft_update) {
   const int n = b.n, O = obs_dim_, G = goal_dim_, A = act_dim_;
   const float a_max = static_cast<float>(action_max_);
   const float gamma = static_cast<float>(config_.gamma);
@@ -192,8 +192,7 @@ LowLosses Ddpg::update_raw(const RawLowBatch& b, Worker* worker) {
     if (l2 > 0) loss += config_.action_l2 * l2_sum / (n * A);
     out.actor = loss;
     s.actor.backward(s.g_z.data(), WeightGrads::kOverwrite);
-    actor_params_.clip_grad_norm(config_.grad_clip);
-    actor_adam_.step();
+    actor_adam_.step(ParamBuffer::clip_scale(actor_params_.grad_norm(), config_.grad_clip));
   };
 
   // Critic step: y = r + gamma * Q_targ(s', g, mu_targ(s', g)) * not_done, then
@@ -222,12 +221,17 @@ LowLosses Ddpg::update_raw(const RawLowBatch& b, Worker* worker) {
     out.critic = sq / n;
     out.q_mean = q_sum / n;
     s.critic.backward(s.g_critic.data(), WeightGrads::kOverwrite);
-    critic_params_.clip_grad_norm(config_.grad_clip);
+    const float clip = ParamBuffer::clip_scale(critic_params_.grad_norm(), config_.grad_clip);
     s.critic_free.wait();
-    critic_adam_.step();
+    critic_adam_.step(clip);
   };
 
   run_pair(worker, actor_step, critic_step);
+  // After both steps: the critic step's target reads the actor target as it was before.
+  if (soft_update)
+    run_pair(
+        worker, [&] { actor_target_params_.soft_update_from(actor_params_, config_.polyak); },
+        [&] { critic_target_params_.soft_update_from(critic_params_, config_.polyak); });
   return out;
 }
 

@@ -55,8 +55,9 @@ class Ddpg {
   LowLosses update(const LowBatch& batch);
   // The same update by hand-written passes (raw_mlp.h), with the critic step (target included)
   // on worker's thread beside the actor step where worker is not null. Same mathematics as
-  // update() within float rounding; the same bits with or without the worker.
-  LowLosses update_raw(const RawLowBatch& batch, Worker* worker);
+  // update() within float rounding; the same bits with or without the worker. soft_update:
+  // then soft_update_targets(), each half on its own thread.
+  LowLosses update_raw(const RawLowBatch& batch, Worker* worker, bool soft_update = false);
   void soft_update_targets();
   void set_lr(double lr);
 

@@ -7,16 +7,21 @@
 namespace lesson::rl {
 namespace {
 
-// Hot loops over whole buffers, compiled for AVX2+FMA and for the baseline.
-__attribute__((target_clones("avx2,fma", "default"))) double sum_of_squares(const float* g, int64_t n) {
-  // Float partial sums in blocks (vectorisable), accumulated in double.
-  double total = 0.0;
+// Hot loops over whole buffers, compiled for AVX-512, AVX2+FMA and the baseline.
+__attribute__((target_clones("arch=x86-64-v4", "avx2,fma", "default"))) double sum_of_squares(
+    const float* g, int64_t n) {
+  // 16 float lanes per block (a fixed order the compiler can vectorise), blocks summed in double.
+  constexpr int kLanes = 16;
   constexpr int64_t kBlock = 4096;
+  double total = 0.0;
   for (int64_t start = 0; start < n; start += kBlock) {
     const int64_t end = std::min(n, start + kBlock);
-    float partial = 0.f;
-    for (int64_t i = start; i < end; ++i) partial += g[i] * g[i];
-    total += partial;
+    float lane[kLanes] = {};
+    int64_t i = start;
+    for (; i + kLanes <= end; i += kLanes)
+      for (int j = 0; j < kLanes; ++j) lane[j] += g[i + j] * g[i + j];
+    for (; i < end; ++i) lane[0] += g[i] * g[i];
+    for (int j = 0; j < kLanes; ++j) total += lane[j];
   }
   return total;
 }
@@ -84,11 +89,17 @@ void ParamBuffer::set_requires_grad(bool on) {
 }
 
 double ParamBuffer::clip_grad_norm(double max_norm) {
-  float* g = grad_data();
-  const double norm = std::sqrt(sum_of_squares(g, numel_));
-  const double coef = max_norm / (norm + 1e-6);
-  if (coef < 1.0) scale(g, numel_, static_cast<float>(coef));
+  const double norm = grad_norm();
+  const float coef = clip_scale(norm, max_norm);
+  if (coef < 1.f) scale(grad_data(), numel_, coef);
   return norm;
+}
+
+double ParamBuffer::grad_norm() { return std::sqrt(sum_of_squares(grad_data(), numel_)); }
+
+float ParamBuffer::clip_scale(double norm, double max_norm) {
+  const double coef = max_norm / (norm + 1e-6);
+  return coef < 1.0 ? static_cast<float>(coef) : 1.f;
 }
 
 bool ParamBuffer::same_layout(const ParamBuffer& o) const {

@@ -62,6 +62,10 @@ class ParamBuffer {
   // Scales the gradient so its global L2 norm is at most max_norm (as torch's clip_grad_norm_);
   // returns the norm before clipping.
   double clip_grad_norm(double max_norm);
+  double grad_norm();
+  // The factor clip_grad_norm applies for a gradient of this norm (1 when below max_norm), for
+  // folding the clip into the optimizer's pass (FlatAdam::step).
+  static float clip_scale(double norm, double max_norm);
   // this = src (same layout required).
   void copy_from(const ParamBuffer& src);
   // this = polyak * this + (1 - polyak) * src.

@@ -7,6 +7,7 @@
 
 #include "lesson/rl/adam.h"
 #include "lesson/rl/mlp.h"
+#include "lesson/rl/raw_mlp.h"
 #include "lesson/subgoal/space.h"
 
 namespace lesson::subgoal {
@@ -38,7 +39,8 @@ class Slowness final : public Space {
   int dim() const override { return config_.dim; }
   void encode(const float* obs, int n, float* out) const override;
   bool learnable() const override { return true; }
-  UpdateStats update(const rl::EpisodeReplay& replay, Rng& rng) override;
+  void sample(const rl::EpisodeReplay& replay, Rng& rng) override;
+  UpdateStats learn() override;
   void save(exp::Archive& archive, const std::string& prefix) const override;
   void load(const exp::Archive& archive, const std::string& prefix) override;
 
@@ -46,6 +48,8 @@ class Slowness final : public Space {
   rl::ParamBuffer& params() { return params_; }
   rl::FlatAdam& optimizer() { return adam_; }
   void use_onednn(bool on) { params_.set_onednn(on); }
+  // Hand-written passes (raw_mlp.h) for encode and learn instead of LibTorch autograd.
+  void use_raw(bool on) { raw_ = on; }
   int64_t macs_per_update() const { return 3 * 3 * net_.macs() * config_.batch; }
 
  private:
@@ -55,6 +59,11 @@ class Slowness final : public Space {
   rl::Mlp net_;
   rl::FlatAdam adam_;
   rl::EpisodeReplay::TripletBatch triplets_;
+  UpdateStats learn_raw();
+  bool raw_ = false;
+  rl::MlpPass pass_;
+  mutable rl::MlpPass encode_pass_;
+  std::vector<float> stacked_, g_phi_;
 };
 
 }  // namespace lesson::subgoal

@@ -33,8 +33,15 @@ class Space {
     encode(obs.data(), 1, out.data());
   }
   virtual bool learnable() const { return false; }
-  // One representation update from the episode buffer (no-op for fixed spaces).
-  virtual UpdateStats update(const rl::EpisodeReplay& replay, Rng& rng) { return {}; }
+  // One representation update from the episode buffer (no-op for fixed spaces), in two halves:
+  // sample() draws the batch (the only use of rng), learn() takes the gradient step on it. The
+  // trainer draws in stream order on its main thread and may learn beside the env step.
+  virtual void sample(const rl::EpisodeReplay& replay, Rng& rng) {}
+  virtual UpdateStats learn() { return {}; }
+  UpdateStats update(const rl::EpisodeReplay& replay, Rng& rng) {
+    sample(replay, rng);
+    return learn();
+  }
   virtual void save(exp::Archive& archive, const std::string& prefix) const {}
   virtual void load(const exp::Archive& archive, const std::string& prefix) {}
 };
