@@ -8,6 +8,7 @@
 #include "lesson/exp/run.h"
 #include "lesson/rl/ddpg.h"
 #include "lesson/rl/raw_mlp.h"
+#include "lesson/rl/sac.h"
 #include "lesson/rl/worker.h"
 #include "lesson/subgoal/slowness.h"
 
@@ -130,6 +131,46 @@ TEST_F(FastPath, DdpgTwoThreadsSameBitsAsOne) {
   EXPECT_TRUE(torch::equal(one.actor_params().flat(), two.actor_params().flat()));
   EXPECT_TRUE(torch::equal(one.critic_params().flat(), two.critic_params().flat()));
   EXPECT_TRUE(torch::equal(one.critic_target_params().flat(), two.critic_target_params().flat()));
+}
+
+// SAC's hand-written update against the autograd update: the same draws, losses and
+// parameters (policy, both critics, the target) after several steps, with the target clamp.
+TEST_F(FastPath, SacRawUpdateMatchesAutograd) {
+  for (double low : {-std::numeric_limits<double>::infinity(), -2.0}) {
+    SacConfig config{.hidden = {64, 64}, .lr = 1e-3, .target_low = low, .target_high = 0.0};
+    Rng i1(51), i2(51);
+    Sac plain(11, 3, 2.5, config, i1), fast(11, 3, 2.5, config, i2);
+    Rng r1(52), r2(52);
+    torch::manual_seed(8);
+    for (int it = 0; it < 5; ++it) {
+      const int n = 128;
+      const auto obs = torch::randn({n, 11}), next_obs = torch::randn({n, 11});
+      const auto action = (torch::rand({n, 3}) * 2 - 1) * 2.5, reward = -torch::rand({n, 1}) * 2;
+      const auto mask = (torch::rand({n, 1}) > 0.1).to(torch::kFloat32);
+      const SacLosses a = plain.update({obs, action, reward, next_obs, mask}, r1);
+      const SacLosses b = fast.update_raw({obs.data_ptr<float>(), action.data_ptr<float>(),
+                                           reward.data_ptr<float>(), next_obs.data_ptr<float>(),
+                                           mask.data_ptr<float>(), n},
+                                          r2);
+      EXPECT_NEAR(a.critic, b.critic, 1e-4 * (1 + std::abs(a.critic)));
+      EXPECT_NEAR(a.policy, b.policy, 1e-4 * (1 + std::abs(a.policy)));
+      EXPECT_NEAR(a.q_mean, b.q_mean, 1e-4 * (1 + std::abs(a.q_mean)));
+      EXPECT_NEAR(a.log_prob, b.log_prob, 1e-4 * (1 + std::abs(a.log_prob)));
+    }
+    EXPECT_EQ(r1.state().words[0], r2.state().words[0]);  // the same draws
+    expect_close(plain.policy_params(), fast.policy_params(), 1e-4, "policy");
+    expect_close(plain.critic_params(), fast.critic_params(), 1e-4, "critic");
+    expect_close(plain.target_params(), fast.target_params(), 1e-4, "target");
+    // Acting: the deterministic and the sampled action.
+    fast.use_raw(true);
+    std::vector<float> x(11, 0.3f), ua(3), ub(3);
+    Rng a1(7), a2(7);
+    for (bool det : {true, false}) {
+      plain.act(x, ua, det, a1);
+      fast.act(x, ub, det, a2);
+      for (int j = 0; j < 3; ++j) EXPECT_NEAR(ua[j], ub[j], 1e-4);
+    }
+  }
 }
 
 // phi's hand-written triplet update against the autograd one, both loss variants: the same

@@ -2,6 +2,7 @@
 // resume, early stopping, freezing and transfer.
 #include "lesson/hrl/trainer.h"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include "error_of.h"
@@ -230,6 +231,37 @@ TEST(Trainer, UpdateCountsPerEpisode) {
   const auto e1 = t.train_episode();
   EXPECT_EQ(e1.high_updates, 3);  // decisions at t = 70, 80, 90 see more than 16
   EXPECT_EQ(e1.phi_updates, 0);   // phi starts after episode 10
+}
+
+// The second learner thread (critic step beside the actor step, env step beside the per-step
+// updates) and the hand-written passes' thread use change nothing: every parameter, optimizer
+// state, buffer and stream is the same bit for bit after several episodes, in both variants.
+TEST(Trainer, LearnerThreadsDoNotChangeTheRun) {
+  for (const char* variant : {"reference", "paper"}) {
+    auto config = [&](int threads) {
+      exp::PresetRequest r{.preset = "point-maze", .variant = variant, .seed = 4, .steps = 100000};
+      r.sets = {"env.max_episode_steps=100", "low.actor_hidden=32,32", "low.critic_hidden=32,32",
+                "low.sac_hidden=32,32", "high.hidden=32,32", "phi.hidden=16,16",
+                "low.updates_per_episode=20", "phi.start_episode=0", "high.random_episodes=2",
+                "high.batch=16", fmt::format("run.learner_threads={}", threads)};
+      return exp::resolve_config(r);
+    };
+    hrl::Trainer one(config(1)), two(config(2));
+    for (int i = 0; i < 5; ++i) {
+      const auto a = one.train_episode(), b = two.train_episode();
+      auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
+      EXPECT_TRUE(same(a.phi_loss, b.phi_loss)) << variant << " " << a.phi_loss << " " << b.phi_loss;
+      EXPECT_TRUE(same(a.high_critic_loss, b.high_critic_loss)) << variant;
+      EXPECT_TRUE(same(a.low_critic_loss, b.low_critic_loss)) << variant;
+    }
+    EXPECT_GT(one.train_episode().high_updates, 0);
+    two.train_episode();
+    exp::Archive sa, sb;
+    one.save(sa);
+    two.save(sb);
+    ASSERT_EQ(sa.keys(), sb.keys());
+    for (const auto& k : sa.keys()) EXPECT_EQ(sa.raw(k), sb.raw(k)) << variant << " " << k;
+  }
 }
 
 TEST(Trainer, PaperVariantRuns) {

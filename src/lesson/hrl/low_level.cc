@@ -81,6 +81,24 @@ rl::LowLosses LowLevel::update(const rl::EpisodeReplay& replay, int index, Rng& 
     if (index % config_.target_update_period == 0) ddpg_->soft_update_targets();
     return l;
   }
+  if (raw_) {
+    // [s, g] and [s', g] rows for the SAC's input.
+    const int w = obs_dim_ + goal_dim_;
+    obs_goal_.resize(b * w);
+    next_obs_goal_.resize(b * w);
+    for (int64_t r = 0; r < b; ++r) {
+      std::copy_n(sampled_.obs.data() + r * obs_dim_, obs_dim_, obs_goal_.data() + r * w);
+      std::copy_n(sampled_.next_obs.data() + r * obs_dim_, obs_dim_, next_obs_goal_.data() + r * w);
+      std::copy_n(sampled_.goal.data() + r * goal_dim_, goal_dim_, obs_goal_.data() + r * w + obs_dim_);
+      std::copy_n(sampled_.goal.data() + r * goal_dim_, goal_dim_,
+                  next_obs_goal_.data() + r * w + obs_dim_);
+    }
+    const rl::SacLosses l =
+        sac_->update_raw({obs_goal_.data(), sampled_.action.data(), reward_.data(),
+                          next_obs_goal_.data(), not_done_.data(), static_cast<int>(b)},
+                         sac_rng);
+    return {l.policy, l.critic, l.q_mean};
+  }
   const torch::Tensor goal = t(sampled_.goal, goal_dim_);
   rl::SacBatch batch{torch::cat({t(sampled_.obs, obs_dim_), goal}, 1), t(sampled_.action, act_dim_),
                      t(reward_, 1), torch::cat({t(sampled_.next_obs, obs_dim_), goal}, 1),

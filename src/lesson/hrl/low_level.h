@@ -47,6 +47,7 @@ class LowLevel {
     raw_ = on;
     worker_ = worker;
     if (ddpg_) ddpg_->use_raw(on);
+    if (sac_) sac_->use_raw(on);
   }
 
  private:
@@ -58,7 +59,7 @@ class LowLevel {
   std::unique_ptr<rl::Ddpg> ddpg_;
   std::unique_ptr<rl::Sac> sac_;
   rl::EpisodeReplay::TransitionBatch sampled_;
-  std::vector<float> reward_, not_done_, input_;
+  std::vector<float> reward_, not_done_, input_, obs_goal_, next_obs_goal_;
   bool raw_ = false;
   rl::Worker* worker_ = nullptr;
 };

@@ -99,6 +99,7 @@ Trainer::Trainer(TrainConfig config)
   low_->use_onednn(config_.run.onednn);
   if (config_.run.learner_threads >= 2) worker_ = std::make_unique<rl::Worker>();
   low_->use_raw(config_.run.raw_passes, worker_.get());
+  high_->use_raw(config_.run.raw_passes);
   high_->use_onednn(config_.run.onednn);
 
   episode_data_.resize(low_replay_.layout());
@@ -144,11 +145,16 @@ void Trainer::maybe_update_high(EpisodeStats& st) {
   auto t = [b](std::vector<float>& v, int64_t w) {
     return torch::from_blob(v.data(), {b, w}, torch::kFloat32);
   };
-  const rl::SacLosses l = high_->update({t(high_sampled_.obs, obs_dim_ + goal_dim_),
-                                         t(high_sampled_.action, k_), t(high_sampled_.reward, 1),
-                                         t(high_sampled_.next_obs, obs_dim_ + goal_dim_),
-                                         t(high_sampled_.mask, 1)},
-                                        sac_rng_);
+  const rl::SacLosses l =
+      config_.run.raw_passes
+          ? high_->update_raw({high_sampled_.obs.data(), high_sampled_.action.data(),
+                               high_sampled_.reward.data(), high_sampled_.next_obs.data(),
+                               high_sampled_.mask.data(), static_cast<int>(b)},
+                              sac_rng_)
+          : high_->update({t(high_sampled_.obs, obs_dim_ + goal_dim_), t(high_sampled_.action, k_),
+                           t(high_sampled_.reward, 1), t(high_sampled_.next_obs, obs_dim_ + goal_dim_),
+                           t(high_sampled_.mask, 1)},
+                          sac_rng_);
   auto acc = [](double& mean, double v, int n) { mean = n == 0 ? v : mean + (v - mean) / (n + 1); };
   acc(st.high_critic_loss, l.critic, st.high_updates);
   acc(st.high_policy_loss, l.policy, st.high_updates);

@@ -3,6 +3,7 @@
 #include <ATen/core/grad_mode.h>
 #include <c10/core/InferenceMode.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "lesson/rl/tensor_util.h"
@@ -75,6 +76,15 @@ torch::Tensor Sac::min_q(const torch::Tensor& obs, const torch::Tensor& action,
 
 void Sac::act(std::span<const float> obs, std::span<float> action, bool deterministic,
               Rng& rng) const {
+  if (raw_) {
+    PolicyPass& p = s_.act;
+    s_.eps.resize(act_dim_);
+    if (!deterministic)
+      for (auto& e : s_.eps) e = static_cast<float>(rng.normal());
+    forward_policy(p, obs.data(), 1, deterministic ? nullptr : s_.eps.data());
+    std::copy_n(p.action.data(), act_dim_, action.begin());
+    return;
+  }
   c10::InferenceMode guard;
   const torch::Tensor x = row_view(obs);
   torch::Tensor a;
@@ -122,6 +132,156 @@ SacLosses Sac::update(const SacBatch& b, Rng& rng) {
   out.policy = policy_loss.item<double>();
   out.q_mean = q.mean().item<double>();
   out.log_prob = log_prob.mean().item<double>();
+  return out;
+}
+
+namespace {
+constexpr double kHalfLog2Pi = 0.91893853320467274178;  // 0.5 * log(2 pi)
+
+// x[r] = [a[r], b[r]] for n rows of widths wa, wb.
+void concat2(std::vector<float>& x, int n, const float* a, int wa, const float* b, int wb) {
+  const int w = wa + wb;
+  x.resize(static_cast<size_t>(n) * w);
+  for (int r = 0; r < n; ++r) {
+    std::copy_n(a + static_cast<size_t>(r) * wa, wa, x.data() + static_cast<size_t>(r) * w);
+    std::copy_n(b + static_cast<size_t>(r) * wb, wb, x.data() + static_cast<size_t>(r) * w + wa);
+  }
+}
+}  // namespace
+
+void Sac::forward_policy(PolicyPass& p, const float* obs, int n, const float* eps) const {
+  const int A = act_dim_;
+  const float* pre = p.body.forward(body_, obs, n);
+  const size_t hn = static_cast<size_t>(n) * body_.out_dim();
+  p.h.resize(hn);
+  for (size_t i = 0; i < hn; ++i) p.h[i] = std::max(pre[i], 0.f);
+  const float* mean = p.mean.forward(mean_head_, p.h.data(), n);
+  const float* ls = p.log_std.forward(log_std_head_, p.h.data(), n);
+  const size_t an = static_cast<size_t>(n) * A;
+  p.log_std_clamped.resize(an);
+  p.t.resize(an);
+  p.action.resize(an);
+  p.log_prob.assign(n, 0.f);
+  const float scale = static_cast<float>(scale_);
+  for (size_t i = 0; i < an; ++i) {
+    p.log_std_clamped[i] = std::clamp(ls[i], -20.f, 2.f);
+    const float u = eps ? mean[i] + std::exp(p.log_std_clamped[i]) * eps[i] : mean[i];
+    p.t[i] = std::tanh(u);
+    p.action[i] = p.t[i] * scale;
+    if (eps) {
+      // Gaussian log-density of u minus the tanh-and-scale Jacobian (Quirk 21), as sample().
+      const float lp = (-0.5f * eps[i] * eps[i] - p.log_std_clamped[i] -
+                        static_cast<float>(kHalfLog2Pi)) -
+                       std::log(scale * (1.f - p.t[i] * p.t[i]) + 1e-6f);
+      p.log_prob[i / A] += lp;
+    }
+  }
+}
+
+void Sac::backward_policy(PolicyPass& p, const float* eps, const float* g_action,
+                          const float* g_log_prob) {
+  const int A = act_dim_, n = p.body.rows();
+  const size_t an = static_cast<size_t>(n) * A;
+  const float scale = static_cast<float>(scale_);
+  const float* ls_raw = p.log_std.output();
+  std::vector<float>& g_mean = s_.g1;
+  std::vector<float>& g_ls = s_.g2;
+  g_mean.resize(an);
+  g_ls.resize(an);
+  for (size_t i = 0; i < an; ++i) {
+    const float t = p.t[i], glp = g_log_prob[i / A];
+    const float denom = scale * (1.f - t * t) + 1e-6f;
+    // dL/dt: through the action and through the Jacobian term of log_prob.
+    const float g_t = g_action[i] * scale + glp * (2.f * scale * t / denom);
+    const float g_u = g_t * (1.f - t * t);
+    g_mean[i] = g_u;
+    // log_std: directly in log_prob (-1) and through u = mean + exp(log_std) * eps; the clamp
+    // passes the gradient inside [-20, 2] only.
+    const float g = -glp + g_u * std::exp(p.log_std_clamped[i]) * eps[i];
+    g_ls[i] = (ls_raw[i] >= -20.f && ls_raw[i] <= 2.f) ? g : 0.f;
+  }
+  const int H = body_.out_dim();
+  const size_t hn = static_cast<size_t>(n) * H;
+  s_.g_in1.resize(hn);
+  s_.g_in2.resize(hn);
+  p.mean.backward(g_mean.data(), WeightGrads::kOverwrite, s_.g_in1.data(), 0, H);
+  p.log_std.backward(g_ls.data(), WeightGrads::kOverwrite, s_.g_in2.data(), 0, H);
+  for (size_t i = 0; i < hn; ++i) s_.g_in1[i] = p.h[i] > 0.f ? s_.g_in1[i] + s_.g_in2[i] : 0.f;
+  p.body.backward(s_.g_in1.data(), WeightGrads::kOverwrite);
+}
+
+SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng) {
+  const int n = b.n, A = act_dim_, O = q1_.in_dim() - act_dim_;
+  const size_t an = static_cast<size_t>(n) * A;
+  const float alpha = static_cast<float>(config_.alpha), gamma = static_cast<float>(config_.gamma);
+  const float lo = static_cast<float>(config_.target_low), hi = static_cast<float>(config_.target_high);
+  Scratch& s = s_;
+  SacLosses out;
+  // y = clamp(r + mask * gamma * (min Q_targ(x', a') - alpha * log pi(a'|x')), lo, hi)
+  s.eps.resize(an);
+  for (auto& e : s.eps) e = static_cast<float>(rng.normal());
+  forward_policy(s.next, b.next_obs, n, s.eps.data());
+  concat2(s.x, n, b.next_obs, O, s.next.action.data(), A);
+  const float* t1 = s.q1t.forward(q1_target_, s.x.data(), n);
+  const float* t2 = s.q2t.forward(q2_target_, s.x.data(), n);
+  s.y.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const float soft_q = std::min(t1[i], t2[i]) - alpha * s.next.log_prob[i];
+    s.y[i] = std::clamp(b.reward[i] + b.mask[i] * gamma * soft_q, lo, hi);
+  }
+  // Critic: MSE(Q1, y) + MSE(Q2, y), one Adam step.
+  concat2(s.x, n, b.obs, O, b.action, A);
+  const float* q1 = s.q1.forward(q1_, s.x.data(), n);
+  const float* q2 = s.q2.forward(q2_, s.x.data(), n);
+  s.g1.resize(n);
+  s.g2.resize(n);
+  double l1 = 0, l2 = 0;
+  for (int i = 0; i < n; ++i) {
+    const float d1 = q1[i] - s.y[i], d2 = q2[i] - s.y[i];
+    l1 += static_cast<double>(d1) * d1;
+    l2 += static_cast<double>(d2) * d2;
+    s.g1[i] = 2.f * d1 / static_cast<float>(n);
+    s.g2[i] = 2.f * d2 / static_cast<float>(n);
+  }
+  out.critic = (l1 + l2) / n;
+  s.q1.backward(s.g1.data(), WeightGrads::kOverwrite);
+  s.q2.backward(s.g2.data(), WeightGrads::kOverwrite);
+  critic_adam_.step();
+
+  // Policy: mean(alpha * log pi(a~|x) - min Q(x, a~)) through the updated critic.
+  for (auto& e : s.eps) e = static_cast<float>(rng.normal());
+  forward_policy(s.pol, b.obs, n, s.eps.data());
+  concat2(s.x, n, b.obs, O, s.pol.action.data(), A);
+  const float* p1 = s.q1p.forward(q1_, s.x.data(), n);
+  const float* p2 = s.q2p.forward(q2_, s.x.data(), n);
+  s.g1.resize(n);
+  s.g2.resize(n);
+  s.g_log_prob.resize(n);
+  double loss = 0, q_sum = 0, lp_sum = 0;
+  const float inv_n = 1.f / static_cast<float>(n);
+  for (int i = 0; i < n; ++i) {
+    const float q = std::min(p1[i], p2[i]);
+    loss += alpha * s.pol.log_prob[i] - q;
+    q_sum += q;
+    lp_sum += s.pol.log_prob[i];
+    // min's gradient goes to the smaller one (half to each on a tie, as LibTorch's).
+    const float g = -inv_n;
+    s.g1[i] = p1[i] < p2[i] ? g : (p1[i] == p2[i] ? 0.5f * g : 0.f);
+    s.g2[i] = p2[i] < p1[i] ? g : (p1[i] == p2[i] ? 0.5f * g : 0.f);
+    s.g_log_prob[i] = alpha * inv_n;
+  }
+  out.policy = loss / n;
+  out.q_mean = q_sum / n;
+  out.log_prob = lp_sum / n;
+  s.g_action.resize(an);
+  s.g_in1.resize(an);
+  s.q1p.backward(s.g1.data(), WeightGrads::kNone, s.g_action.data(), O, A);
+  s.q2p.backward(s.g2.data(), WeightGrads::kNone, s.g_in1.data(), O, A);
+  for (size_t i = 0; i < an; ++i) s.g_action[i] += s.g_in1[i];
+  backward_policy(s.pol, s.eps.data(), s.g_action.data(), s.g_log_prob.data());
+  policy_adam_.step();
+
+  target_params_.soft_update_from(critic_params_, 1.0 - config_.tau);
   return out;
 }
 

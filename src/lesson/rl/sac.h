@@ -11,6 +11,7 @@
 #include "lesson/rl/adam.h"
 #include "lesson/rl/mlp.h"
 #include "lesson/rl/params.h"
+#include "lesson/rl/raw_mlp.h"
 
 namespace lesson::rl {
 
@@ -29,6 +30,12 @@ struct SacBatch {
   torch::Tensor obs, action, reward, next_obs, mask;  // reward, mask: [B, 1]
 };
 
+// The same batch as raw row-major arrays of n rows (reward, mask: one value per row).
+struct RawSacBatch {
+  const float *obs, *action, *reward, *next_obs, *mask;
+  int n;
+};
+
 struct SacLosses {
   double critic = 0, policy = 0, q_mean = 0, log_prob = 0;
 };
@@ -44,6 +51,11 @@ class Sac {
   // critic's soft update. The policy loss uses the critic after its step (Quirk 5), and both Q
   // losses share one Adam step (Quirk 4, the set-to-None behaviour).
   SacLosses update(const SacBatch& batch, Rng& rng);
+  // The same update by hand-written passes (raw_mlp.h): the same draws from rng, the same
+  // mathematics within float rounding.
+  SacLosses update_raw(const RawSacBatch& batch, Rng& rng);
+  // act() by hand-written passes instead of LibTorch.
+  void use_raw(bool on) { raw_ = on; }
 
   // Reparameterised sample: returns (action, log_prob [B, 1]); eps ~ N(0, 1) of shape [B, act].
   std::pair<torch::Tensor, torch::Tensor> sample(const torch::Tensor& obs,
@@ -73,6 +85,25 @@ class Sac {
   Mlp body_, mean_head_, log_std_head_;
   Mlp q1_, q2_, q1_target_, q2_target_;
   FlatAdam policy_adam_, critic_adam_;
+
+  // The policy's hand-written forward pass: mean, clamped log_std, and (given eps) the squashed
+  // sample and its log-probability. Keeps what backward_policy needs.
+  struct PolicyPass {
+    MlpPass body, mean, log_std;
+    std::vector<float> h, log_std_clamped, t, action, log_prob;
+  };
+  void forward_policy(PolicyPass& p, const float* obs, int n, const float* eps) const;
+  // dL/d(action) [n, act] and dL/d(log_prob) [n] -> the policy's gradient (overwritten).
+  void backward_policy(PolicyPass& p, const float* eps, const float* g_action,
+                       const float* g_log_prob);
+  bool raw_ = false;
+  struct Scratch {
+    PolicyPass next, pol;
+    mutable PolicyPass act;
+    MlpPass q1t, q2t, q1, q2, q1p, q2p;
+    std::vector<float> eps, x, y, g1, g2, g_in1, g_in2, g_action, g_log_prob;
+  };
+  mutable Scratch s_;
 };
 
 }  // namespace lesson::rl
