@@ -79,19 +79,21 @@ void BM_DdpgAct(benchmark::State& state) {
   exp::configure_threads(1);
   Rng rng(1);
   rl::Ddpg ddpg(29, 2, 8, 16.0, {}, rng);
+  ddpg.use_raw(state.range(0) != 0);
   std::vector<float> obs(29, 0.1f), goal(2, 0.5f), action(8);
   for (auto _ : state) ddpg.act(obs, goal, action);
 }
-BENCHMARK(BM_DdpgAct)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_DdpgAct)->Arg(0)->Arg(1)->ArgName("raw")->Unit(benchmark::kMicrosecond);
 
 void BM_PhiEncode(benchmark::State& state) {
   exp::configure_threads(1);
   Rng rng(1);
   subgoal::Slowness phi(29, {}, rng);
+  phi.use_raw(state.range(0) != 0);
   std::vector<float> obs(29, 0.1f), out(2);
   for (auto _ : state) phi.encode_one(obs, out);
 }
-BENCHMARK(BM_PhiEncode)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PhiEncode)->Arg(0)->Arg(1)->ArgName("raw")->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

@@ -41,6 +41,7 @@ void FlatAdam::step(float grad_scale) {
   adam_pass(params_->numel(), params_->data(), params_->grad_data(), grad_scale, m_.data(),
             v_.data(), b1, b2,
             wd, step_size, inv_sqrt_bc2, eps);
+  params_->refresh_transposed();
 }
 
 }  // namespace lesson::rl

@@ -77,6 +77,31 @@ void ParamBuffer::finalize(Rng& rng) {
     layers_.push_back(l);
     offset += nw + d.out;
   }
+  int64_t wt_numel = 0;
+  for (const auto& d : decls_)
+    if (d.out <= Linear::kNarrowOut) wt_numel += static_cast<int64_t>(d.out) * d.in;
+  transposed_.assign(wt_numel, 0.f);
+  int64_t wt_offset = 0;
+  for (auto& l : layers_) {
+    if (l.out > Linear::kNarrowOut) continue;
+    l.wt = transposed_.data() + wt_offset;
+    wt_offset += static_cast<int64_t>(l.out) * l.in;
+  }
+  refresh_transposed();
+}
+
+void ParamBuffer::refresh_transposed() {
+  constexpr int kTile = 16;  // blocked, so both sides stay in cache lines
+  for (auto& l : layers_) {
+    if (l.wt == nullptr) continue;
+    for (int r0 = 0; r0 < l.out; r0 += kTile)
+      for (int c0 = 0; c0 < l.in; c0 += kTile) {
+        const int r1 = std::min(l.out, r0 + kTile), c1 = std::min(l.in, c0 + kTile);
+        for (int r = r0; r < r1; ++r)
+          for (int c = c0; c < c1; ++c)
+            l.wt[static_cast<int64_t>(c) * l.out + r] = l.w[static_cast<int64_t>(r) * l.in + c];
+      }
+  }
 }
 
 void ParamBuffer::zero_grad() { grad_.zero_(); }
@@ -112,11 +137,13 @@ bool ParamBuffer::same_layout(const ParamBuffer& o) const {
 void ParamBuffer::copy_from(const ParamBuffer& src) {
   if (!same_layout(src)) throw std::logic_error("ParamBuffer::copy_from: layouts differ");
   std::copy(src.data(), src.data() + numel_, data());
+  refresh_transposed();
 }
 
 void ParamBuffer::soft_update_from(const ParamBuffer& src, double polyak) {
   if (!same_layout(src)) throw std::logic_error("ParamBuffer::soft_update_from: layouts differ");
   blend(data(), src.data(), numel_, static_cast<float>(polyak), static_cast<float>(1.0 - polyak));
+  refresh_transposed();
 }
 
 }  // namespace lesson::rl

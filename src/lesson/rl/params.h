@@ -27,6 +27,12 @@ struct Linear {
   float* b = nullptr;
   float* gw = nullptr;
   float* gb = nullptr;
+  // W^T [in, out] for narrow layers (out <= kNarrowOut), kept in step with the weights
+  // (ParamBuffer::refresh_transposed): oneDNN's NT GEMM with few output columns is ~8x slower
+  // than the NN GEMM on W^T (186 vs 22 us at 128x8x400). Null for wider layers, where keeping
+  // W^T cost more than it saved (measured in lesson bench train).
+  float* wt = nullptr;
+  static constexpr int kNarrowOut = 16;
 };
 
 class ParamBuffer {
@@ -52,6 +58,10 @@ class ParamBuffer {
   float* grad_data() { return grad_.data_ptr<float>(); }
 
   void zero_grad();
+  // Recomputes the narrow layers' W^T from the weights. Done by finalize, copy_from,
+  // soft_update_from, FlatAdam::step and load_params; whoever writes the weights another way
+  // calls it before the next hand-written forward.
+  void refresh_transposed();
   // Whether the Mlps over this buffer run their GEMMs on oneDNN (onednn_linear.h) instead of
   // LibTorch's addmm. Same mathematics; a speed switch.
   void set_onednn(bool on) { onednn_ = on; }
@@ -81,6 +91,7 @@ class ParamBuffer {
   std::vector<Decl> decls_;
   std::vector<Linear> layers_;
   torch::Tensor flat_, grad_;
+  std::vector<float> transposed_;
   int64_t numel_ = 0;
   bool onednn_ = false;
 };

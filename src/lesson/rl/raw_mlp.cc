@@ -58,7 +58,10 @@ const float* MlpPass::forward(const Mlp& net, const float* x, int n) {
     const Linear& l = net.layer(i);
     std::vector<float>& y = acts_[i];
     y.resize(static_cast<size_t>(n) * l.out);
-    raw_sgemm('N', 'T', n, l.out, l.in, in, l.in, l.w, l.in, 0.f, y.data(), l.out);
+    if (l.wt != nullptr)
+      raw_sgemm('N', 'N', n, l.out, l.in, in, l.in, l.wt, l.out, 0.f, y.data(), l.out);
+    else
+      raw_sgemm('N', 'T', n, l.out, l.in, in, l.in, l.w, l.in, 0.f, y.data(), l.out);
     add_bias(y.data(), l.b, n, l.out, /*relu=*/i + 1 < depth);
     in = y.data();
   }

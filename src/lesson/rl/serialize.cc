@@ -13,6 +13,7 @@ void save_params(exp::Archive& ar, const std::string& key, const ParamBuffer& p)
 
 void load_params(const exp::Archive& ar, const std::string& key, ParamBuffer& p) {
   ar.get_floats(key, p.data(), p.numel());
+  p.refresh_transposed();
 }
 
 void save_adam(exp::Archive& ar, const std::string& key, FlatAdam& adam) {
