@@ -1,7 +1,9 @@
 #include "lesson/rl/worker.h"
 
 #include <dlfcn.h>
-#include <xmmintrin.h>
+#include <immintrin.h>
+
+#include <chrono>
 
 namespace lesson::rl {
 namespace {
@@ -14,53 +16,75 @@ void configure_this_thread() {
 }
 }  // namespace
 
+// Spin on cond for up to kSpin, pausing between looks; true if it became true.
+template <typename Cond>
+bool spin_until(Cond cond) {
+  constexpr auto kSpin = std::chrono::microseconds(1500);
+  const auto end = std::chrono::steady_clock::now() + kSpin;
+  for (int i = 0;; ++i) {
+    if (cond()) return true;
+    _mm_pause();
+    if ((i & 63) == 63 && std::chrono::steady_clock::now() > end) return cond();
+  }
+}
+
 Worker::Worker() : thread_([this] { loop(); }) {}
 
 Worker::~Worker() {
+  stop_ = true;
   {
     std::lock_guard lock(mu_);
-    stop_ = true;
   }
-  cv_.notify_all();
+  worker_cv_.notify_all();
   thread_.join();
 }
 
 void Worker::loop() {
   configure_this_thread();
-  std::unique_lock lock(mu_);
+  uint64_t seen = 0;
   while (true) {
-    cv_.wait(lock, [this] { return has_job_ || stop_; });
-    if (stop_) return;
-    std::function<void()> job = std::move(job_);
-    has_job_ = false;
-    lock.unlock();
-    std::exception_ptr error;
-    try {
-      job();
-    } catch (...) {
-      error = std::current_exception();
+    auto ready = [&] { return submitted_.load() != seen || stop_.load(); };
+    if (!spin_until(ready)) {
+      std::unique_lock lock(mu_);
+      worker_sleeping_ = true;
+      worker_cv_.wait(lock, ready);
+      worker_sleeping_ = false;
     }
-    lock.lock();
-    error_ = error;
-    busy_ = false;
-    cv_.notify_all();
+    if (submitted_.load() == seen) return;  // stop, nothing pending
+    ++seen;
+    try {
+      job_();
+    } catch (...) {
+      error_ = std::current_exception();
+    }
+    job_ = nullptr;
+    finished_.store(seen);
+    if (caller_sleeping_.load()) {
+      std::lock_guard lock(mu_);
+      caller_cv_.notify_all();
+    }
   }
 }
 
 void Worker::submit(std::function<void()> job) {
   wait();
-  {
+  job_ = std::move(job);
+  submitted_.fetch_add(1);
+  if (worker_sleeping_.load()) {
     std::lock_guard lock(mu_);
-    job_ = std::move(job);
-    has_job_ = true;
-    busy_ = true;
+    worker_cv_.notify_all();
   }
-  cv_.notify_all();
 }
 
 void Worker::wait() {
-  std::unique_lock lock(mu_);
-  cv_.wait(lock, [this] { return !busy_; });
+  const uint64_t target = submitted_.load();
+  auto done = [&] { return finished_.load() == target; };
+  if (!spin_until(done)) {
+    std::unique_lock lock(mu_);
+    caller_sleeping_ = true;
+    caller_cv_.wait(lock, done);
+    caller_sleeping_ = false;
+  }
   if (error_) {
     std::exception_ptr e = error_;
     error_ = nullptr;

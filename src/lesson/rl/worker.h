@@ -2,6 +2,8 @@
 // of one update, the env step beside the learners' per-step updates). One job at a time; the
 // caller works on its own half meanwhile and then waits. Every GEMM on either thread stays
 // single-threaded, so results are the same bit for bit as running both halves in turn.
+// Hand-offs spin briefly before sleeping: a job every env step (~1 ms) would otherwise pay a
+// futex wake-up on each side.
 #pragma once
 
 #include <atomic>
@@ -28,11 +30,14 @@ class Worker {
  private:
   void loop();
 
-  std::mutex mu_;
-  std::condition_variable cv_;
   std::function<void()> job_;
-  bool has_job_ = false, busy_ = false, stop_ = false;
   std::exception_ptr error_;
+  // Jobs submitted and jobs finished; a side that finds nothing new spins, then sleeps on its
+  // condition variable with its flag set, so the other side knows to notify.
+  std::atomic<uint64_t> submitted_{0}, finished_{0};
+  std::atomic<bool> worker_sleeping_{false}, caller_sleeping_{false}, stop_{false};
+  std::mutex mu_;
+  std::condition_variable worker_cv_, caller_cv_;
   std::thread thread_;
 };
 
