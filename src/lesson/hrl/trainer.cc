@@ -237,23 +237,34 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     train_env_->to_replay_action(replay_action_);  // Quirk Q2 (Point)
 
     // The env step (on the worker thread with run.learner_threads = 2) beside the learner work
-    // that does not need its result: this interval's high-level update and the previous step's
-    // phi update (its batch already drawn). Each stream is drawn in the same order as one after
-    // the other, and nothing either side reads is written by the other: the same run bit for bit.
+    // that does not need its result: the previous step's phi update (its batch already drawn),
+    // this interval's high-level update, this step's phi batch and the paper's per-step
+    // low-level update. Updates sample only episodes stored before this one, so none reads the
+    // step; each stream is drawn in the same order as one after the other: the same run bit for
+    // bit.
+    ++env_steps_;
+    ++timers_.steps;
+    const bool phi_due = phi_learns && !collect_only && episode_ > config_.phi.start_episode &&
+                         !phi_frozen() && low_replay_.size() > 0;
     envs::Step step;
     rl::run_pair(
         worker_.get(),
         [&] {
+          if (phi_pending) learn_phi(st);  // before its triplet buffer is drawn again
+          phi_pending = false;
           if (high_due) maybe_update_high(st);
           high_due = false;
-          if (phi_pending) learn_phi(st);
-          phi_pending = false;
+          if (phi_due) space_->sample(low_replay_, replay_rng_);
+          if (config_.low.update_every_step && !collect_only && !low_frozen_ &&
+              low_replay_.size() > 0)
+            low_update(t);
         },
         [&] {
           const auto t0 = Clock::now();
           step = train_env_->step(action_);
           timers_.env += seconds_since(t0);
         });
+    phi_pending = phi_due;  // learnt beside the next env step: encode below uses phi as it was
     if (step.success) {
       done = true;
       st.train_success = 1;
@@ -276,16 +287,6 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     std::copy(obs.achieved_goal.begin(), obs.achieved_goal.end(),
               episode_data_.pos.begin() + (t + 1) * layout.pos_dim);
     std::swap(ag_, ag_next_);
-    ++env_steps_;
-    ++timers_.steps;
-
-    if (phi_learns && !collect_only && episode_ > config_.phi.start_episode && !phi_frozen() &&
-        low_replay_.size() > 0) {
-      space_->sample(low_replay_, replay_rng_);  // here, in stream order
-      phi_pending = true;                          // learnt beside the next env step
-    }
-    if (config_.low.update_every_step && !collect_only && !low_frozen_ && low_replay_.size() > 0)
-      low_update(t);
   }
   if (phi_pending) learn_phi(st);
   std::copy(ag_.begin(), ag_.end(), episode_data_.ag.begin() + T_ * k_);
