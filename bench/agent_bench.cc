@@ -75,6 +75,22 @@ void BM_SacUpdate(benchmark::State& state) {
 }
 BENCHMARK(BM_SacUpdate)->Arg(0)->Arg(1)->ArgName("onednn")->Unit(benchmark::kMillisecond);
 
+// SAC by hand-written passes (the paper's low level: 2x256, batch 128).
+void BM_SacRawUpdate(benchmark::State& state) {
+  exp::configure_threads(1);
+  Rng rng(1);
+  rl::Sac sac(31, 8, 16.0, {}, rng);
+  const int b = 128;
+  std::vector<torch::Tensor> t{torch::randn({b, 31}), torch::randn({b, 8}), -torch::rand({b, 1}),
+                               torch::randn({b, 31}), torch::ones({b, 1})};
+  const rl::RawSacBatch batch{t[0].data_ptr<float>(), t[1].data_ptr<float>(), t[2].data_ptr<float>(),
+                              t[3].data_ptr<float>(), t[4].data_ptr<float>(), b};
+  for (auto _ : state) sac.update_raw(batch, rng);
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * sac.macs_per_update_row() * b,
+                                                 benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_SacRawUpdate)->Unit(benchmark::kMillisecond);
+
 void BM_DdpgAct(benchmark::State& state) {
   exp::configure_threads(1);
   Rng rng(1);
