@@ -148,15 +148,33 @@ LowLosses Ddpg::update_raw(const RawLowBatch& b, Worker* worker, bool soft_updat
                        static_cast<float>(1.0 - config_.gamma)};
   Scratch& s = s_;
   s.critic_free.reset();
+  s.next_half_ready.reset();
   LowLosses out;
+  // The target actor's pass is split by rows between the two steps (it balances their work):
+  // mu_targ(s', g) for rows [0, h) in the actor step, [h, n) in the critic step.
+  const int h = n / 2;
+  concat_rows(s.xa_t, n, b.next_obs, O, nullptr, 0, 1.f, b.goal, G);
+  s.next_action.resize(static_cast<size_t>(n) * A);
+  auto target_actor_rows = [&](MlpPass& pass, int begin, int end) {
+    if (end <= begin) return;
+    const float* z = pass.forward(actor_target_, s.xa_t.data() + static_cast<size_t>(begin) * (O + G),
+                                  end - begin);
+    for (int i = 0; i < (end - begin) * A; ++i)
+      s.next_action[static_cast<size_t>(begin) * A + i] = a_max * std::tanh(z[i]);
+  };
 
   // Actor step: -mean Q(s, g, mu(s, g)) (+ action_l2 * mean (mu / a_max)^2), through the
   // critic as it is before its own step; the critic's weight gradients are not computed.
   auto actor_step = [&] {
     struct Release {  // the critic step must never wait forever, even if this step throws
-      Signal& s;
-      ~Release() { s.set(); }
-    } release{s.critic_free};
+      Scratch& s;
+      ~Release() {
+        s.next_half_ready.set();
+        s.critic_free.set();
+      }
+    } release{s};
+    target_actor_rows(s.actor_target, 0, h);
+    s.next_half_ready.set();
     concat_rows(s.xa, n, b.obs, O, nullptr, 0, 1.f, b.goal, G);
     const float* z = s.actor.forward(actor_, s.xa.data(), n);
     s.tanh_z.resize(static_cast<size_t>(n) * A);
@@ -198,11 +216,9 @@ LowLosses Ddpg::update_raw(const RawLowBatch& b, Worker* worker, bool soft_updat
   // Critic step: y = r + gamma * Q_targ(s', g, mu_targ(s', g)) * not_done, then
   // mean (y - Q(s, g, a))^2; its Adam step waits until the actor step is done with the critic.
   auto critic_step = [&] {
-    concat_rows(s.xa_t, n, b.next_obs, O, nullptr, 0, 1.f, b.goal, G);
-    const float* z = s.actor_target.forward(actor_target_, s.xa_t.data(), n);
-    s.y.resize(static_cast<size_t>(n) * A);
-    for (int i = 0; i < n * A; ++i) s.y[i] = a_max * std::tanh(z[i]);  // next action
-    concat_rows(s.xc_t, n, b.next_obs, O, s.y.data(), A, a_max, b.goal, G);
+    target_actor_rows(s.actor_target_hi, h, n);
+    s.next_half_ready.wait();
+    concat_rows(s.xc_t, n, b.next_obs, O, s.next_action.data(), A, a_max, b.goal, G);
     const float* d_t = s.critic_target.forward(critic_target_, s.xc_t.data(), n);
     s.y.resize(n);
     for (int i = 0; i < n; ++i) s.y[i] = b.reward[i] + gamma * dq.q(d_t[i]) * b.not_done[i];

@@ -88,9 +88,11 @@ class Ddpg {
 
   // update_raw's passes and buffers (reused, so nothing is allocated per update).
   struct Scratch {
-    MlpPass actor_target, critic_target, actor, critic_mu, critic;
-    std::vector<float> xa_t, xc_t, xa, xc_mu, xc, y, g_critic, g_critic_mu, tanh_z, mu, g_z;
-    Signal critic_free;  // the actor step no longer reads the critic's weights
+    MlpPass actor_target, actor_target_hi, critic_target, actor, critic_mu, critic;
+    std::vector<float> xa_t, xc_t, xa, xc_mu, xc, y, g_critic, g_critic_mu, tanh_z, mu, g_z,
+        next_action;
+    Signal critic_free;      // the actor step no longer reads the critic's weights
+    Signal next_half_ready;  // the actor step's rows of the target action are written
   };
   Scratch s_;
   bool raw_ = false;
