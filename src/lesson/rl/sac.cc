@@ -218,12 +218,16 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng) {
   Scratch& s = s_;
   SacLosses out;
   // y = clamp(r + mask * gamma * (min Q_targ(x', a') - alpha * log pi(a'|x')), lo, hi)
-  s.eps.resize(an);
-  for (auto& e : s.eps) e = static_cast<float>(rng.normal());
-  forward_policy(s.next, b.next_obs, n, s.eps.data());
-  concat2(s.x, n, b.next_obs, O, s.next.action.data(), A);
-  const float* t1 = s.q1t.forward(q1_target_, s.x.data(), n);
-  const float* t2 = s.q2t.forward(q2_target_, s.x.data(), n);
+  // A fresh draw a~ ~ pi(.|obs) (eps from rng, as sample()), and both critics at (obs, a~).
+  auto sample_and_q = [&](PolicyPass& p, const float* obs, const Mlp& qa, MlpPass& pa,
+                          const Mlp& qb, MlpPass& pb) {
+    s.eps.resize(an);
+    for (auto& e : s.eps) e = static_cast<float>(rng.normal());
+    forward_policy(p, obs, n, s.eps.data());
+    concat2(s.x, n, obs, O, p.action.data(), A);
+    return std::pair{pa.forward(qa, s.x.data(), n), pb.forward(qb, s.x.data(), n)};
+  };
+  const auto [t1, t2] = sample_and_q(s.next, b.next_obs, q1_target_, s.q1t, q2_target_, s.q2t);
   s.y.resize(n);
   for (int i = 0; i < n; ++i) {
     const float soft_q = std::min(t1[i], t2[i]) - alpha * s.next.log_prob[i];
@@ -249,11 +253,7 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng) {
   critic_adam_.step();
 
   // Policy: mean(alpha * log pi(a~|x) - min Q(x, a~)) through the updated critic.
-  for (auto& e : s.eps) e = static_cast<float>(rng.normal());
-  forward_policy(s.pol, b.obs, n, s.eps.data());
-  concat2(s.x, n, b.obs, O, s.pol.action.data(), A);
-  const float* p1 = s.q1p.forward(q1_, s.x.data(), n);
-  const float* p2 = s.q2p.forward(q2_, s.x.data(), n);
+  const auto [p1, p2] = sample_and_q(s.pol, b.obs, q1_, s.q1p, q2_, s.q2p);
   s.g1.resize(n);
   s.g2.resize(n);
   s.g_log_prob.resize(n);
