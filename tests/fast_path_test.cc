@@ -215,6 +215,33 @@ TEST_F(FastPath, SlownessRawUpdateMatchesAutograd) {
   }
 }
 
+// SAC with Q2's share on the worker gives the same bits as without it.
+TEST_F(FastPath, SacTwoThreadsSameBitsAsOne) {
+  Rng i1(61), i2(61);
+  Sac one(11, 3, 2.5, SacConfig{}, i1), two(11, 3, 2.5, SacConfig{}, i2);
+  Worker worker;
+  Rng r1(62), r2(62);
+  torch::manual_seed(10);
+  for (int it = 0; it < 4; ++it) {
+    const int n = 128;
+    const auto obs = torch::randn({n, 11}), next_obs = torch::randn({n, 11});
+    const auto action = torch::rand({n, 3}) * 2 - 1, reward = -torch::rand({n, 1});
+    const auto mask = torch::ones({n, 1});
+    const RawSacBatch b{obs.data_ptr<float>(), action.data_ptr<float>(), reward.data_ptr<float>(),
+                        next_obs.data_ptr<float>(), mask.data_ptr<float>(), n};
+    // A job already queued on the worker (as the env step is in the trainer).
+    int busy = 0;
+    worker.submit([&] { busy = 1; });
+    const SacLosses a = one.update_raw(b, r1), c = two.update_raw(b, r2, &worker);
+    EXPECT_EQ(busy, 1);
+    EXPECT_EQ(a.critic, c.critic);
+    EXPECT_EQ(a.policy, c.policy);
+  }
+  EXPECT_TRUE(torch::equal(one.policy_params().flat(), two.policy_params().flat()));
+  EXPECT_TRUE(torch::equal(one.critic_params().flat(), two.critic_params().flat()));
+  EXPECT_TRUE(torch::equal(one.target_params().flat(), two.target_params().flat()));
+}
+
 TEST_F(FastPath, WorkerRethrowsAndRecovers) {
   Worker worker;
   int ran = 0;

@@ -96,7 +96,7 @@ rl::LowLosses LowLevel::update(const rl::EpisodeReplay& replay, int index, Rng& 
     const rl::SacLosses l =
         sac_->update_raw({obs_goal_.data(), sampled_.action.data(), reward_.data(),
                           next_obs_goal_.data(), not_done_.data(), static_cast<int>(b)},
-                         sac_rng);
+                         sac_rng, worker_);
     return {l.policy, l.critic, l.q_mean};
   }
   const torch::Tensor goal = t(sampled_.goal, goal_dim_);

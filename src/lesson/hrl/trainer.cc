@@ -150,7 +150,7 @@ void Trainer::maybe_update_high(EpisodeStats& st) {
           ? high_->update_raw({high_sampled_.obs.data(), high_sampled_.action.data(),
                                high_sampled_.reward.data(), high_sampled_.next_obs.data(),
                                high_sampled_.mask.data(), static_cast<int>(b)},
-                              sac_rng_)
+                              sac_rng_, worker_.get())
           : high_->update({t(high_sampled_.obs, obs_dim_ + goal_dim_), t(high_sampled_.action, k_),
                            t(high_sampled_.reward, 1), t(high_sampled_.next_obs, obs_dim_ + goal_dim_),
                            t(high_sampled_.mask, 1)},

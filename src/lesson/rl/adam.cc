@@ -28,20 +28,27 @@ __attribute__((target_clones("arch=x86-64-v4", "avx2,fma", "default"))) void ada
 }
 }  // namespace
 
-void FlatAdam::step(float grad_scale) {
+void FlatAdam::begin_step() {
   ensure_state();
   ++step_;
   const double bc1 = 1.0 - std::pow(config_.beta1, step_);
   const double bc2 = 1.0 - std::pow(config_.beta2, step_);
+  step_size_ = static_cast<float>(config_.lr / bc1);
+  inv_sqrt_bc2_ = static_cast<float>(1.0 / std::sqrt(bc2));
+}
+
+void FlatAdam::apply(int64_t begin, int64_t end, float grad_scale) {
   const float b1 = static_cast<float>(config_.beta1), b2 = static_cast<float>(config_.beta2);
   const float wd = static_cast<float>(config_.weight_decay);
-  const float step_size = static_cast<float>(config_.lr / bc1);
-  const float inv_sqrt_bc2 = static_cast<float>(1.0 / std::sqrt(bc2));
   const float eps = static_cast<float>(config_.eps);
-  adam_pass(params_->numel(), params_->data(), params_->grad_data(), grad_scale, m_.data(),
-            v_.data(), b1, b2,
-            wd, step_size, inv_sqrt_bc2, eps);
-  params_->refresh_transposed();
+  adam_pass(end - begin, params_->data() + begin, params_->grad_data() + begin, grad_scale,
+            m_.data() + begin, v_.data() + begin, b1, b2, wd, step_size_, inv_sqrt_bc2_, eps);
+  params_->refresh_transposed(begin, end);
+}
+
+void FlatAdam::step(float grad_scale) {
+  begin_step();
+  apply(0, params_->numel(), grad_scale);
 }
 
 }  // namespace lesson::rl

@@ -23,6 +23,11 @@ class FlatAdam {
   // One step on grad_scale * gradient (a folded gradient-norm clip; the gradient buffer itself
   // is left as it is).
   void step(float grad_scale = 1.f);
+  // The same step in parts, for two threads each updating one network of a shared buffer:
+  // begin_step() once, then apply() over disjoint ranges that cover the buffer (each range's
+  // W^T refreshed by its apply).
+  void begin_step();
+  void apply(int64_t begin, int64_t end, float grad_scale = 1.f);
   void set_lr(double lr) { config_.lr = lr; }
   double lr() const { return config_.lr; }
   int64_t steps() const { return step_; }
@@ -39,6 +44,7 @@ class FlatAdam {
   AdamConfig config_;
   std::vector<float> m_, v_;
   int64_t step_ = 0;
+  float step_size_ = 0, inv_sqrt_bc2_ = 0;  // this step's bias corrections (begin_step)
 };
 
 }  // namespace lesson::rl

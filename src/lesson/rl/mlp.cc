@@ -29,6 +29,12 @@ torch::Tensor Mlp::head(const torch::Tensor& hidden) const {
 
 torch::Tensor Mlp::forward(const torch::Tensor& x) const { return head(trunk(x)); }
 
+std::pair<int64_t, int64_t> Mlp::param_range() const {
+  const Linear& first = layer(0);
+  const Linear& last = layer(depth() - 1);
+  return {first.w - params_->data(), last.b + last.out - params_->data()};
+}
+
 int64_t Mlp::macs() const {
   int64_t n = 0;
   for (size_t i = 0; i + 1 < dims_.size(); ++i) n += static_cast<int64_t>(dims_[i]) * dims_[i + 1];

@@ -26,6 +26,8 @@ class Mlp {
   int depth() const { return static_cast<int>(layers_.size()); }
   const Linear& layer(int i) const { return params_->linear(layers_[i]); }
   int out_dim() const { return dims_.back(); }
+  // Where this network's parameters lie in its buffer's flat array: [first, second).
+  std::pair<int64_t, int64_t> param_range() const;
   // Multiply-adds per input row (for FLOP accounting).
   int64_t macs() const;
 

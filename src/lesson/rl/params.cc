@@ -90,10 +90,11 @@ void ParamBuffer::finalize(Rng& rng) {
   refresh_transposed();
 }
 
-void ParamBuffer::refresh_transposed() {
+void ParamBuffer::refresh_transposed(int64_t begin, int64_t end) {
   constexpr int kTile = 16;  // blocked, so both sides stay in cache lines
   for (auto& l : layers_) {
-    if (l.wt == nullptr) continue;
+    const int64_t offset = l.w - data();
+    if (l.wt == nullptr || offset < begin || offset >= end) continue;
     for (int r0 = 0; r0 < l.out; r0 += kTile)
       for (int c0 = 0; c0 < l.in; c0 += kTile) {
         const int r1 = std::min(l.out, r0 + kTile), c1 = std::min(l.in, c0 + kTile);
@@ -140,10 +141,12 @@ void ParamBuffer::copy_from(const ParamBuffer& src) {
   refresh_transposed();
 }
 
-void ParamBuffer::soft_update_from(const ParamBuffer& src, double polyak) {
+void ParamBuffer::soft_update_from(const ParamBuffer& src, double polyak, int64_t begin,
+                                   int64_t end) {
   if (!same_layout(src)) throw std::logic_error("ParamBuffer::soft_update_from: layouts differ");
-  blend(data(), src.data(), numel_, static_cast<float>(polyak), static_cast<float>(1.0 - polyak));
-  refresh_transposed();
+  blend(data() + begin, src.data() + begin, end - begin, static_cast<float>(polyak),
+        static_cast<float>(1.0 - polyak));
+  refresh_transposed(begin, end);
 }
 
 }  // namespace lesson::rl

@@ -61,7 +61,9 @@ class ParamBuffer {
   // Recomputes the narrow layers' W^T from the weights. Done by finalize, copy_from,
   // soft_update_from, FlatAdam::step and load_params; whoever writes the weights another way
   // calls it before the next hand-written forward.
-  void refresh_transposed();
+  void refresh_transposed() { refresh_transposed(0, numel_); }
+  // The same for the layers whose weights start in [begin, end) (flat offsets).
+  void refresh_transposed(int64_t begin, int64_t end);
   // Whether the Mlps over this buffer run their GEMMs on oneDNN (onednn_linear.h) instead of
   // LibTorch's addmm. Same mathematics; a speed switch.
   void set_onednn(bool on) { onednn_ = on; }
@@ -79,7 +81,11 @@ class ParamBuffer {
   // this = src (same layout required).
   void copy_from(const ParamBuffer& src);
   // this = polyak * this + (1 - polyak) * src.
-  void soft_update_from(const ParamBuffer& src, double polyak);
+  void soft_update_from(const ParamBuffer& src, double polyak) {
+    soft_update_from(src, polyak, 0, numel_);
+  }
+  // The same over the flat range [begin, end) only (one network of several in the buffer).
+  void soft_update_from(const ParamBuffer& src, double polyak, int64_t begin, int64_t end);
   // True when both declare the same layer shapes in the same order.
   bool same_layout(const ParamBuffer& other) const;
 

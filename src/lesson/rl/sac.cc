@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <stdexcept>
 
 #include "lesson/rl/tensor_util.h"
 
@@ -184,8 +186,8 @@ void Sac::backward_policy(PolicyPass& p, const float* eps, const float* g_action
   const size_t an = static_cast<size_t>(n) * A;
   const float scale = static_cast<float>(scale_);
   const float* ls_raw = p.log_std.output();
-  std::vector<float>& g_mean = s_.g1;
-  std::vector<float>& g_ls = s_.g2;
+  std::vector<float>& g_mean = s_.g_mean;
+  std::vector<float>& g_ls = s_.g_ls;
   g_mean.resize(an);
   g_ls.resize(an);
   for (size_t i = 0; i < an; ++i) {
@@ -202,86 +204,159 @@ void Sac::backward_policy(PolicyPass& p, const float* eps, const float* g_action
   }
   const int H = body_.out_dim();
   const size_t hn = static_cast<size_t>(n) * H;
-  s_.g_in1.resize(hn);
-  s_.g_in2.resize(hn);
-  p.mean.backward(g_mean.data(), WeightGrads::kOverwrite, s_.g_in1.data(), 0, H);
-  p.log_std.backward(g_ls.data(), WeightGrads::kOverwrite, s_.g_in2.data(), 0, H);
-  for (size_t i = 0; i < hn; ++i) s_.g_in1[i] = p.h[i] > 0.f ? s_.g_in1[i] + s_.g_in2[i] : 0.f;
-  p.body.backward(s_.g_in1.data(), WeightGrads::kOverwrite);
+  s_.g_h1.resize(hn);
+  s_.g_h2.resize(hn);
+  p.mean.backward(g_mean.data(), WeightGrads::kOverwrite, s_.g_h1.data(), 0, H);
+  p.log_std.backward(g_ls.data(), WeightGrads::kOverwrite, s_.g_h2.data(), 0, H);
+  for (size_t i = 0; i < hn; ++i) s_.g_h1[i] = p.h[i] > 0.f ? s_.g_h1[i] + s_.g_h2[i] : 0.f;
+  p.body.backward(s_.g_h1.data(), WeightGrads::kOverwrite);
 }
 
-SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng) {
+SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
   const int n = b.n, A = act_dim_, O = q1_.in_dim() - act_dim_;
   const size_t an = static_cast<size_t>(n) * A;
   const float alpha = static_cast<float>(config_.alpha), gamma = static_cast<float>(config_.gamma);
   const float lo = static_cast<float>(config_.target_low), hi = static_cast<float>(config_.target_high);
+  const float inv_n = 1.f / static_cast<float>(n);
   Scratch& s = s_;
   SacLosses out;
-  // y = clamp(r + mask * gamma * (min Q_targ(x', a') - alpha * log pi(a'|x')), lo, hi)
-  // A fresh draw a~ ~ pi(.|obs) (eps from rng, as sample()), and both critics at (obs, a~).
-  auto sample_and_q = [&](PolicyPass& p, const float* obs, const Mlp& qa, MlpPass& pa,
-                          const Mlp& qb, MlpPass& pb) {
+  double l2_sq = 0;
+  const auto [q1_begin, q1_end] = q1_.param_range();
+  const auto [q2_begin, q2_end] = q2_.param_range();
+  if (q1_end != q2_begin || q2_end != critic_params_.numel())
+    throw std::logic_error("Sac: the twin critics must fill the critic buffer in order");
+  for (Signal* sig : {&s.next_ready, &s.t2_ready, &s.y_ready, &s.pol_ready, &s.p2_ready,
+                      &s.route_ready, &s.ga2_ready})
+    sig->reset();
+  concat2(s.x_sa, n, b.obs, O, b.action, A);
+  critic_adam_.begin_step();
+
+  // Q2's share: on the worker (after whatever it is doing, the env step in the trainer), or
+  // inline at the same points of the sequence without one. Same operations either way.
+  auto q2_target = [&] {
+    s.t2 = s.q2t.forward(q2_target_, s.x_next.data(), n);
+    s.q2_sa = s.q2.forward(q2_, s.x_sa.data(), n);
+  };
+  auto q2_critic_step = [&] {  // MSE(Q2, y): gradient, Adam and target on Q2's range
+    s.gc2.resize(n);
+    for (int i = 0; i < n; ++i) {
+      const float d2 = s.q2_sa[i] - s.y[i];
+      l2_sq += static_cast<double>(d2) * d2;
+      s.gc2[i] = 2.f * d2 / static_cast<float>(n);
+    }
+    s.q2.backward(s.gc2.data(), WeightGrads::kOverwrite);
+    critic_adam_.apply(q2_begin, q2_end);
+    target_params_.soft_update_from(critic_params_, 1.0 - config_.tau, q2_begin, q2_end);
+  };
+  auto q2_policy_forward = [&] { s.p2 = s.q2p.forward(q2_, s.x_pol.data(), n); };
+  auto q2_policy_backward = [&] {
+    s.g_action2.resize(an);
+    s.q2p.backward(s.gp2.data(), WeightGrads::kNone, s.g_action2.data(), O, A);
+  };
+  auto release_all = [&] {
+    for (Signal* sig : {&s.t2_ready, &s.p2_ready, &s.ga2_ready}) sig->set();
+  };
+  if (worker) {
+    worker->submit([&] {
+      try {
+        s.next_ready.wait();
+        q2_target();
+        s.t2_ready.set();
+        s.y_ready.wait();
+        q2_critic_step();
+        s.pol_ready.wait();
+        q2_policy_forward();
+        s.p2_ready.set();
+        s.route_ready.wait();
+        q2_policy_backward();
+        s.ga2_ready.set();
+      } catch (...) {
+        release_all();  // the caller must not wait forever
+        throw;
+      }
+    });
+  }
+  // Hands over to Q2's share: signal it, or run it here.
+  auto hand_over = [&](Signal& sig, const std::function<void()>& q2_part) {
+    sig.set();
+    if (!worker) q2_part();
+  };
+  auto await = [&](Signal& sig) {
+    if (worker) sig.wait();
+  };
+  try {
+    // y = clamp(r + mask * gamma * (min Q_targ(x', a') - alpha * log pi(a'|x')), lo, hi)
     s.eps.resize(an);
     for (auto& e : s.eps) e = static_cast<float>(rng.normal());
-    forward_policy(p, obs, n, s.eps.data());
-    concat2(s.x, n, obs, O, p.action.data(), A);
-    return std::pair{pa.forward(qa, s.x.data(), n), pb.forward(qb, s.x.data(), n)};
-  };
-  const auto [t1, t2] = sample_and_q(s.next, b.next_obs, q1_target_, s.q1t, q2_target_, s.q2t);
-  s.y.resize(n);
-  for (int i = 0; i < n; ++i) {
-    const float soft_q = std::min(t1[i], t2[i]) - alpha * s.next.log_prob[i];
-    s.y[i] = std::clamp(b.reward[i] + b.mask[i] * gamma * soft_q, lo, hi);
-  }
-  // Critic: MSE(Q1, y) + MSE(Q2, y), one Adam step.
-  concat2(s.x, n, b.obs, O, b.action, A);
-  const float* q1 = s.q1.forward(q1_, s.x.data(), n);
-  const float* q2 = s.q2.forward(q2_, s.x.data(), n);
-  s.g1.resize(n);
-  s.g2.resize(n);
-  double l1 = 0, l2 = 0;
-  for (int i = 0; i < n; ++i) {
-    const float d1 = q1[i] - s.y[i], d2 = q2[i] - s.y[i];
-    l1 += static_cast<double>(d1) * d1;
-    l2 += static_cast<double>(d2) * d2;
-    s.g1[i] = 2.f * d1 / static_cast<float>(n);
-    s.g2[i] = 2.f * d2 / static_cast<float>(n);
-  }
-  out.critic = (l1 + l2) / n;
-  s.q1.backward(s.g1.data(), WeightGrads::kOverwrite);
-  s.q2.backward(s.g2.data(), WeightGrads::kOverwrite);
-  critic_adam_.step();
+    forward_policy(s.next, b.next_obs, n, s.eps.data());
+    concat2(s.x_next, n, b.next_obs, O, s.next.action.data(), A);
+    hand_over(s.next_ready, q2_target);
+    const float* t1 = s.q1t.forward(q1_target_, s.x_next.data(), n);
+    const float* q1 = s.q1.forward(q1_, s.x_sa.data(), n);
+    await(s.t2_ready);
+    s.y.resize(n);
+    for (int i = 0; i < n; ++i) {
+      const float soft_q = std::min(t1[i], s.t2[i]) - alpha * s.next.log_prob[i];
+      s.y[i] = std::clamp(b.reward[i] + b.mask[i] * gamma * soft_q, lo, hi);
+    }
+    hand_over(s.y_ready, q2_critic_step);
+    // Critic: MSE(Q1, y) + MSE(Q2, y), one Adam step (each Q on its own range).
+    s.gc1.resize(n);
+    double l1_sq = 0;
+    for (int i = 0; i < n; ++i) {
+      const float d1 = q1[i] - s.y[i];
+      l1_sq += static_cast<double>(d1) * d1;
+      s.gc1[i] = 2.f * d1 / static_cast<float>(n);
+    }
+    s.q1.backward(s.gc1.data(), WeightGrads::kOverwrite);
+    critic_adam_.apply(q1_begin, q1_end);
+    target_params_.soft_update_from(critic_params_, 1.0 - config_.tau, q1_begin, q1_end);
 
-  // Policy: mean(alpha * log pi(a~|x) - min Q(x, a~)) through the updated critic.
-  const auto [p1, p2] = sample_and_q(s.pol, b.obs, q1_, s.q1p, q2_, s.q2p);
-  s.g1.resize(n);
-  s.g2.resize(n);
-  s.g_log_prob.resize(n);
-  double loss = 0, q_sum = 0, lp_sum = 0;
-  const float inv_n = 1.f / static_cast<float>(n);
-  for (int i = 0; i < n; ++i) {
-    const float q = std::min(p1[i], p2[i]);
-    loss += alpha * s.pol.log_prob[i] - q;
-    q_sum += q;
-    lp_sum += s.pol.log_prob[i];
-    // min's gradient goes to the smaller one (half to each on a tie, as LibTorch's).
-    const float g = -inv_n;
-    s.g1[i] = p1[i] < p2[i] ? g : (p1[i] == p2[i] ? 0.5f * g : 0.f);
-    s.g2[i] = p2[i] < p1[i] ? g : (p1[i] == p2[i] ? 0.5f * g : 0.f);
-    s.g_log_prob[i] = alpha * inv_n;
+    // Policy: mean(alpha * log pi(a~|x) - min Q(x, a~)) through the updated critic.
+    for (auto& e : s.eps) e = static_cast<float>(rng.normal());
+    forward_policy(s.pol, b.obs, n, s.eps.data());
+    concat2(s.x_pol, n, b.obs, O, s.pol.action.data(), A);
+    hand_over(s.pol_ready, q2_policy_forward);
+    const float* p1 = s.q1p.forward(q1_, s.x_pol.data(), n);
+    await(s.p2_ready);
+    s.gp1.resize(n);
+    s.gp2.resize(n);
+    s.g_log_prob.resize(n);
+    double loss = 0, q_sum = 0, lp_sum = 0;
+    for (int i = 0; i < n; ++i) {
+      const float p2 = s.p2[i];
+      const float q = std::min(p1[i], p2);
+      loss += alpha * s.pol.log_prob[i] - q;
+      q_sum += q;
+      lp_sum += s.pol.log_prob[i];
+      // min's gradient goes to the smaller one (half to each on a tie, as LibTorch's).
+      const float g = -inv_n;
+      s.gp1[i] = p1[i] < p2 ? g : (p1[i] == p2 ? 0.5f * g : 0.f);
+      s.gp2[i] = p2 < p1[i] ? g : (p1[i] == p2 ? 0.5f * g : 0.f);
+      s.g_log_prob[i] = alpha * inv_n;
+    }
+    hand_over(s.route_ready, q2_policy_backward);
+    s.g_action.resize(an);
+    s.q1p.backward(s.gp1.data(), WeightGrads::kNone, s.g_action.data(), O, A);
+    await(s.ga2_ready);
+    for (size_t i = 0; i < an; ++i) s.g_action[i] += s.g_action2[i];
+    backward_policy(s.pol, s.eps.data(), s.g_action.data(), s.g_log_prob.data());
+    policy_adam_.step();
+    out.policy = loss / n;
+    out.q_mean = q_sum / n;
+    out.log_prob = lp_sum / n;
+    if (worker) worker->wait();
+    out.critic = (l1_sq + l2_sq) / n;
+  } catch (...) {
+    if (worker) {
+      for (Signal* sig : {&s.next_ready, &s.y_ready, &s.pol_ready, &s.route_ready}) sig->set();
+      try {
+        worker->wait();
+      } catch (...) {
+      }
+    }
+    throw;
   }
-  out.policy = loss / n;
-  out.q_mean = q_sum / n;
-  out.log_prob = lp_sum / n;
-  s.g_action.resize(an);
-  s.g_in1.resize(an);
-  s.q1p.backward(s.g1.data(), WeightGrads::kNone, s.g_action.data(), O, A);
-  s.q2p.backward(s.g2.data(), WeightGrads::kNone, s.g_in1.data(), O, A);
-  for (size_t i = 0; i < an; ++i) s.g_action[i] += s.g_in1[i];
-  backward_policy(s.pol, s.eps.data(), s.g_action.data(), s.g_log_prob.data());
-  policy_adam_.step();
-
-  target_params_.soft_update_from(critic_params_, 1.0 - config_.tau);
   return out;
 }
 

@@ -12,6 +12,7 @@
 #include "lesson/rl/mlp.h"
 #include "lesson/rl/params.h"
 #include "lesson/rl/raw_mlp.h"
+#include "lesson/rl/worker.h"
 
 namespace lesson::rl {
 
@@ -52,8 +53,10 @@ class Sac {
   // losses share one Adam step (Quirk 4, the set-to-None behaviour).
   SacLosses update(const SacBatch& batch, Rng& rng);
   // The same update by hand-written passes (raw_mlp.h): the same draws from rng, the same
-  // mathematics within float rounding.
-  SacLosses update_raw(const RawSacBatch& batch, Rng& rng);
+  // mathematics within float rounding. With a worker, Q2's share (its target pass, critic
+  // step, Adam and target update on its range, and its passes in the policy step) runs there,
+  // queued behind the worker's current job; the same bits with or without it.
+  SacLosses update_raw(const RawSacBatch& batch, Rng& rng, Worker* worker = nullptr);
   // act() by hand-written passes instead of LibTorch.
   void use_raw(bool on) { raw_ = on; }
 
@@ -101,7 +104,11 @@ class Sac {
     PolicyPass next, pol;
     mutable PolicyPass act;
     MlpPass q1t, q2t, q1, q2, q1p, q2p;
-    std::vector<float> eps, x, y, g1, g2, g_in1, g_in2, g_action, g_log_prob;
+    std::vector<float> eps, x_next, x_sa, x_pol, y, gc1, gc2, gp1, gp2, g_action, g_action2,
+        g_log_prob, g_mean, g_ls, g_h1, g_h2;
+    const float *t2 = nullptr, *q2_sa = nullptr, *p2 = nullptr;  // Q2's outputs
+    // Hand-offs between the caller and Q2's share on the worker.
+    Signal next_ready, t2_ready, y_ready, pol_ready, p2_ready, route_ready, ga2_ready;
   };
   mutable Scratch s_;
 };

@@ -51,14 +51,14 @@ void Worker::loop() {
       worker_sleeping_ = false;
     }
     if (submitted_.load() == seen) return;  // stop, nothing pending
-    ++seen;
+    std::function<void()>& job = jobs_[seen % kSlots];
     try {
-      job_();
+      job();
     } catch (...) {
-      error_ = std::current_exception();
+      if (!error_) error_ = std::current_exception();
     }
-    job_ = nullptr;
-    finished_.store(seen);
+    job = nullptr;
+    finished_.store(++seen);
     if (caller_sleeping_.load()) {
       std::lock_guard lock(mu_);
       caller_cv_.notify_all();
@@ -67,9 +67,10 @@ void Worker::loop() {
 }
 
 void Worker::submit(std::function<void()> job) {
-  wait();
-  job_ = std::move(job);
-  submitted_.fetch_add(1);
+  const uint64_t n = submitted_.load();
+  if (n - finished_.load() >= kSlots) wait_for(n - kSlots + 1);
+  jobs_[n % kSlots] = std::move(job);
+  submitted_.store(n + 1);
   if (worker_sleeping_.load()) {
     std::lock_guard lock(mu_);
     worker_cv_.notify_all();
@@ -77,18 +78,21 @@ void Worker::submit(std::function<void()> job) {
 }
 
 void Worker::wait() {
-  const uint64_t target = submitted_.load();
-  auto done = [&] { return finished_.load() == target; };
+  wait_for(submitted_.load());
+  if (error_) {
+    std::exception_ptr e = error_;
+    error_ = nullptr;
+    std::rethrow_exception(e);
+  }
+}
+
+void Worker::wait_for(uint64_t target) {
+  auto done = [&] { return finished_.load() >= target; };
   if (!spin_until(done)) {
     std::unique_lock lock(mu_);
     caller_sleeping_ = true;
     caller_cv_.wait(lock, done);
     caller_sleeping_ = false;
-  }
-  if (error_) {
-    std::exception_ptr e = error_;
-    error_ = nullptr;
-    std::rethrow_exception(e);
   }
 }
 

@@ -1,5 +1,5 @@
 // A second thread for the independent halves of the learner's work (the actor and critic steps
-// of one update, the env step beside the learners' per-step updates). One job at a time; the
+// of one update, the env step beside the learners' per-step updates). Jobs run in order; the
 // caller works on its own half meanwhile and then waits. Every GEMM on either thread stays
 // single-threaded, so results are the same bit for bit as running both halves in turn.
 // Hand-offs spin briefly before sleeping: a job every env step (~1 ms) would otherwise pay a
@@ -22,15 +22,18 @@ class Worker {
   Worker(const Worker&) = delete;
   Worker& operator=(const Worker&) = delete;
 
-  // Starts job on the worker thread; at most one job in flight (a second submit waits first).
+  // Queues job for the worker thread (jobs run in order; a few may wait, beyond that submit
+  // blocks until one finishes).
   void submit(std::function<void()> job);
-  // Waits for the job in flight, if any; rethrows what it threw.
+  // Waits until every submitted job has finished; rethrows the first exception one threw.
   void wait();
 
  private:
   void loop();
+  void wait_for(uint64_t finished);
 
-  std::function<void()> job_;
+  static constexpr int kSlots = 4;
+  std::function<void()> jobs_[kSlots];  // job i in slot i % kSlots
   std::exception_ptr error_;
   // Jobs submitted and jobs finished; a side that finds nothing new spins, then sleeps on its
   // condition variable with its flag set, so the other side knows to notify.
