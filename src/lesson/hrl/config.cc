@@ -17,7 +17,8 @@ void TrainConfig::bind(OptionBinder& b) {
         "same mathematics within float rounding)");
   b.add("learner_threads", &run.learner_threads,
         "2: the critic step beside the actor step, the env step beside the per-step updates, on a "
-        "second thread (same results bit for bit); 1: all on one thread",
+        "second thread (same results bit for bit; only where the machine has two cores); 1: all "
+        "on one thread",
         1, 2);
 
   b.set_prefix("env.");

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <numeric>
+#include <thread>
 
 #include "lesson/envs/nchain.h"
 #include "lesson/exp/archive.h"
@@ -97,7 +98,9 @@ Trainer::Trainer(TrainConfig config)
     slow->use_raw(config_.run.raw_passes);
   }
   low_->use_onednn(config_.run.onednn);
-  if (config_.run.learner_threads >= 2) worker_ = std::make_unique<rl::Worker>();
+  // A second thread only where there is a second core: its hand-offs spin briefly.
+  if (config_.run.learner_threads >= 2 && std::thread::hardware_concurrency() >= 2)
+    worker_ = std::make_unique<rl::Worker>();
   low_->use_raw(config_.run.raw_passes, worker_.get());
   high_->use_raw(config_.run.raw_passes);
   high_->use_onednn(config_.run.onednn);
