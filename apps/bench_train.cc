@@ -57,6 +57,8 @@ void add_bench_train_command(CLI::App* bench) {
                      {"variant", req.variant},
                      {"episodes", episodes},
                      {"episode_steps", T},
+                     {"raw_passes", config.run.raw_passes},
+                     {"learner_threads", config.run.learner_threads},
                      {"env_steps_per_s", T / median},
                      {"ms_per_episode", 1e3 * median},
                      {"ms_low_update", per(t.low_update, t.low_updates)},
