@@ -84,6 +84,31 @@ DdpgConfig small_config(double action_l2) {
           .lr_critic = 1e-3, .critic_weight_decay = 1e-5, .action_l2 = action_l2};
 }
 
+void expect_same_bits(ParamBuffer& a, ParamBuffer& b, const char* what) {
+  EXPECT_TRUE(torch::equal(a.flat(), b.flat())) << what;
+}
+
+// A SAC batch (reward in [-reward_scale, 0]; mask 0 with probability 0.1, or all ones).
+struct SacBatchData {
+  torch::Tensor obs, action, reward, next_obs, mask;
+  SacBatch tensors() const { return {obs, action, reward, next_obs, mask}; }
+  RawSacBatch raw() const {
+    return {obs.data_ptr<float>(),      action.data_ptr<float>(), reward.data_ptr<float>(),
+            next_obs.data_ptr<float>(), mask.data_ptr<float>(),   static_cast<int>(obs.size(0))};
+  }
+};
+
+SacBatchData random_sac_batch(int n, int obs, int act, double a_max, double reward_scale,
+                              bool some_terminal) {
+  SacBatchData d;
+  d.obs = torch::randn({n, obs});
+  d.next_obs = torch::randn({n, obs});
+  d.action = (torch::rand({n, act}) * 2 - 1) * a_max;
+  d.reward = -torch::rand({n, 1}) * reward_scale;
+  d.mask = some_terminal ? (torch::rand({n, 1}) > 0.1).to(torch::kFloat32) : torch::ones({n, 1});
+  return d;
+}
+
 void expect_close(ParamBuffer& a, ParamBuffer& b, double tol, const char* what) {
   EXPECT_TRUE(torch::allclose(a.flat(), b.flat(), tol, tol))
       << what << ": max diff " << (a.flat() - b.flat()).abs().max().item<double>();
@@ -128,9 +153,9 @@ TEST_F(FastPath, DdpgTwoThreadsSameBitsAsOne) {
     EXPECT_EQ(l1.actor, l2.actor);
     EXPECT_EQ(l1.critic, l2.critic);
   }
-  EXPECT_TRUE(torch::equal(one.actor_params().flat(), two.actor_params().flat()));
-  EXPECT_TRUE(torch::equal(one.critic_params().flat(), two.critic_params().flat()));
-  EXPECT_TRUE(torch::equal(one.critic_target_params().flat(), two.critic_target_params().flat()));
+  expect_same_bits(one.actor_params(), two.actor_params(), "actor");
+  expect_same_bits(one.critic_params(), two.critic_params(), "critic");
+  expect_same_bits(one.critic_target_params(), two.critic_target_params(), "critic target");
 }
 
 // SAC's hand-written update against the autograd update: the same draws, losses and
@@ -143,15 +168,9 @@ TEST_F(FastPath, SacRawUpdateMatchesAutograd) {
     Rng r1(52), r2(52);
     torch::manual_seed(8);
     for (int it = 0; it < 5; ++it) {
-      const int n = 128;
-      const auto obs = torch::randn({n, 11}), next_obs = torch::randn({n, 11});
-      const auto action = (torch::rand({n, 3}) * 2 - 1) * 2.5, reward = -torch::rand({n, 1}) * 2;
-      const auto mask = (torch::rand({n, 1}) > 0.1).to(torch::kFloat32);
-      const SacLosses a = plain.update({obs, action, reward, next_obs, mask}, r1);
-      const SacLosses b = fast.update_raw({obs.data_ptr<float>(), action.data_ptr<float>(),
-                                           reward.data_ptr<float>(), next_obs.data_ptr<float>(),
-                                           mask.data_ptr<float>(), n},
-                                          r2);
+      const SacBatchData d = random_sac_batch(128, 11, 3, 2.5, 2.0, /*some_terminal=*/true);
+      const SacLosses a = plain.update(d.tensors(), r1);
+      const SacLosses b = fast.update_raw(d.raw(), r2);
       EXPECT_NEAR(a.critic, b.critic, 1e-4 * (1 + std::abs(a.critic)));
       EXPECT_NEAR(a.policy, b.policy, 1e-4 * (1 + std::abs(a.policy)));
       EXPECT_NEAR(a.q_mean, b.q_mean, 1e-4 * (1 + std::abs(a.q_mean)));
@@ -223,12 +242,8 @@ TEST_F(FastPath, SacTwoThreadsSameBitsAsOne) {
   Rng r1(62), r2(62);
   torch::manual_seed(10);
   for (int it = 0; it < 4; ++it) {
-    const int n = 128;
-    const auto obs = torch::randn({n, 11}), next_obs = torch::randn({n, 11});
-    const auto action = torch::rand({n, 3}) * 2 - 1, reward = -torch::rand({n, 1});
-    const auto mask = torch::ones({n, 1});
-    const RawSacBatch b{obs.data_ptr<float>(), action.data_ptr<float>(), reward.data_ptr<float>(),
-                        next_obs.data_ptr<float>(), mask.data_ptr<float>(), n};
+    const SacBatchData d = random_sac_batch(128, 11, 3, 1.0, 1.0, /*some_terminal=*/false);
+    const RawSacBatch b = d.raw();
     // A job already queued on the worker (as the env step is in the trainer).
     int busy = 0;
     worker.submit([&] { busy = 1; });
@@ -237,9 +252,9 @@ TEST_F(FastPath, SacTwoThreadsSameBitsAsOne) {
     EXPECT_EQ(a.critic, c.critic);
     EXPECT_EQ(a.policy, c.policy);
   }
-  EXPECT_TRUE(torch::equal(one.policy_params().flat(), two.policy_params().flat()));
-  EXPECT_TRUE(torch::equal(one.critic_params().flat(), two.critic_params().flat()));
-  EXPECT_TRUE(torch::equal(one.target_params().flat(), two.target_params().flat()));
+  expect_same_bits(one.policy_params(), two.policy_params(), "policy");
+  expect_same_bits(one.critic_params(), two.critic_params(), "critic");
+  expect_same_bits(one.target_params(), two.target_params(), "target");
 }
 
 TEST_F(FastPath, WorkerRethrowsAndRecovers) {

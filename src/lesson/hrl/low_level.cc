@@ -83,16 +83,9 @@ rl::LowLosses LowLevel::update(const rl::EpisodeReplay& replay, int index, Rng& 
   }
   if (raw_) {
     // [s, g] and [s', g] rows for the SAC's input.
-    const int w = obs_dim_ + goal_dim_;
-    obs_goal_.resize(b * w);
-    next_obs_goal_.resize(b * w);
-    for (int64_t r = 0; r < b; ++r) {
-      std::copy_n(sampled_.obs.data() + r * obs_dim_, obs_dim_, obs_goal_.data() + r * w);
-      std::copy_n(sampled_.next_obs.data() + r * obs_dim_, obs_dim_, next_obs_goal_.data() + r * w);
-      std::copy_n(sampled_.goal.data() + r * goal_dim_, goal_dim_, obs_goal_.data() + r * w + obs_dim_);
-      std::copy_n(sampled_.goal.data() + r * goal_dim_, goal_dim_,
-                  next_obs_goal_.data() + r * w + obs_dim_);
-    }
+    rl::concat_rows(obs_goal_, b, sampled_.obs.data(), obs_dim_, sampled_.goal.data(), goal_dim_);
+    rl::concat_rows(next_obs_goal_, b, sampled_.next_obs.data(), obs_dim_, sampled_.goal.data(),
+                    goal_dim_);
     const rl::SacLosses l =
         sac_->update_raw({obs_goal_.data(), sampled_.action.data(), reward_.data(),
                           next_obs_goal_.data(), not_done_.data(), static_cast<int>(b)},

@@ -9,27 +9,6 @@
 
 namespace lesson::rl {
 namespace {
-std::vector<int> dims_of(int in, const std::vector<int>& hidden, int out) {
-  std::vector<int> d{in};
-  d.insert(d.end(), hidden.begin(), hidden.end());
-  d.push_back(out);
-  return d;
-}
-
-// x[r] = [a[r], b[r] / b_div, c[r]] for n rows of widths wa, wb, wc (the critic's input layout,
-// or the actor's with wb = 0).
-void concat_rows(std::vector<float>& x, int n, const float* a, int wa, const float* b, int wb,
-                 float b_div, const float* c, int wc) {
-  const int w = wa + wb + wc;
-  x.resize(static_cast<size_t>(n) * w);
-  for (int r = 0; r < n; ++r) {
-    float* row = x.data() + static_cast<size_t>(r) * w;
-    std::copy_n(a + static_cast<size_t>(r) * wa, wa, row);
-    for (int j = 0; j < wb; ++j) row[wa + j] = b[static_cast<size_t>(r) * wb + j] / b_div;
-    std::copy_n(c + static_cast<size_t>(r) * wc, wc, row + wa + wb);
-  }
-}
-
 // The distance transform and its derivative, in the float operation order of distance_to_q.
 struct DistanceToQ {
   bool on;
@@ -49,14 +28,14 @@ Ddpg::Ddpg(int obs_dim, int goal_dim, int act_dim, double action_max, const Ddpg
       goal_dim_(goal_dim),
       act_dim_(act_dim),
       action_max_(action_max),
-      actor_(actor_params_, dims_of(obs_dim + goal_dim, config.actor_hidden, act_dim),
+      actor_(actor_params_, mlp_dims(obs_dim + goal_dim, config.actor_hidden, act_dim),
              Init::kTorchDefault),
-      critic_(critic_params_, dims_of(obs_dim + act_dim + goal_dim, config.critic_hidden, 1),
+      critic_(critic_params_, mlp_dims(obs_dim + act_dim + goal_dim, config.critic_hidden, 1),
               Init::kTorchDefault),
-      actor_target_(actor_target_params_, dims_of(obs_dim + goal_dim, config.actor_hidden, act_dim),
+      actor_target_(actor_target_params_, mlp_dims(obs_dim + goal_dim, config.actor_hidden, act_dim),
                     Init::kTorchDefault),
       critic_target_(critic_target_params_,
-                     dims_of(obs_dim + act_dim + goal_dim, config.critic_hidden, 1),
+                     mlp_dims(obs_dim + act_dim + goal_dim, config.critic_hidden, 1),
                      Init::kTorchDefault),
       actor_adam_(actor_params_, {.lr = config.lr_actor}),
       critic_adam_(critic_params_,
@@ -153,7 +132,7 @@ LowLosses Ddpg::update_raw(const RawLowBatch& b, Worker* worker, bool soft_updat
   // The target actor's pass is split by rows between the two steps (it balances their work):
   // mu_targ(s', g) for rows [0, h) in the actor step, [h, n) in the critic step.
   const int h = n / 2;
-  concat_rows(s.xa_t, n, b.next_obs, O, nullptr, 0, 1.f, b.goal, G);
+  concat_rows(s.xa_t, n, b.next_obs, O, b.goal, G);
   s.next_action.resize(static_cast<size_t>(n) * A);
   auto target_actor_rows = [&](MlpPass& pass, int begin, int end) {
     if (end <= begin) return;
@@ -175,7 +154,7 @@ LowLosses Ddpg::update_raw(const RawLowBatch& b, Worker* worker, bool soft_updat
     } release{s};
     target_actor_rows(s.actor_target, 0, h);
     s.next_half_ready.set();
-    concat_rows(s.xa, n, b.obs, O, nullptr, 0, 1.f, b.goal, G);
+    concat_rows(s.xa, n, b.obs, O, b.goal, G);
     const float* z = s.actor.forward(actor_, s.xa.data(), n);
     s.tanh_z.resize(static_cast<size_t>(n) * A);
     s.mu.resize(static_cast<size_t>(n) * A);

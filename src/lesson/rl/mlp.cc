@@ -6,6 +6,13 @@
 
 namespace lesson::rl {
 
+std::vector<int> mlp_dims(int in, const std::vector<int>& hidden, int out) {
+  std::vector<int> d{in};
+  d.insert(d.end(), hidden.begin(), hidden.end());
+  if (out > 0) d.push_back(out);
+  return d;
+}
+
 Mlp::Mlp(ParamBuffer& params, std::vector<int> dims, Init init)
     : params_(&params), dims_(std::move(dims)) {
   if (dims_.size() < 2) throw std::invalid_argument("Mlp needs at least input and output dims");

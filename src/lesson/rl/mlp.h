@@ -10,6 +10,10 @@
 
 namespace lesson::rl {
 
+// {in, hidden..., out}; out = 0 leaves the output layer off (a trunk whose last hidden layer
+// is the output).
+std::vector<int> mlp_dims(int in, const std::vector<int>& hidden, int out);
+
 class Mlp {
  public:
   Mlp() = default;

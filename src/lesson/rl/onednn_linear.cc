@@ -1,23 +1,17 @@
 #include "lesson/rl/onednn_linear.h"
 
-#include <oneapi/dnnl/dnnl.h>
 #include <torch/csrc/autograd/custom_function.h>
 
 #include <cstring>
 #include <stdexcept>
+
+#include "lesson/rl/raw_mlp.h"
 
 namespace lesson::rl {
 namespace {
 
 using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
-
-// Row-major C[M, N] = alpha * op(A) op(B) + beta * C.
-void sgemm(char ta, char tb, int64_t m, int64_t n, int64_t k, const float* a, int64_t lda,
-           const float* b, int64_t ldb, float beta, float* c, int64_t ldc) {
-  if (dnnl_sgemm(ta, tb, m, n, k, 1.f, a, lda, b, ldb, beta, c, ldc) != dnnl_success)
-    throw std::runtime_error("dnnl_sgemm failed");
-}
 
 // y = x W^T + b for a contiguous x: bias rows first, then the GEMM accumulates onto them.
 torch::Tensor affine(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b) {
@@ -26,7 +20,7 @@ torch::Tensor affine(const torch::Tensor& x, const torch::Tensor& w, const torch
   float* yp = y.data_ptr<float>();
   const float* bp = b.data_ptr<float>();
   for (int64_t r = 0; r < n; ++r) std::memcpy(yp + r * out, bp, out * sizeof(float));
-  sgemm('N', 'T', n, out, in, x.data_ptr<float>(), in, w.data_ptr<float>(), in, 1.f, yp, out);
+  raw_sgemm('N', 'T', n, out, in, x.data_ptr<float>(), in, w.data_ptr<float>(), in, 1.f, yp, out);
   return y;
 }
 
@@ -52,11 +46,11 @@ struct OneDnnLinear : public torch::autograd::Function<OneDnnLinear> {
     torch::Tensor gx;
     if (ctx->needs_input_grad(0)) {
       gx = torch::empty({n, in}, gy.options());
-      sgemm('N', 'N', n, in, out, gyp, out, w.data_ptr<float>(), in, 0.f, gx.data_ptr<float>(), in);
+      raw_sgemm('N', 'N', n, in, out, gyp, out, w.data_ptr<float>(), in, 0.f, gx.data_ptr<float>(), in);
     }
     if (ctx->needs_input_grad(1)) {
       torch::Tensor gw = ctx->saved_data["gw"].toTensor();
-      sgemm('T', 'N', out, in, n, gyp, out, x.data_ptr<float>(), in, 1.f, gw.data_ptr<float>(), in);
+      raw_sgemm('T', 'N', out, in, n, gyp, out, x.data_ptr<float>(), in, 1.f, gw.data_ptr<float>(), in);
     }
     if (ctx->needs_input_grad(2)) {
       float* gb = ctx->saved_data["gb"].toTensor().data_ptr<float>();

@@ -47,6 +47,22 @@ void raw_sgemm(char ta, char tb, int64_t m, int64_t n, int64_t k, const float* a
     throw std::runtime_error("dnnl_sgemm failed");
 }
 
+void concat_rows(std::vector<float>& x, int n, const float* a, int wa, const float* b, int wb,
+                 float b_div, const float* c, int wc) {
+  const int w = wa + wb + wc;
+  x.resize(static_cast<size_t>(n) * w);
+  for (int r = 0; r < n; ++r) {
+    float* row = x.data() + static_cast<size_t>(r) * w;
+    std::copy_n(a + static_cast<size_t>(r) * wa, wa, row);
+    const float* br = b + static_cast<size_t>(r) * wb;
+    if (b_div == 1.f)
+      std::copy_n(br, wb, row + wa);
+    else
+      for (int j = 0; j < wb; ++j) row[wa + j] = br[j] / b_div;
+    std::copy_n(c + static_cast<size_t>(r) * wc, wc, row + wa + wb);
+  }
+}
+
 const float* MlpPass::forward(const Mlp& net, const float* x, int n) {
   net_ = &net;
   x_ = x;
@@ -74,27 +90,27 @@ void MlpPass::backward(const float* gy, WeightGrads mode, float* gx, int gx_begi
   const int n = n_;
   const bool accumulate = mode == WeightGrads::kAccumulate;
   const float beta = accumulate ? 1.f : 0.f;
-  // g: dL/d(pre-activation) of layer i; the output layer has no activation.
-  const Linear& last = net_->layer(depth - 1);
-  g_.assign(gy, gy + static_cast<size_t>(n) * last.out);
+  // g: dL/d(pre-activation) of layer i; the output layer has no activation, so it starts as gy
+  // itself (read in place), then lives in this pass's buffers.
+  const float* g = gy;
   for (int i = depth - 1; i >= 0; --i) {
     const Linear& l = net_->layer(i);
     const float* in = i == 0 ? x_ : acts_[i - 1].data();
     if (mode != WeightGrads::kNone) {
-      raw_sgemm('T', 'N', l.out, l.in, n, g_.data(), l.out, in, l.in, beta, l.gw, l.in);
-      column_sums(g_.data(), n, l.out, l.gb, accumulate);
+      raw_sgemm('T', 'N', l.out, l.in, n, g, l.out, in, l.in, beta, l.gw, l.in);
+      column_sums(g, n, l.out, l.gb, accumulate);
     }
     if (i > 0) {
-      g_next_.resize(static_cast<size_t>(n) * l.in);
-      raw_sgemm('N', 'N', n, l.in, l.out, g_.data(), l.out, l.w, l.in, 0.f, g_next_.data(), l.in);
-      relu_backward(g_next_.data(), acts_[i - 1].data(), static_cast<int64_t>(n) * l.in);
-      std::swap(g_, g_next_);
+      std::vector<float>& next = g == g_.data() ? g_next_ : g_;
+      next.resize(static_cast<size_t>(n) * l.in);
+      raw_sgemm('N', 'N', n, l.in, l.out, g, l.out, l.w, l.in, 0.f, next.data(), l.in);
+      relu_backward(next.data(), acts_[i - 1].data(), static_cast<int64_t>(n) * l.in);
+      g = next.data();
     } else if (gx != nullptr) {
       if (gx_begin < 0 || gx_cols <= 0 || gx_begin + gx_cols > l.in)
         throw std::out_of_range("MlpPass::backward: input-gradient columns out of range");
       // gx = g W[:, begin:begin+cols]: only the input columns that are asked for.
-      raw_sgemm('N', 'N', n, gx_cols, l.out, g_.data(), l.out, l.w + gx_begin, l.in, 0.f, gx,
-                gx_cols);
+      raw_sgemm('N', 'N', n, gx_cols, l.out, g, l.out, l.w + gx_begin, l.in, 0.f, gx, gx_cols);
     }
   }
 }

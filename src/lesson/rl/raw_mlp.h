@@ -23,6 +23,11 @@ enum class WeightGrads {
 void raw_sgemm(char ta, char tb, int64_t m, int64_t n, int64_t k, const float* a, int64_t lda,
                const float* b, int64_t ldb, float beta, float* c, int64_t ldc);
 
+// x[r] = [a[r], b[r] / b_div, c[r]] for n row-major rows of widths wa, wb, wc (b or c may be
+// absent with width 0): the networks' input rows, e.g. the critic's [s, a / a_max, g].
+void concat_rows(std::vector<float>& x, int n, const float* a, int wa, const float* b, int wb,
+                 float b_div = 1.f, const float* c = nullptr, int wc = 0);
+
 // One forward pass of one Mlp, keeping what its backward pass needs. Not thread-safe; give each
 // concurrent pass its own object.
 class MlpPass {
@@ -43,7 +48,7 @@ class MlpPass {
   const float* x_ = nullptr;
   int n_ = 0;
   std::vector<std::vector<float>> acts_;  // output of every layer (post-ReLU for hidden ones)
-  std::vector<float> g_, g_next_;         // gradient wrt the current layer's output
+  std::vector<float> g_, g_next_;         // gradients wrt hidden layers' outputs, alternating
 };
 
 }  // namespace lesson::rl

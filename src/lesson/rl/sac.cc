@@ -12,12 +12,7 @@
 
 namespace lesson::rl {
 namespace {
-std::vector<int> dims_of(int in, const std::vector<int>& hidden, int out) {
-  std::vector<int> d{in};
-  d.insert(d.end(), hidden.begin(), hidden.end());
-  if (out > 0) d.push_back(out);
-  return d;
-}
+const double kHalfLog2Pi = 0.5 * std::log(2.0 * M_PI);
 }  // namespace
 
 Sac::Sac(int obs_dim, int act_dim, double action_scale, const SacConfig& config, Rng& init_rng)
@@ -25,13 +20,13 @@ Sac::Sac(int obs_dim, int act_dim, double action_scale, const SacConfig& config,
       act_dim_(act_dim),
       scale_(action_scale),
       // Xavier-uniform weights and zero biases for every layer, as the reference's SAC.
-      body_(policy_params_, dims_of(obs_dim, config.hidden, 0), Init::kXavier),
+      body_(policy_params_, mlp_dims(obs_dim, config.hidden, 0), Init::kXavier),
       mean_head_(policy_params_, {config.hidden.back(), act_dim}, Init::kXavier),
       log_std_head_(policy_params_, {config.hidden.back(), act_dim}, Init::kXavier),
-      q1_(critic_params_, dims_of(obs_dim + act_dim, config.hidden, 1), Init::kXavier),
-      q2_(critic_params_, dims_of(obs_dim + act_dim, config.hidden, 1), Init::kXavier),
-      q1_target_(target_params_, dims_of(obs_dim + act_dim, config.hidden, 1), Init::kXavier),
-      q2_target_(target_params_, dims_of(obs_dim + act_dim, config.hidden, 1), Init::kXavier),
+      q1_(critic_params_, mlp_dims(obs_dim + act_dim, config.hidden, 1), Init::kXavier),
+      q2_(critic_params_, mlp_dims(obs_dim + act_dim, config.hidden, 1), Init::kXavier),
+      q1_target_(target_params_, mlp_dims(obs_dim + act_dim, config.hidden, 1), Init::kXavier),
+      q2_target_(target_params_, mlp_dims(obs_dim + act_dim, config.hidden, 1), Init::kXavier),
       policy_adam_(policy_params_, {.lr = config.lr}),
       critic_adam_(critic_params_, {.lr = config.lr}) {
   policy_params_.finalize(init_rng);
@@ -53,8 +48,7 @@ std::pair<torch::Tensor, torch::Tensor> Sac::sample(const torch::Tensor& obs,
   const torch::Tensor t = torch::tanh(u);
   // Gaussian log-density of u, minus the tanh-and-scale Jacobian (which includes
   // log(scale): Quirk 21).
-  const double half_log_2pi = 0.5 * std::log(2.0 * M_PI);
-  torch::Tensor log_prob = (-0.5 * eps.pow(2) - log_std - half_log_2pi) -
+  torch::Tensor log_prob = (-0.5 * eps.pow(2) - log_std - kHalfLog2Pi) -
                            torch::log(scale_ * (1 - t.pow(2)) + 1e-6);
   return {t * scale_, log_prob.sum(1, /*keepdim=*/true)};
 }
@@ -137,20 +131,6 @@ SacLosses Sac::update(const SacBatch& b, Rng& rng) {
   return out;
 }
 
-namespace {
-constexpr double kHalfLog2Pi = 0.91893853320467274178;  // 0.5 * log(2 pi)
-
-// x[r] = [a[r], b[r]] for n rows of widths wa, wb.
-void concat2(std::vector<float>& x, int n, const float* a, int wa, const float* b, int wb) {
-  const int w = wa + wb;
-  x.resize(static_cast<size_t>(n) * w);
-  for (int r = 0; r < n; ++r) {
-    std::copy_n(a + static_cast<size_t>(r) * wa, wa, x.data() + static_cast<size_t>(r) * w);
-    std::copy_n(b + static_cast<size_t>(r) * wb, wb, x.data() + static_cast<size_t>(r) * w + wa);
-  }
-}
-}  // namespace
-
 void Sac::forward_policy(PolicyPass& p, const float* obs, int n, const float* eps) const {
   const int A = act_dim_;
   const float* pre = p.body.forward(body_, obs, n);
@@ -228,7 +208,7 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
   for (Signal* sig : {&s.next_ready, &s.t2_ready, &s.y_ready, &s.pol_ready, &s.p2_ready,
                       &s.route_ready, &s.ga2_ready})
     sig->reset();
-  concat2(s.x_sa, n, b.obs, O, b.action, A);
+  concat_rows(s.x_sa, n, b.obs, O, b.action, A);
   critic_adam_.begin_step();
 
   // Q2's share: on the worker (after whatever it is doing, the env step in the trainer), or
@@ -289,7 +269,7 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
     s.eps.resize(an);
     for (auto& e : s.eps) e = static_cast<float>(rng.normal());
     forward_policy(s.next, b.next_obs, n, s.eps.data());
-    concat2(s.x_next, n, b.next_obs, O, s.next.action.data(), A);
+    concat_rows(s.x_next, n, b.next_obs, O, s.next.action.data(), A);
     hand_over(s.next_ready, q2_target);
     const float* t1 = s.q1t.forward(q1_target_, s.x_next.data(), n);
     const float* q1 = s.q1.forward(q1_, s.x_sa.data(), n);
@@ -315,7 +295,7 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
     // Policy: mean(alpha * log pi(a~|x) - min Q(x, a~)) through the updated critic.
     for (auto& e : s.eps) e = static_cast<float>(rng.normal());
     forward_policy(s.pol, b.obs, n, s.eps.data());
-    concat2(s.x_pol, n, b.obs, O, s.pol.action.data(), A);
+    concat_rows(s.x_pol, n, b.obs, O, s.pol.action.data(), A);
     hand_over(s.pol_ready, q2_policy_forward);
     const float* p1 = s.q1p.forward(q1_, s.x_pol.data(), n);
     await(s.p2_ready);

@@ -101,8 +101,7 @@ class Sac {
                        const float* g_log_prob);
   bool raw_ = false;
   struct Scratch {
-    PolicyPass next, pol;
-    mutable PolicyPass act;
+    PolicyPass next, pol, act;
     MlpPass q1t, q2t, q1, q2, q1p, q2p;
     std::vector<float> eps, x_next, x_sa, x_pol, y, gc1, gc2, gp1, gp2, g_action, g_action2,
         g_log_prob, g_mean, g_ls, g_h1, g_h2;

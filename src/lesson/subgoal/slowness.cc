@@ -29,10 +29,7 @@ SlownessLoss slowness_loss(const torch::Tensor& a, const torch::Tensor& p, const
 
 Slowness::Slowness(int obs_dim, const SlownessConfig& config, Rng& init_rng)
     : config_(config), obs_dim_(obs_dim), adam_(params_, {.lr = config.lr}) {
-  std::vector<int> dims{obs_dim};
-  dims.insert(dims.end(), config.hidden.begin(), config.hidden.end());
-  dims.push_back(config.dim);
-  net_ = rl::Mlp(params_, dims, rl::Init::kTorchDefault);
+  net_ = rl::Mlp(params_, rl::mlp_dims(obs_dim, config.hidden, config.dim), rl::Init::kTorchDefault);
   params_.finalize(init_rng);
 }
 
