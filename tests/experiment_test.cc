@@ -4,9 +4,12 @@
 #include <filesystem>
 #include <fstream>
 
+#include "lesson/exp/analysis.h"
+#include "lesson/exp/event_writer.h"
 #include "lesson/exp/plot.h"
 #include "lesson/exp/stats.h"
 #include "lesson/exp/sweep.h"
+#include "lesson/subgoal/fixed_features.h"
 
 namespace lesson::exp {
 namespace {
@@ -79,13 +82,6 @@ TEST(Plot, AggregatesSeedsAndWritesAPngOfTheRequestedSize) {
   fs::remove_all(root);
 }
 
-}  // namespace
-}  // namespace lesson::exp
-
-#include "lesson/exp/event_writer.h"
-
-namespace lesson::exp {
-namespace {
 
 TEST(TensorBoard, Crc32cKnownValues) {
   // The CRC-32C check value, and the iSCSI test vector of 32 zero bytes.
@@ -126,14 +122,6 @@ TEST(TensorBoard, EventsParseBackWithValidCrcs) {
   fs::remove_all(dir);
 }
 
-}  // namespace
-}  // namespace lesson::exp
-
-#include "lesson/exp/analysis.h"
-#include "lesson/subgoal/fixed_features.h"
-
-namespace lesson::exp {
-namespace {
 
 TEST(Slowness, MetricOnAHandBuiltPhi) {
   // phi(s) = (s[0], s[2]); two transitions moving phi by (3, 4) and by (0, 1): mean (5 + 1) / 2.
