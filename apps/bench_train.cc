@@ -66,6 +66,7 @@ void add_bench_train_command(CLI::App* bench) {
                      {"ms_high_update", per(t.high_update, t.high_updates)},
                      {"us_act_per_step", 1e3 * per(t.act + t.phi_encode, t.steps)},
                      {"us_env_per_step", 1e3 * per(t.env, t.steps)},
+                     {"us_loop_per_step", 1e3 * per(t.stepping, t.steps)},
                      {"low_updates_per_episode", t.low_updates / episodes},
                      {"phi_updates_per_episode", t.phi_updates / episodes},
                      {"high_updates_per_episode", t.high_updates / episodes},
@@ -82,6 +83,8 @@ void add_bench_train_command(CLI::App* bench) {
     fmt::print("  high update  {:8.3f} ms  x {}\n", j["ms_high_update"].get<double>(), t.high_updates / episodes);
     fmt::print("  acting       {:8.1f} us per step (both levels and phi)\n", j["us_act_per_step"].get<double>());
     fmt::print("  environment  {:8.1f} us per step\n", j["us_env_per_step"].get<double>());
+    fmt::print("  step loop    {:8.1f} us per step (all but the end-of-episode updates)\n",
+               j["us_loop_per_step"].get<double>());
     fmt::print("  updates run at {:.1f} GFLOP/s\n", j["gflop_per_s"].get<double>());
   });
 }

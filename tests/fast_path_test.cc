@@ -266,5 +266,33 @@ TEST_F(FastPath, WorkerRethrowsAndRecovers) {
   EXPECT_EQ(ran, 3);
 }
 
+// The pipelined interval's hand-off: the waiter sees every published step's writes, in order,
+// and an aborted producer releases it instead of leaving it waiting forever.
+TEST_F(FastPath, ProgressPublishesInOrderAndAborts) {
+  Worker worker;
+  Progress progress;
+  std::vector<int> rows(64, -1);
+  worker.submit([&] {
+    for (int t = 0; t < 64; ++t) {
+      rows[t] = t * t;
+      progress.publish(t + 1);
+    }
+  });
+  for (int t = 0; t < 64; ++t) {
+    ASSERT_TRUE(progress.wait_for(t + 1));
+    EXPECT_EQ(rows[t], t * t);
+  }
+  worker.wait();
+
+  progress.reset();
+  worker.submit([&] {
+    progress.publish(1);
+    progress.abort();
+    throw std::runtime_error("env failed");
+  });
+  EXPECT_FALSE(progress.wait_for(5));  // returns, and says the steps will never come
+  EXPECT_THROW(worker.wait(), std::runtime_error);
+}
+
 }  // namespace
 }  // namespace lesson::rl

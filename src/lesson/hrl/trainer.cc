@@ -115,6 +115,8 @@ Trainer::Trainer(TrainConfig config)
   ag_next_.resize(k_);
   action_.resize(act_dim_);
   replay_action_.resize(act_dim_);
+  step_reward_.resize(T_);
+  step_success_.resize(T_);
 }
 
 Trainer::~Trainer() = default;
@@ -140,7 +142,7 @@ void Trainer::choose_subgoal(const std::vector<float>& x, std::span<const float>
     subgoal_[j] = static_cast<float>(std::clamp<double>(base[j] + delta_[j], -clip, clip));
 }
 
-void Trainer::maybe_update_high(EpisodeStats& st) {
+void Trainer::maybe_update_high(EpisodeStats& st, rl::Worker* worker) {
   if (high_replay_.size() <= config_.high.batch) return;
   const auto t0 = Clock::now();
   high_replay_.sample(config_.high.batch, replay_rng_, high_sampled_);
@@ -153,7 +155,7 @@ void Trainer::maybe_update_high(EpisodeStats& st) {
           ? high_->update_raw({high_sampled_.obs.data(), high_sampled_.action.data(),
                                high_sampled_.reward.data(), high_sampled_.next_obs.data(),
                                high_sampled_.mask.data(), static_cast<int>(b)},
-                              sac_rng_, worker_.get())
+                              sac_rng_, worker)
           : high_->update({t(high_sampled_.obs, obs_dim_ + goal_dim_), t(high_sampled_.action, k_),
                            t(high_sampled_.reward, 1), t(high_sampled_.next_obs, obs_dim_ + goal_dim_),
                            t(high_sampled_.mask, 1)},
@@ -202,7 +204,8 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     ++timers_.low_updates;
   };
 
-  auto t_env = Clock::now();
+  const auto t_episode = Clock::now();
+  auto t_env = t_episode;
   const envs::Obs& first = train_env_->reset();
   timers_.env += seconds_since(t_env);
   const envs::Obs& obs = train_env_->obs();  // the env's buffer, refreshed in place each step
@@ -218,80 +221,128 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
   float last_reward = 0.f;
   double subgoal_distance_sum = 0;
   const bool phi_learns = space_->learnable();
-  for (int t = 0; t < T_; ++t) {
-    if (t % c == 0) {
-      high_input(obs, x_);
-      if (have_last)
-        high_replay_.push(last_x_, last_delta_, last_reward, x_, done ? 0.f : 1.f);
-      auto t_act = Clock::now();
-      choose_subgoal(x_, ag_);  // base: phi(s_t) from the previous step (Quirk 1b)
-      timers_.act += seconds_since(t_act);
-      last_x_ = x_;
-      last_delta_ = delta_;
-      last_reward = 0.f;
-      done = false;
-      have_last = true;
-      high_due = !collect_only;
-    }
+  const bool low_learns_per_step =
+      config_.low.update_every_step && !collect_only && !low_frozen_;
+
+  // A step is three parts. The env part (the low-level action, the env step, the step's rows of
+  // the episode) reads only the low actor, the subgoal and explore_rng_. The learner part (the
+  // previous step's phi update, its batch already drawn; this interval's high-level update;
+  // this step's phi batch; the paper's per-step low-level update) samples only episodes stored
+  // before this one. The consume part encodes the new observation with phi as it is and keeps
+  // the episode's statistics. Every stream is drawn in the same order however the parts are
+  // spread over the two threads: the same run bit for bit.
+  auto act_part = [&](int t) {
     auto t_act = Clock::now();
-    low_->act(obs.observation, subgoal_, /*explore=*/!low_frozen_, explore_rng_, action_);
+    low_->act(std::span<const float>(episode_data_.obs.data() + static_cast<size_t>(t) * obs_dim_,
+                                     obs_dim_),
+              subgoal_, /*explore=*/!low_frozen_, explore_rng_, action_);
     timers_.act += seconds_since(t_act);
     replay_action_ = action_;
     train_env_->to_replay_action(replay_action_);  // Quirk Q2 (Point)
-
-    // The env step (on the worker thread with run.learner_threads = 2) beside the learner work
-    // that does not need its result: the previous step's phi update (its batch already drawn),
-    // this interval's high-level update, this step's phi batch and the paper's per-step
-    // low-level update. Updates sample only episodes stored before this one, so none reads the
-    // step; each stream is drawn in the same order as one after the other: the same run bit for
-    // bit.
-    ++env_steps_;
-    ++timers_.steps;
-    const bool phi_due = phi_learns && !collect_only && episode_ > config_.phi.start_episode &&
-                         !phi_frozen() && low_replay_.size() > 0;
-    envs::Step step;
-    rl::run_pair(
-        worker_.get(),
-        [&] {
-          if (phi_pending) learn_phi(st);  // before its triplet buffer is drawn again
-          phi_pending = false;
-          if (high_due) maybe_update_high(st);
-          high_due = false;
-          if (phi_due) space_->sample(low_replay_, replay_rng_);
-          if (config_.low.update_every_step && !collect_only && !low_frozen_ &&
-              low_replay_.size() > 0)
-            low_update(t);
-        },
-        [&] {
-          const auto t0 = Clock::now();
-          step = train_env_->step(action_);
-          timers_.env += seconds_since(t0);
-        });
-    phi_pending = phi_due;  // learnt beside the next env step: encode below uses phi as it was
-    if (step.success) {
-      done = true;
-      st.train_success = 1;
-    }
-    t_enc = Clock::now();
-    space_->encode_one(obs.observation, ag_next_);
-    timers_.phi_encode += seconds_since(t_enc);
-    if (!done) last_reward += static_cast<float>(step.reward);  // stops at the first success
-    double sq = 0;
-    for (int j = 0; j < k_; ++j) sq += (ag_next_[j] - subgoal_[j]) * (ag_next_[j] - subgoal_[j]);
-    subgoal_distance_sum += std::sqrt(sq);
-    st.high_reward += step.reward;
-
-    std::copy(ag_.begin(), ag_.end(), episode_data_.ag.begin() + t * k_);
-    std::copy(subgoal_.begin(), subgoal_.end(), episode_data_.goal.begin() + t * k_);
     std::copy(replay_action_.begin(), replay_action_.end(),
               episode_data_.action.begin() + t * act_dim_);
+  };
+  auto env_part = [&](int t) {
+    const auto t0 = Clock::now();
+    const envs::Step step = train_env_->step(action_);
+    timers_.env += seconds_since(t0);
+    step_reward_[t] = step.reward;
+    step_success_[t] = step.success;
     std::copy(obs.observation.begin(), obs.observation.end(),
               episode_data_.obs.begin() + (t + 1) * obs_dim_);
     std::copy(obs.achieved_goal.begin(), obs.achieved_goal.end(),
               episode_data_.pos.begin() + (t + 1) * layout.pos_dim);
+  };
+  auto learner_part = [&](int t, rl::Worker* worker) {
+    ++env_steps_;
+    ++timers_.steps;
+    const bool phi_due = phi_learns && !collect_only && episode_ > config_.phi.start_episode &&
+                         !phi_frozen() && low_replay_.size() > 0;
+    if (phi_pending) learn_phi(st);  // before its triplet buffer is drawn again
+    if (high_due) maybe_update_high(st, worker);
+    high_due = false;
+    if (phi_due) space_->sample(low_replay_, replay_rng_);
+    if (low_learns_per_step && low_replay_.size() > 0) low_update(t);
+    phi_pending = phi_due;  // learnt beside the next env step: encode below uses phi as it was
+  };
+  auto consume_part = [&](int t) {
+    if (step_success_[t]) {
+      done = true;
+      st.train_success = 1;
+    }
+    const auto t_code = Clock::now();
+    space_->encode_one(
+        std::span<const float>(episode_data_.obs.data() + static_cast<size_t>(t + 1) * obs_dim_,
+                               obs_dim_),
+        ag_next_);
+    timers_.phi_encode += seconds_since(t_code);
+    if (!done) last_reward += static_cast<float>(step_reward_[t]);  // stops at the first success
+    double sq = 0;
+    for (int j = 0; j < k_; ++j) sq += (ag_next_[j] - subgoal_[j]) * (ag_next_[j] - subgoal_[j]);
+    subgoal_distance_sum += std::sqrt(sq);
+    st.high_reward += step_reward_[t];
+    std::copy(ag_.begin(), ag_.end(), episode_data_.ag.begin() + t * k_);
+    std::copy(subgoal_.begin(), subgoal_.end(), episode_data_.goal.begin() + t * k_);
     std::swap(ag_, ag_next_);
+  };
+
+  for (int t0 = 0; t0 < T_; t0 += c) {
+    const int t1 = std::min(t0 + c, T_);
+    high_input(obs, x_);
+    if (have_last) high_replay_.push(last_x_, last_delta_, last_reward, x_, done ? 0.f : 1.f);
+    auto t_act = Clock::now();
+    choose_subgoal(x_, ag_);  // base: phi(s_t) from the previous step (Quirk 1b)
+    timers_.act += seconds_since(t_act);
+    last_x_ = x_;
+    last_delta_ = delta_;
+    last_reward = 0.f;
+    done = false;
+    have_last = true;
+    high_due = !collect_only;
+
+    if (worker_ == nullptr || low_learns_per_step) {
+      // In step: the env part of step t beside its learner part (the next action may need the
+      // low level's per-step update).
+      for (int t = t0; t < t1; ++t) {
+        act_part(t);
+        rl::run_pair(worker_.get(), [&] { learner_part(t, worker_.get()); }, [&] { env_part(t); });
+        consume_part(t);
+      }
+      continue;
+    }
+    // Pipelined: the worker runs the interval's env parts one after the other (nothing in
+    // them waits for the learner), while this thread runs the learner parts and consumes each
+    // step once it is published. The high-level update runs here on one thread.
+    progress_.reset();
+    worker_->submit([&] {
+      try {
+        for (int t = t0; t < t1; ++t) {
+          act_part(t);
+          env_part(t);
+          progress_.publish(t + 1 - t0);
+        }
+      } catch (...) {
+        progress_.abort();
+        throw;
+      }
+    });
+    try {
+      for (int t = t0; t < t1; ++t) {
+        learner_part(t, nullptr);
+        if (!progress_.wait_for(t + 1 - t0)) break;  // the env part threw: rethrown below
+        consume_part(t);
+      }
+    } catch (...) {
+      try {
+        worker_->wait();  // its job reads this frame: let it finish before unwinding
+      } catch (...) {
+      }
+      throw;
+    }
+    worker_->wait();
   }
   if (phi_pending) learn_phi(st);
+  timers_.stepping += seconds_since(t_episode);
   std::copy(ag_.begin(), ag_.end(), episode_data_.ag.begin() + T_ * k_);
   high_input(obs, x_);
   high_replay_.push(last_x_, last_delta_, last_reward, x_, done ? 0.f : 1.f);  // not terminal

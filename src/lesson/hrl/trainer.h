@@ -46,6 +46,7 @@ struct EvalStats {
 // Timing of the loop's parts, for `lesson bench train` (wall-clock, not checkpointed).
 struct LoopTimers {
   double env = 0, act = 0, phi_encode = 0, phi_update = 0, high_update = 0, low_update = 0;
+  double stepping = 0;  // wall time of the episodes' step loops (all but end-of-episode updates)
   long phi_updates = 0, high_updates = 0, low_updates = 0, steps = 0;
 };
 
@@ -103,7 +104,7 @@ class Trainer {
  private:
   void high_input(const envs::Obs& obs, std::vector<float>& x) const;
   void choose_subgoal(const std::vector<float>& x, std::span<const float> base);
-  void maybe_update_high(EpisodeStats& stats);
+  void maybe_update_high(EpisodeStats& stats, rl::Worker* worker);
   void learn_phi(EpisodeStats& stats);
 
   TrainConfig config_;
@@ -129,6 +130,9 @@ class Trainer {
   rl::Episode episode_data_;
   std::vector<float> x_, last_x_, delta_, last_delta_, subgoal_, ag_, ag_next_, action_,
       replay_action_;
+  std::vector<double> step_reward_;   // per step of the episode, from the env part
+  std::vector<uint8_t> step_success_;
+  rl::Progress progress_;             // env parts published in the pipelined interval
   LoopTimers timers_;
 };
 

@@ -60,6 +60,28 @@ class Signal {
   std::atomic<bool> flag_{false};
 };
 
+// A count one thread raises step by step and another waits on (the env steps of a pipelined
+// interval), or aborts so that the waiter stops.
+class Progress {
+ public:
+  void reset() { n_.store(0, std::memory_order_relaxed); }
+  void publish(int n) {
+    n_.store(n, std::memory_order_release);
+    n_.notify_one();
+  }
+  void abort() { publish(kAborted); }
+  // Waits until at least n are published; false if aborted instead.
+  bool wait_for(int n) const {
+    int v;
+    while ((v = n_.load(std::memory_order_acquire)) < n) n_.wait(v, std::memory_order_acquire);
+    return v != kAborted;
+  }
+
+ private:
+  static constexpr int kAborted = 1 << 30;
+  std::atomic<int> n_{0};
+};
+
 // Runs a then b, on two threads when worker is not null (b on the worker).
 void run_pair(Worker* worker, const std::function<void()>& a, const std::function<void()>& b);
 
