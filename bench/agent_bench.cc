@@ -1,6 +1,8 @@
 // Google Benchmark: one update of each learner at the reference shapes (Ant Maze), one thread.
 #include <benchmark/benchmark.h>
 
+#include <chrono>
+
 #include "lesson/exp/run.h"
 #include "lesson/rl/ddpg.h"
 #include "lesson/rl/sac.h"
@@ -85,11 +87,24 @@ void BM_SacRawUpdate(benchmark::State& state) {
                                torch::randn({b, 31}), torch::ones({b, 1})};
   const rl::RawSacBatch batch{t[0].data_ptr<float>(), t[1].data_ptr<float>(), t[2].data_ptr<float>(),
                               t[3].data_ptr<float>(), t[4].data_ptr<float>(), b};
-  for (auto _ : state) sac.update_raw(batch, rng);
+  // Arg 0: one thread; 1: with an idle worker; 2: with a worker busy for 0.7 ms first, as in
+  // the paper variant's loop, where the env step runs there before the update's share.
+  const int mode = static_cast<int>(state.range(0));
+  std::unique_ptr<rl::Worker> worker;
+  if (mode > 0) worker = std::make_unique<rl::Worker>();
+  for (auto _ : state) {
+    if (mode == 2)
+      worker->submit([] {
+        const auto end = std::chrono::steady_clock::now() + std::chrono::microseconds(700);
+        while (std::chrono::steady_clock::now() < end) {
+        }
+      });
+    sac.update_raw(batch, rng, worker.get());
+  }
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * sac.macs_per_update_row() * b,
                                                  benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(BM_SacRawUpdate)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SacRawUpdate)->DenseRange(0, 2)->ArgName("worker")->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_DdpgAct(benchmark::State& state) {
   exp::configure_threads(1);

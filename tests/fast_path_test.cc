@@ -5,6 +5,10 @@
 
 #include <ATen/core/grad_mode.h>
 
+#include <atomic>
+#include <chrono>
+#include <thread>
+
 #include "lesson/exp/run.h"
 #include "lesson/rl/ddpg.h"
 #include "lesson/rl/raw_mlp.h"
@@ -234,19 +238,23 @@ TEST_F(FastPath, SlownessRawUpdateMatchesAutograd) {
   }
 }
 
-// SAC with Q2's share on the worker gives the same bits as without it.
+// SAC with its pieces shared with the worker gives the same bits as without it, whichever
+// thread takes which piece (the worker starts at once, or after a job already queued, as the
+// env step is in the trainer).
 TEST_F(FastPath, SacTwoThreadsSameBitsAsOne) {
   Rng i1(61), i2(61);
   Sac one(11, 3, 2.5, SacConfig{}, i1), two(11, 3, 2.5, SacConfig{}, i2);
   Worker worker;
   Rng r1(62), r2(62);
   torch::manual_seed(10);
-  for (int it = 0; it < 4; ++it) {
+  for (int it = 0; it < 8; ++it) {
     const SacBatchData d = random_sac_batch(128, 11, 3, 1.0, 1.0, /*some_terminal=*/false);
     const RawSacBatch b = d.raw();
-    // A job already queued on the worker (as the env step is in the trainer).
     int busy = 0;
-    worker.submit([&] { busy = 1; });
+    worker.submit([&, it] {
+      busy = 1;
+      std::this_thread::sleep_for(std::chrono::microseconds(100 * (it % 4)));
+    });
     const SacLosses a = one.update_raw(b, r1), c = two.update_raw(b, r2, &worker);
     EXPECT_EQ(busy, 1);
     EXPECT_EQ(a.critic, c.critic);
@@ -292,6 +300,45 @@ TEST_F(FastPath, ProgressPublishesInOrderAndAborts) {
   });
   EXPECT_FALSE(progress.wait_for(5));  // returns, and says the steps will never come
   EXPECT_THROW(worker.wait(), std::runtime_error);
+}
+
+// Two threads taking the same pieces in their own topological orders: each piece runs once,
+// after its dependency; a piece that throws releases the other thread, and the graph keeps
+// the cause.
+TEST_F(FastPath, TaskGraphRunsEachPieceOnceAndKeepsTheError) {
+  Worker worker;
+  TaskGraph g(4);
+  std::atomic<int> runs[4] = {0, 0, 0, 0};
+  int value[4] = {0, 0, 0, 0};
+  for (int round = 0; round < 50; ++round) {
+    g.reset();
+    for (auto& r : runs) r = 0;
+    auto piece = [&](int id) {
+      ++runs[id];
+      if (id == 1 || id == 3) g.wait(id - 1);  // 1 needs 0, 3 needs 2
+      value[id] = id == 1 || id == 3 ? value[id - 1] + 1 : 10 * (id + 1) + round;
+    };
+    worker.submit([&] {
+      for (int id : {2, 3, 0, 1}) g.take(id, piece);
+    });
+    for (int id : {0, 1, 2, 3}) g.take(id, piece);
+    g.wait(1);
+    g.wait(3);
+    worker.wait();
+    for (int id = 0; id < 4; ++id) EXPECT_EQ(runs[id].load(), 1) << id;
+    EXPECT_EQ(value[1], 11 + round);
+    EXPECT_EQ(value[3], 31 + round);
+  }
+
+  g.reset();
+  worker.submit([&] {
+    g.take(0, [](int) { throw std::invalid_argument("piece failed"); });
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  EXPECT_THROW(g.wait(0), TaskGraph::Aborted);
+  EXPECT_THROW(worker.wait(), std::invalid_argument);
+  ASSERT_TRUE(g.error() != nullptr);
+  EXPECT_THROW(std::rethrow_exception(g.error()), std::invalid_argument);
 }
 
 }  // namespace

@@ -200,143 +200,153 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
   const float inv_n = 1.f / static_cast<float>(n);
   Scratch& s = s_;
   SacLosses out;
-  double l2_sq = 0;
+  double l1_sq = 0, l2_sq = 0;
   const auto [q1_begin, q1_end] = q1_.param_range();
   const auto [q2_begin, q2_end] = q2_.param_range();
   if (q1_end != q2_begin || q2_end != critic_params_.numel())
     throw std::logic_error("Sac: the twin critics must fill the critic buffer in order");
-  for (Signal* sig : {&s.next_ready, &s.t2_ready, &s.y_ready, &s.pol_ready, &s.p2_ready,
-                      &s.route_ready, &s.ga2_ready})
-    sig->reset();
+  s.tasks.reset();
   concat_rows(s.x_sa, n, b.obs, O, b.action, A);
   critic_adam_.begin_step();
+  // Both noise draws first, in the definition's order (next action, then the policy's sample):
+  // nothing else draws from rng in between.
+  s.eps.resize(an);
+  for (auto& e : s.eps) e = static_cast<float>(rng.normal());
+  s.eps_pol.resize(an);
+  for (auto& e : s.eps_pol) e = static_cast<float>(rng.normal());
 
-  // Q2's share: on the worker (after whatever it is doing, the env step in the trainer), or
-  // inline at the same points of the sequence without one. Same operations either way.
-  auto q2_target = [&] {
-    s.t2 = s.q2t.forward(q2_target_, s.x_next.data(), n);
-    s.q2_sa = s.q2.forward(q2_, s.x_sa.data(), n);
-  };
-  auto q2_critic_step = [&] {  // MSE(Q2, y): gradient, Adam and target on Q2's range
-    s.gc2.resize(n);
-    for (int i = 0; i < n; ++i) {
-      const float d2 = s.q2_sa[i] - s.y[i];
-      l2_sq += static_cast<double>(d2) * d2;
-      s.gc2[i] = 2.f * d2 / static_cast<float>(n);
-    }
-    s.q2.backward(s.gc2.data(), WeightGrads::kOverwrite);
-    critic_adam_.apply(q2_begin, q2_end);
-    target_params_.soft_update_from(critic_params_, 1.0 - config_.tau, q2_begin, q2_end);
-  };
-  auto q2_policy_forward = [&] { s.p2 = s.q2p.forward(q2_, s.x_pol.data(), n); };
-  auto q2_policy_backward = [&] {
-    s.g_action2.resize(an);
-    s.q2p.backward(s.gp2.data(), WeightGrads::kNone, s.g_action2.data(), O, A);
-  };
-  auto release_all = [&] {
-    for (Signal* sig : {&s.t2_ready, &s.p2_ready, &s.ga2_ready}) sig->set();
-  };
-  if (worker) {
-    worker->submit([&] {
-      try {
-        s.next_ready.wait();
-        q2_target();
-        s.t2_ready.set();
-        s.y_ready.wait();
-        q2_critic_step();
-        s.pol_ready.wait();
-        q2_policy_forward();
-        s.p2_ready.set();
-        s.route_ready.wait();
-        q2_policy_backward();
-        s.ga2_ready.set();
-      } catch (...) {
-        release_all();  // the caller must not wait forever
-        throw;
+  // The update as a graph of pieces (TaskGraph in worker.h). kNext, kY, kRoute and the policy's
+  // backward pass are this thread's; either thread may take the others, in its own order.
+  //   kNext: a' ~ pi(x')          kPolicy: a~ ~ pi(x)      kC1/kC2: Q(x, a) forward
+  //   kT1/kT2: Q_targ(x', a')     kY: the targets y        kB1/kB2: MSE(Q, y), Adam, soft update
+  //   kP1/kP2: Q(x, a~), on the updated critic             kRoute: the policy loss and its split
+  //   kG1/kG2: dL/da~ through each Q                       then the policy's backward and Adam
+  TaskGraph& g = s.tasks;
+  auto piece = [&](int id) {
+    switch (id) {
+      case kPolicy:
+        forward_policy(s.pol, b.obs, n, s.eps_pol.data());
+        concat_rows(s.x_pol, n, b.obs, O, s.pol.action.data(), A);
+        break;
+      case kT1:
+        g.wait(kNext);
+        s.t1 = s.q1t.forward(q1_target_, s.x_next.data(), n);
+        break;
+      case kT2:
+        g.wait(kNext);
+        s.t2 = s.q2t.forward(q2_target_, s.x_next.data(), n);
+        break;
+      case kC1: s.q1_sa = s.q1.forward(q1_, s.x_sa.data(), n); break;
+      case kC2: s.q2_sa = s.q2.forward(q2_, s.x_sa.data(), n); break;
+      case kB1:
+      case kB2: {
+        const bool one = id == kB1;
+        g.wait(one ? kC1 : kC2);
+        g.wait(kY);
+        const float* q = one ? s.q1_sa : s.q2_sa;
+        std::vector<float>& gc = one ? s.gc1 : s.gc2;
+        double& sq = one ? l1_sq : l2_sq;
+        gc.resize(n);
+        for (int i = 0; i < n; ++i) {
+          const float d = q[i] - s.y[i];
+          sq += static_cast<double>(d) * d;
+          gc[i] = 2.f * d / static_cast<float>(n);
+        }
+        (one ? s.q1 : s.q2).backward(gc.data(), WeightGrads::kOverwrite);
+        const int64_t begin = one ? q1_begin : q2_begin, end = one ? q1_end : q2_end;
+        critic_adam_.apply(begin, end);
+        target_params_.soft_update_from(critic_params_, 1.0 - config_.tau, begin, end);
+        break;
       }
+      case kP1:
+      case kP2:
+        g.wait(kPolicy);
+        g.wait(id == kP1 ? kB1 : kB2);
+        if (id == kP1)
+          s.p1 = s.q1p.forward(q1_, s.x_pol.data(), n);
+        else
+          s.p2 = s.q2p.forward(q2_, s.x_pol.data(), n);
+        break;
+      case kG1:
+        g.wait(kRoute);
+        s.g_action.resize(an);
+        s.q1p.backward(s.gp1.data(), WeightGrads::kNone, s.g_action.data(), O, A);
+        break;
+      case kG2:
+        g.wait(kRoute);
+        s.g_action2.resize(an);
+        s.q2p.backward(s.gp2.data(), WeightGrads::kNone, s.g_action2.data(), O, A);
+        break;
+      default: throw std::logic_error("Sac: unknown piece");
+    }
+  };
+  // Each thread's order is a topological order of the graph (so neither can wait on a piece
+  // the other has yet to reach); the worker starts from the pieces that need nothing.
+  if (worker)
+    worker->submit([&] {
+      for (int id : {kC2, kC1, kPolicy, kT2, kT1, kB2, kB1, kP2, kP1, kG2, kG1}) g.take(id, piece);
     });
-  }
-  // Hands over to Q2's share: signal it, or run it here.
-  auto hand_over = [&](Signal& sig, const std::function<void()>& q2_part) {
-    sig.set();
-    if (!worker) q2_part();
-  };
-  auto await = [&](Signal& sig) {
-    if (worker) sig.wait();
-  };
+  double loss = 0, q_sum = 0, lp_sum = 0;
   try {
     // y = clamp(r + mask * gamma * (min Q_targ(x', a') - alpha * log pi(a'|x')), lo, hi)
-    s.eps.resize(an);
-    for (auto& e : s.eps) e = static_cast<float>(rng.normal());
-    forward_policy(s.next, b.next_obs, n, s.eps.data());
-    concat_rows(s.x_next, n, b.next_obs, O, s.next.action.data(), A);
-    hand_over(s.next_ready, q2_target);
-    const float* t1 = s.q1t.forward(q1_target_, s.x_next.data(), n);
-    const float* q1 = s.q1.forward(q1_, s.x_sa.data(), n);
-    await(s.t2_ready);
-    s.y.resize(n);
-    for (int i = 0; i < n; ++i) {
-      const float soft_q = std::min(t1[i], s.t2[i]) - alpha * s.next.log_prob[i];
-      s.y[i] = std::clamp(b.reward[i] + b.mask[i] * gamma * soft_q, lo, hi);
-    }
-    hand_over(s.y_ready, q2_critic_step);
-    // Critic: MSE(Q1, y) + MSE(Q2, y), one Adam step (each Q on its own range).
-    s.gc1.resize(n);
-    double l1_sq = 0;
-    for (int i = 0; i < n; ++i) {
-      const float d1 = q1[i] - s.y[i];
-      l1_sq += static_cast<double>(d1) * d1;
-      s.gc1[i] = 2.f * d1 / static_cast<float>(n);
-    }
-    s.q1.backward(s.gc1.data(), WeightGrads::kOverwrite);
-    critic_adam_.apply(q1_begin, q1_end);
-    target_params_.soft_update_from(critic_params_, 1.0 - config_.tau, q1_begin, q1_end);
-
-    // Policy: mean(alpha * log pi(a~|x) - min Q(x, a~)) through the updated critic.
-    for (auto& e : s.eps) e = static_cast<float>(rng.normal());
-    forward_policy(s.pol, b.obs, n, s.eps.data());
-    concat_rows(s.x_pol, n, b.obs, O, s.pol.action.data(), A);
-    hand_over(s.pol_ready, q2_policy_forward);
-    const float* p1 = s.q1p.forward(q1_, s.x_pol.data(), n);
-    await(s.p2_ready);
-    s.gp1.resize(n);
-    s.gp2.resize(n);
-    s.g_log_prob.resize(n);
-    double loss = 0, q_sum = 0, lp_sum = 0;
-    for (int i = 0; i < n; ++i) {
-      const float p2 = s.p2[i];
-      const float q = std::min(p1[i], p2);
-      loss += alpha * s.pol.log_prob[i] - q;
-      q_sum += q;
-      lp_sum += s.pol.log_prob[i];
-      // min's gradient goes to the smaller one (half to each on a tie, as LibTorch's).
-      const float g = -inv_n;
-      s.gp1[i] = p1[i] < p2 ? g : (p1[i] == p2 ? 0.5f * g : 0.f);
-      s.gp2[i] = p2 < p1[i] ? g : (p1[i] == p2 ? 0.5f * g : 0.f);
-      s.g_log_prob[i] = alpha * inv_n;
-    }
-    hand_over(s.route_ready, q2_policy_backward);
-    s.g_action.resize(an);
-    s.q1p.backward(s.gp1.data(), WeightGrads::kNone, s.g_action.data(), O, A);
-    await(s.ga2_ready);
+    g.run(kNext, [&](int) {
+      forward_policy(s.next, b.next_obs, n, s.eps.data());
+      concat_rows(s.x_next, n, b.next_obs, O, s.next.action.data(), A);
+    });
+    for (int id : {kPolicy, kT1, kT2}) g.take(id, piece);
+    g.run(kY, [&](int) {
+      g.wait(kT1);
+      g.wait(kT2);
+      s.y.resize(n);
+      for (int i = 0; i < n; ++i) {
+        const float soft_q = std::min(s.t1[i], s.t2[i]) - alpha * s.next.log_prob[i];
+        s.y[i] = std::clamp(b.reward[i] + b.mask[i] * gamma * soft_q, lo, hi);
+      }
+    });
+    // Critic: MSE(Q1, y) + MSE(Q2, y), one Adam step (each Q on its own range); then the
+    // policy: mean(alpha * log pi(a~|x) - min Q(x, a~)) through the updated critic.
+    for (int id : {kC1, kC2, kB1, kB2, kP1, kP2}) g.take(id, piece);
+    g.run(kRoute, [&](int) {
+      g.wait(kP1);
+      g.wait(kP2);
+      s.gp1.resize(n);
+      s.gp2.resize(n);
+      s.g_log_prob.resize(n);
+      for (int i = 0; i < n; ++i) {
+        const float p1 = s.p1[i], p2 = s.p2[i];
+        const float q = std::min(p1, p2);
+        loss += alpha * s.pol.log_prob[i] - q;
+        q_sum += q;
+        lp_sum += s.pol.log_prob[i];
+        // min's gradient goes to the smaller one (half to each on a tie, as LibTorch's).
+        const float gr = -inv_n;
+        s.gp1[i] = p1 < p2 ? gr : (p1 == p2 ? 0.5f * gr : 0.f);
+        s.gp2[i] = p2 < p1 ? gr : (p1 == p2 ? 0.5f * gr : 0.f);
+        s.g_log_prob[i] = alpha * inv_n;
+      }
+    });
+    for (int id : {kG1, kG2}) g.take(id, piece);
+    g.wait(kG1);
+    g.wait(kG2);
     for (size_t i = 0; i < an; ++i) s.g_action[i] += s.g_action2[i];
-    backward_policy(s.pol, s.eps.data(), s.g_action.data(), s.g_log_prob.data());
+    backward_policy(s.pol, s.eps_pol.data(), s.g_action.data(), s.g_log_prob.data());
     policy_adam_.step();
-    out.policy = loss / n;
-    out.q_mean = q_sum / n;
-    out.log_prob = lp_sum / n;
     if (worker) worker->wait();
-    out.critic = (l1_sq + l2_sq) / n;
   } catch (...) {
+    g.abort();  // releases every wait, so the worker's job ends
     if (worker) {
-      for (Signal* sig : {&s.next_ready, &s.y_ready, &s.pol_ready, &s.route_ready}) sig->set();
       try {
         worker->wait();
       } catch (...) {
       }
     }
+    if (g.error()) std::rethrow_exception(g.error());  // the cause, not an Aborted wait
     throw;
   }
+  out.policy = loss / n;
+  out.q_mean = q_sum / n;
+  out.log_prob = lp_sum / n;
+  out.critic = (l1_sq + l2_sq) / n;
   return out;
 }
 

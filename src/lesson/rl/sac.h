@@ -100,14 +100,16 @@ class Sac {
   void backward_policy(PolicyPass& p, const float* eps, const float* g_action,
                        const float* g_log_prob);
   bool raw_ = false;
+  // The pieces of update_raw (see there).
+  enum Piece { kNext, kPolicy, kT1, kT2, kY, kC1, kC2, kB1, kB2, kP1, kP2, kRoute, kG1, kG2, kPieces };
   struct Scratch {
     PolicyPass next, pol, act;
     MlpPass q1t, q2t, q1, q2, q1p, q2p;
-    std::vector<float> eps, x_next, x_sa, x_pol, y, gc1, gc2, gp1, gp2, g_action, g_action2,
-        g_log_prob, g_mean, g_ls, g_h1, g_h2;
-    const float *t2 = nullptr, *q2_sa = nullptr, *p2 = nullptr;  // Q2's outputs
-    // Hand-offs between the caller and Q2's share on the worker.
-    Signal next_ready, t2_ready, y_ready, pol_ready, p2_ready, route_ready, ga2_ready;
+    std::vector<float> eps, eps_pol, x_next, x_sa, x_pol, y, gc1, gc2, gp1, gp2, g_action,
+        g_action2, g_log_prob, g_mean, g_ls, g_h1, g_h2;
+    const float *t1 = nullptr, *t2 = nullptr, *q1_sa = nullptr, *q2_sa = nullptr, *p1 = nullptr,
+                *p2 = nullptr;  // the Qs' outputs, in their passes
+    TaskGraph tasks{kPieces};   // the update's pieces, shared with the worker
   };
   mutable Scratch s_;
 };

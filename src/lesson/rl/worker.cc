@@ -96,6 +96,33 @@ void Worker::wait_for(uint64_t target) {
   }
 }
 
+void TaskGraph::reset() {
+  for (int i = 0; i < n_; ++i) {
+    slots_[i].taken.store(false, std::memory_order_relaxed);
+    slots_[i].done.store(false, std::memory_order_relaxed);
+  }
+  aborted_.store(false, std::memory_order_relaxed);
+  failed_.store(false, std::memory_order_relaxed);
+  error_ = nullptr;
+}
+
+void TaskGraph::wait(int id) const {
+  const std::atomic<bool>& done = slots_[id].done;
+  auto ready = [&] { return done.load(std::memory_order_acquire); };
+  // The other thread is ours and mid-update: spin rather than pay a futex wake-up.
+  if (!spin_until(ready))
+    while (!ready()) done.wait(false, std::memory_order_acquire);
+  if (aborted_.load(std::memory_order_acquire)) throw Aborted();
+}
+
+void TaskGraph::abort() {
+  aborted_.store(true, std::memory_order_release);
+  for (int i = 0; i < n_; ++i) {
+    slots_[i].done.store(true, std::memory_order_release);
+    slots_[i].done.notify_all();
+  }
+}
+
 void run_pair(Worker* worker, const std::function<void()>& a, const std::function<void()>& b) {
   if (worker == nullptr) {
     a();

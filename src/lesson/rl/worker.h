@@ -10,7 +10,9 @@
 #include <condition_variable>
 #include <exception>
 #include <functional>
+#include <memory>
 #include <mutex>
+#include <stdexcept>
 #include <thread>
 
 namespace lesson::rl {
@@ -80,6 +82,59 @@ class Progress {
  private:
   static constexpr int kAborted = 1 << 30;
   std::atomic<int> n_{0};
+};
+
+// The pieces of one computation that two threads share (an update's passes): each piece runs
+// once, on whichever thread takes it first, and a thread that needs its result waits for it.
+// Each thread takes pieces in a topological order (dependencies first), so no wait can close a
+// cycle; which thread ran a piece changes nothing in what it computes. A piece that throws
+// aborts the graph: every wait then throws Aborted, and error() keeps the first exception.
+class TaskGraph {
+ public:
+  struct Aborted : std::runtime_error {
+    Aborted() : std::runtime_error("TaskGraph: aborted") {}
+  };
+  explicit TaskGraph(int pieces) : slots_(new Slot[pieces]), n_(pieces) {}
+  // Before each use, while no other thread is inside.
+  void reset();
+  // Runs f(id) here unless the other thread took it first (then returns at once).
+  template <typename F>
+  void take(int id, F&& f) {
+    if (!slots_[id].taken.exchange(true, std::memory_order_acq_rel)) execute(id, f);
+  }
+  // Runs f(id) here: a piece only this thread runs, marked done for the other's waits.
+  template <typename F>
+  void run(int id, F&& f) {
+    slots_[id].taken.store(true, std::memory_order_relaxed);
+    execute(id, f);
+  }
+  // Until piece id is done; throws Aborted once the graph is aborted.
+  void wait(int id) const;
+  void abort();
+  std::exception_ptr error() const { return error_; }
+
+ private:
+  struct Slot {
+    std::atomic<bool> taken{false}, done{false};
+  };
+  template <typename F>
+  void execute(int id, F& f) {
+    try {
+      f(id);
+    } catch (const Aborted&) {
+      throw;
+    } catch (...) {
+      if (!failed_.exchange(true)) error_ = std::current_exception();
+      abort();
+      throw;
+    }
+    slots_[id].done.store(true, std::memory_order_release);
+    slots_[id].done.notify_all();
+  }
+  std::unique_ptr<Slot[]> slots_;
+  int n_;
+  std::atomic<bool> aborted_{false}, failed_{false};
+  std::exception_ptr error_;
 };
 
 // Runs a then b, on two threads when worker is not null (b on the worker).
