@@ -28,6 +28,16 @@ __attribute__((target_clones("avx2,fma", "default"))) void relu_backward(float* 
   for (int64_t i = 0; i < count; ++i) g[i] = h[i] > 0.f ? g[i] : 0.f;
 }
 
+__attribute__((target_clones("avx2,fma", "default"))) void relu_impl(float* h, const float* x,
+                                                                       int64_t count) {
+  for (int64_t i = 0; i < count; ++i) h[i] = std::max(x[i], 0.f);
+}
+
+__attribute__((target_clones("avx2,fma", "default"))) void add_relu_backward_impl(
+    float* g, const float* g2, const float* h, int64_t count) {
+  for (int64_t i = 0; i < count; ++i) g[i] = h[i] > 0.f ? g[i] + g2[i] : 0.f;
+}
+
 // gb (=|+=) column sums of g [n, out].
 __attribute__((target_clones("avx2,fma", "default"))) void column_sums(const float* g, int64_t n,
                                                                          int64_t out, float* gb,
@@ -40,6 +50,12 @@ __attribute__((target_clones("avx2,fma", "default"))) void column_sums(const flo
 }
 
 }  // namespace
+
+void relu(float* h, const float* x, int64_t count) { relu_impl(h, x, count); }
+
+void add_relu_backward(float* g, const float* g2, const float* h, int64_t count) {
+  add_relu_backward_impl(g, g2, h, count);
+}
 
 void raw_sgemm(char ta, char tb, int64_t m, int64_t n, int64_t k, const float* a, int64_t lda,
                const float* b, int64_t ldb, float beta, float* c, int64_t ldc) {

@@ -28,6 +28,11 @@ void raw_sgemm(char ta, char tb, int64_t m, int64_t n, int64_t k, const float* a
 void concat_rows(std::vector<float>& x, int n, const float* a, int wa, const float* b, int wb,
                  float b_div = 1.f, const float* c = nullptr, int wc = 0);
 
+// h = max(x, 0), elementwise.
+void relu(float* h, const float* x, int64_t count);
+// g = (h > 0) ? g + g2 : 0: two gradients summed into a ReLU's output, taken back through it.
+void add_relu_backward(float* g, const float* g2, const float* h, int64_t count);
+
 // One forward pass of one Mlp, keeping what its backward pass needs. Not thread-safe; give each
 // concurrent pass its own object.
 class MlpPass {

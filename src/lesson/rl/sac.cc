@@ -136,7 +136,7 @@ void Sac::forward_policy(PolicyPass& p, const float* obs, int n, const float* ep
   const float* pre = p.body.forward(body_, obs, n);
   const size_t hn = static_cast<size_t>(n) * body_.out_dim();
   p.h.resize(hn);
-  for (size_t i = 0; i < hn; ++i) p.h[i] = std::max(pre[i], 0.f);
+  relu(p.h.data(), pre, static_cast<int64_t>(hn));
   const float* mean = p.mean.forward(mean_head_, p.h.data(), n);
   const float* ls = p.log_std.forward(log_std_head_, p.h.data(), n);
   const size_t an = static_cast<size_t>(n) * A;
@@ -188,7 +188,7 @@ void Sac::backward_policy(PolicyPass& p, const float* eps, const float* g_action
   s_.g_h2.resize(hn);
   p.mean.backward(g_mean.data(), WeightGrads::kOverwrite, s_.g_h1.data(), 0, H);
   p.log_std.backward(g_ls.data(), WeightGrads::kOverwrite, s_.g_h2.data(), 0, H);
-  for (size_t i = 0; i < hn; ++i) s_.g_h1[i] = p.h[i] > 0.f ? s_.g_h1[i] + s_.g_h2[i] : 0.f;
+  add_relu_backward(s_.g_h1.data(), s_.g_h2.data(), p.h.data(), static_cast<int64_t>(hn));
   p.body.backward(s_.g_h1.data(), WeightGrads::kOverwrite);
 }
 
