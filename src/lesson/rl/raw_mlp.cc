@@ -35,7 +35,12 @@ __attribute__((target_clones("avx2,fma", "default"))) void relu_impl(float* h, c
 
 __attribute__((target_clones("avx2,fma", "default"))) void add_relu_backward_impl(
     float* g, const float* g2, const float* h, int64_t count) {
-  for (int64_t i = 0; i < count; ++i) g[i] = h[i] > 0.f ? g[i] + g2[i] : 0.f;
+  // The sum unconditionally, then the select: an add under the condition would not be
+  // vectorised (GCC keeps possibly-trapping float ops where the source has them).
+  for (int64_t i = 0; i < count; ++i) {
+    const float sum = g[i] + g2[i];
+    g[i] = h[i] > 0.f ? sum : 0.f;
+  }
 }
 
 // gb (=|+=) column sums of g [n, out].
