@@ -307,11 +307,11 @@ TEST_F(FastPath, ProgressPublishesInOrderAndAborts) {
 // the cause.
 TEST_F(FastPath, TaskGraphRunsEachPieceOnceAndKeepsTheError) {
   Worker worker;
-  TaskGraph g(4);
+  TaskGraph g;
   std::atomic<int> runs[4] = {0, 0, 0, 0};
   int value[4] = {0, 0, 0, 0};
   for (int round = 0; round < 50; ++round) {
-    g.reset();
+    g.reset(4);
     for (auto& r : runs) r = 0;
     auto piece = [&](int id) {
       ++runs[id];
@@ -330,7 +330,7 @@ TEST_F(FastPath, TaskGraphRunsEachPieceOnceAndKeepsTheError) {
     EXPECT_EQ(value[3], 31 + round);
   }
 
-  g.reset();
+  g.reset(4);
   worker.submit([&] {
     g.take(0, [](int) { throw std::invalid_argument("piece failed"); });
   });

@@ -106,34 +106,49 @@ const float* MlpPass::forward(const Mlp& net, const float* x, int n) {
 }
 
 void MlpPass::backward(const float* gy, WeightGrads mode, float* gx, int gx_begin, int gx_cols) {
+  backward_inputs(gy, [&](int i) { if (mode != WeightGrads::kNone) weight_grads(i, mode); }, gx,
+                  gx_begin, gx_cols);
+}
+
+void MlpPass::backward_inputs(const float* gy, const std::function<void(int)>& ready, float* gx,
+                              int gx_begin, int gx_cols) {
   if (net_ == nullptr) throw std::logic_error("MlpPass::backward before forward");
   const int depth = net_->depth();
   const int n = n_;
-  const bool accumulate = mode == WeightGrads::kAccumulate;
-  const float beta = accumulate ? 1.f : 0.f;
-  // g: dL/d(pre-activation) of layer i; the output layer has no activation, so it starts as gy
-  // itself (read in place), then lives in this pass's buffers.
+  if (gx != nullptr) {
+    const int in = net_->layer(0).in;
+    if (gx_begin < 0 || gx_cols <= 0 || gx_begin + gx_cols > in)
+      throw std::out_of_range("MlpPass::backward: input-gradient columns out of range");
+  }
+  grads_.resize(depth);
+  // g: dL/d(pre-activation) of layer i; the output layer has no activation, so it is gy itself.
+  g_out_ = gy;
   const float* g = gy;
   for (int i = depth - 1; i >= 0; --i) {
     const Linear& l = net_->layer(i);
-    const float* in = i == 0 ? x_ : acts_[i - 1].data();
-    if (mode != WeightGrads::kNone) {
-      raw_sgemm('T', 'N', l.out, l.in, n, g, l.out, in, l.in, beta, l.gw, l.in);
-      column_sums(g, n, l.out, l.gb, accumulate);
-    }
+    ready(i);
     if (i > 0) {
-      std::vector<float>& next = g == g_.data() ? g_next_ : g_;
+      std::vector<float>& next = grads_[i - 1];
       next.resize(static_cast<size_t>(n) * l.in);
       raw_sgemm('N', 'N', n, l.in, l.out, g, l.out, l.w, l.in, 0.f, next.data(), l.in);
       relu_backward(next.data(), acts_[i - 1].data(), static_cast<int64_t>(n) * l.in);
       g = next.data();
     } else if (gx != nullptr) {
-      if (gx_begin < 0 || gx_cols <= 0 || gx_begin + gx_cols > l.in)
-        throw std::out_of_range("MlpPass::backward: input-gradient columns out of range");
       // gx = g W[:, begin:begin+cols]: only the input columns that are asked for.
       raw_sgemm('N', 'N', n, gx_cols, l.out, g, l.out, l.w + gx_begin, l.in, 0.f, gx, gx_cols);
     }
   }
+}
+
+void MlpPass::weight_grads(int i, WeightGrads mode) {
+  if (mode == WeightGrads::kNone) return;
+  const Linear& l = net_->layer(i);
+  const int n = n_;
+  const bool accumulate = mode == WeightGrads::kAccumulate;
+  const float* g = i == net_->depth() - 1 ? g_out_ : grads_[i].data();
+  const float* in = i == 0 ? x_ : acts_[i - 1].data();
+  raw_sgemm('T', 'N', l.out, l.in, n, g, l.out, in, l.in, accumulate ? 1.f : 0.f, l.gw, l.in);
+  column_sums(g, n, l.out, l.gb, accumulate);
 }
 
 }  // namespace lesson::rl

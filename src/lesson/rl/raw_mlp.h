@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "lesson/rl/mlp.h"
@@ -47,13 +48,21 @@ class MlpPass {
   // input-gradient columns [gx_begin, gx_begin + gx_cols) into gx [n, gx_cols].
   void backward(const float* gy, WeightGrads mode, float* gx = nullptr, int gx_begin = 0,
                 int gx_cols = 0);
+  // backward() in two halves that two threads may share: backward_inputs walks the
+  // input-gradient chain from the output layer down, calling ready(i) as soon as layer i's
+  // dL/d(pre-activation) is known; weight_grads(i) then gives layer i's parameter gradients
+  // (any order, any thread, once ready(i) has been called). Together: backward(), bit for bit.
+  void backward_inputs(const float* gy, const std::function<void(int)>& ready,
+                       float* gx = nullptr, int gx_begin = 0, int gx_cols = 0);
+  void weight_grads(int layer, WeightGrads mode);
 
  private:
   const Mlp* net_ = nullptr;
   const float* x_ = nullptr;
   int n_ = 0;
-  std::vector<std::vector<float>> acts_;  // output of every layer (post-ReLU for hidden ones)
-  std::vector<float> g_, g_next_;         // gradients wrt hidden layers' outputs, alternating
+  std::vector<std::vector<float>> acts_;   // output of every layer (post-ReLU for hidden ones)
+  std::vector<std::vector<float>> grads_;  // dL/d(pre-activation) of every hidden layer
+  const float* g_out_ = nullptr;           // and of the output layer: gy, read in place
 };
 
 }  // namespace lesson::rl

@@ -161,7 +161,7 @@ void Sac::forward_policy(PolicyPass& p, const float* obs, int n, const float* ep
 }
 
 void Sac::backward_policy(PolicyPass& p, const float* eps, const float* g_action,
-                          const float* g_log_prob) {
+                          const float* g_log_prob, const std::function<void(int)>* body_ready) {
   const int A = act_dim_, n = p.body.rows();
   const size_t an = static_cast<size_t>(n) * A;
   const float scale = static_cast<float>(scale_);
@@ -189,7 +189,10 @@ void Sac::backward_policy(PolicyPass& p, const float* eps, const float* g_action
   p.mean.backward(g_mean.data(), WeightGrads::kOverwrite, s_.g_h1.data(), 0, H);
   p.log_std.backward(g_ls.data(), WeightGrads::kOverwrite, s_.g_h2.data(), 0, H);
   add_relu_backward(s_.g_h1.data(), s_.g_h2.data(), p.h.data(), static_cast<int64_t>(hn));
-  p.body.backward(s_.g_h1.data(), WeightGrads::kOverwrite);
+  if (body_ready != nullptr)
+    p.body.backward_inputs(s_.g_h1.data(), *body_ready);
+  else
+    p.body.backward(s_.g_h1.data(), WeightGrads::kOverwrite);
 }
 
 SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
@@ -205,7 +208,9 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
   const auto [q2_begin, q2_end] = q2_.param_range();
   if (q1_end != q2_begin || q2_end != critic_params_.numel())
     throw std::logic_error("Sac: the twin critics must fill the critic buffer in order");
-  s.tasks.reset();
+  const int body_depth = body_.depth();
+  const int body_in = kPieces, body_w = kPieces + body_depth;  // body pieces (see sac.h)
+  s.tasks.reset(kPieces + 2 * body_depth);
   concat_rows(s.x_sa, n, b.obs, O, b.action, A);
   critic_adam_.begin_step();
   // Both noise draws first, in the definition's order (next action, then the policy's sample):
@@ -282,9 +287,15 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
   };
   // Each thread's order is a topological order of the graph (so neither can wait on a piece
   // the other has yet to reach); the worker starts from the pieces that need nothing.
+  // The policy body's weight gradients, once its backward pass has reached each layer.
+  auto body_weights = [&](int id) {
+    g.wait(body_in + (id - body_w));
+    s.pol.body.weight_grads(id - body_w, WeightGrads::kOverwrite);
+  };
   if (worker)
     worker->submit([&] {
       for (int id : {kC2, kC1, kPolicy, kT2, kT1, kB2, kB1, kP2, kP1, kG2, kG1}) g.take(id, piece);
+      for (int i = body_depth - 1; i >= 0; --i) g.take(body_w + i, body_weights);
     });
   double loss = 0, q_sum = 0, lp_sum = 0;
   try {
@@ -329,7 +340,10 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
     g.wait(kG1);
     g.wait(kG2);
     for (size_t i = 0; i < an; ++i) s.g_action[i] += s.g_action2[i];
-    backward_policy(s.pol, s.eps_pol.data(), s.g_action.data(), s.g_log_prob.data());
+    const std::function<void(int)> body_ready = [&](int i) { g.run(body_in + i, [](int) {}); };
+    backward_policy(s.pol, s.eps_pol.data(), s.g_action.data(), s.g_log_prob.data(), &body_ready);
+    for (int i = 0; i < body_depth; ++i) g.take(body_w + i, body_weights);
+    for (int i = 0; i < body_depth; ++i) g.wait(body_w + i);
     policy_adam_.step();
     if (worker) worker->wait();
   } catch (...) {

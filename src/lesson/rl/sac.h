@@ -97,10 +97,15 @@ class Sac {
   };
   void forward_policy(PolicyPass& p, const float* obs, int n, const float* eps) const;
   // dL/d(action) [n, act] and dL/d(log_prob) [n] -> the policy's gradient (overwritten).
+  // body_ready: where given, called as each body layer's gradient is known (MlpPass::
+  // backward_inputs), and the body's weight gradients are left to the caller.
   void backward_policy(PolicyPass& p, const float* eps, const float* g_action,
-                       const float* g_log_prob);
+                       const float* g_log_prob,
+                       const std::function<void(int)>* body_ready = nullptr);
   bool raw_ = false;
   // The pieces of update_raw (see there).
+  // Then, per policy-body layer i: kPieces + i, its gradient known (this thread's); kPieces +
+  // depth + i, its weight gradients (either thread's).
   enum Piece { kNext, kPolicy, kT1, kT2, kY, kC1, kC2, kB1, kB2, kP1, kP2, kRoute, kG1, kG2, kPieces };
   struct Scratch {
     PolicyPass next, pol, act;
@@ -109,7 +114,7 @@ class Sac {
         g_action2, g_log_prob, g_mean, g_ls, g_h1, g_h2;
     const float *t1 = nullptr, *t2 = nullptr, *q1_sa = nullptr, *q2_sa = nullptr, *p1 = nullptr,
                 *p2 = nullptr;  // the Qs' outputs, in their passes
-    TaskGraph tasks{kPieces};   // the update's pieces, shared with the worker
+    TaskGraph tasks;            // the update's pieces, shared with the worker
   };
   mutable Scratch s_;
 };

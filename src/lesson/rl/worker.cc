@@ -96,7 +96,12 @@ void Worker::wait_for(uint64_t target) {
   }
 }
 
-void TaskGraph::reset() {
+void TaskGraph::reset(int pieces) {
+  if (pieces > capacity_) {
+    slots_.reset(new Slot[pieces]);
+    capacity_ = pieces;
+  }
+  n_ = pieces;
   for (int i = 0; i < n_; ++i) {
     slots_[i].taken.store(false, std::memory_order_relaxed);
     slots_[i].done.store(false, std::memory_order_relaxed);

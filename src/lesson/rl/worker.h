@@ -94,9 +94,8 @@ class TaskGraph {
   struct Aborted : std::runtime_error {
     Aborted() : std::runtime_error("TaskGraph: aborted") {}
   };
-  explicit TaskGraph(int pieces) : slots_(new Slot[pieces]), n_(pieces) {}
-  // Before each use, while no other thread is inside.
-  void reset();
+  // Before each use, while no other thread is inside: pieces 0 .. pieces - 1, none taken.
+  void reset(int pieces);
   // Runs f(id) here unless the other thread took it first (then returns at once).
   template <typename F>
   void take(int id, F&& f) {
@@ -132,7 +131,7 @@ class TaskGraph {
     slots_[id].done.notify_all();
   }
   std::unique_ptr<Slot[]> slots_;
-  int n_;
+  int n_ = 0, capacity_ = 0;
   std::atomic<bool> aborted_{false}, failed_{false};
   std::exception_ptr error_;
 };
