@@ -196,14 +196,15 @@ LowLosses Ddpg::update_raw(const RawLowBatch& b, Worker* worker, bool soft_updat
   // mean (y - Q(s, g, a))^2; its Adam step waits until the actor step is done with the critic.
   auto critic_step = [&] {
     target_actor_rows(s.actor_target_hi, h, n);
+    // Q(s, g, a) needs no target: it fills the time the other half of the target takes.
+    concat_rows(s.xc, n, b.obs, O, b.action, A, a_max, b.goal, G);
+    const float* d = s.critic.forward(critic_, s.xc.data(), n);
     s.next_half_ready.wait();
     concat_rows(s.xc_t, n, b.next_obs, O, s.next_action.data(), A, a_max, b.goal, G);
     const float* d_t = s.critic_target.forward(critic_target_, s.xc_t.data(), n);
     s.y.resize(n);
     for (int i = 0; i < n; ++i) s.y[i] = b.reward[i] + gamma * dq.q(d_t[i]) * b.not_done[i];
 
-    concat_rows(s.xc, n, b.obs, O, b.action, A, a_max, b.goal, G);
-    const float* d = s.critic.forward(critic_, s.xc.data(), n);
     s.g_critic.resize(n);
     double sq = 0, q_sum = 0;
     for (int i = 0; i < n; ++i) {
