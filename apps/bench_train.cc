@@ -3,12 +3,36 @@
 
 #include <algorithm>
 #include <chrono>
+#include <vector>
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
 #include "lesson/exp/run.h"
+#include "lesson/rl/raw_mlp.h"
 
 namespace lesson::cli {
+namespace {
+// How fast this machine is right now, to read the loop's numbers against: one core's sgemm
+// rate at the critic's hidden shape (128x400x400), the median of short rounds before and
+// after the timed episodes. On a shared VM
+// it moves with the neighbours' load, and every other number moves with it.
+double sgemm_gflop_per_s(std::vector<double>& rounds) {
+  using Clock = std::chrono::steady_clock;
+  const int n = 128, d = 400;
+  std::vector<float> a(static_cast<size_t>(n) * d, 0.5f), w(static_cast<size_t>(d) * d, 0.01f),
+      c(static_cast<size_t>(n) * d);
+  for (int round = 0; round < 5; ++round) {
+    const auto t0 = Clock::now();
+    for (int i = 0; i < 40; ++i)
+      rl::raw_sgemm('N', 'T', n, d, d, a.data(), d, w.data(), d, 0.f, c.data(), d);
+    const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+    rounds.push_back(40 * 2.0 * n * d * d / s / 1e9);
+  }
+  std::vector<double> sorted = rounds;
+  std::sort(sorted.begin(), sorted.end());
+  return sorted[sorted.size() / 2];  // the median of the rounds so far
+}
+}  // namespace
 
 void add_bench_train_command(CLI::App* bench) {
   auto* cmd = bench->add_subcommand("train", "time the steady-state training loop of a preset");
@@ -38,12 +62,15 @@ void add_bench_train_command(CLI::App* bench) {
     const int prefill = config.high.batch / per_episode + 2;
     for (int i = 0; i < prefill; ++i) trainer.train_episode(/*collect_only=*/true);
     trainer.timers() = {};
+    std::vector<double> sgemm_rounds;
+    sgemm_gflop_per_s(sgemm_rounds);
     std::vector<double> seconds;
     for (int i = 0; i < episodes; ++i) {
       const auto t0 = Clock::now();
       trainer.train_episode();
       seconds.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
     }
+    const double machine_sgemm = sgemm_gflop_per_s(sgemm_rounds);
     std::vector<double> sorted = seconds;
     std::sort(sorted.begin(), sorted.end());
     const double median = sorted[sorted.size() / 2];
@@ -70,7 +97,8 @@ void add_bench_train_command(CLI::App* bench) {
                      {"low_updates_per_episode", t.low_updates / episodes},
                      {"phi_updates_per_episode", t.phi_updates / episodes},
                      {"high_updates_per_episode", t.high_updates / episodes},
-                     {"gflop_per_s", update_seconds > 0 ? flops / update_seconds / 1e9 : 0.0}};
+                     {"gflop_per_s", update_seconds > 0 ? flops / update_seconds / 1e9 : 0.0},
+                     {"machine_sgemm_gflop_per_s", machine_sgemm}};
     if (json) {
       fmt::print("{}\n", j.dump(2));
       return;
@@ -85,7 +113,8 @@ void add_bench_train_command(CLI::App* bench) {
     fmt::print("  environment  {:8.1f} us per step\n", j["us_env_per_step"].get<double>());
     fmt::print("  step loop    {:8.1f} us per step (all but the end-of-episode updates)\n",
                j["us_loop_per_step"].get<double>());
-    fmt::print("  updates run at {:.1f} GFLOP/s\n", j["gflop_per_s"].get<double>());
+    fmt::print("  updates run at {:.1f} GFLOP/s; this machine's sgemm now {:.1f} GFLOP/s per core\n",
+               j["gflop_per_s"].get<double>(), machine_sgemm);
   });
 }
 
