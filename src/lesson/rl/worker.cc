@@ -96,6 +96,14 @@ void Worker::wait_for(uint64_t target) {
   }
 }
 
+bool Progress::wait_for(int n) const {
+  if (!spin_until([&] { return n_.load(std::memory_order_acquire) >= n; })) {
+    int v;
+    while ((v = n_.load(std::memory_order_acquire)) < n) n_.wait(v, std::memory_order_acquire);
+  }
+  return n_.load(std::memory_order_acquire) != kAborted;
+}
+
 void TaskGraph::reset(int pieces) {
   if (pieces > capacity_) {
     slots_.reset(new Slot[pieces]);

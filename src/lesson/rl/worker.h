@@ -72,12 +72,9 @@ class Progress {
     n_.notify_one();
   }
   void abort() { publish(kAborted); }
-  // Waits until at least n are published; false if aborted instead.
-  bool wait_for(int n) const {
-    int v;
-    while ((v = n_.load(std::memory_order_acquire)) < n) n_.wait(v, std::memory_order_acquire);
-    return v != kAborted;
-  }
+  // Waits until at least n are published (spinning briefly first: a step comes every ~1 ms,
+  // and the publisher's wake-up call would sit on its critical path); false if aborted.
+  bool wait_for(int n) const;
 
  private:
   static constexpr int kAborted = 1 << 30;
