@@ -231,11 +231,13 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
   // before this one. The consume part encodes the new observation with phi as it is and keeps
   // the episode's statistics. Every stream is drawn in the same order however the parts are
   // spread over the two threads: the same run bit for bit.
+  auto obs_row = [&](int t) {  // s_t as stored in the episode
+    return std::span<const float>(episode_data_.obs.data() + static_cast<size_t>(t) * obs_dim_,
+                                  obs_dim_);
+  };
   auto act_part = [&](int t) {
     auto t_act = Clock::now();
-    low_->act(std::span<const float>(episode_data_.obs.data() + static_cast<size_t>(t) * obs_dim_,
-                                     obs_dim_),
-              subgoal_, /*explore=*/!low_frozen_, explore_rng_, action_);
+    low_->act(obs_row(t), subgoal_, /*explore=*/!low_frozen_, explore_rng_, action_);
     timers_.act += seconds_since(t_act);
     replay_action_ = action_;
     train_env_->to_replay_action(replay_action_);  // Quirk Q2 (Point)
@@ -271,10 +273,7 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
       st.train_success = 1;
     }
     const auto t_code = Clock::now();
-    space_->encode_one(
-        std::span<const float>(episode_data_.obs.data() + static_cast<size_t>(t + 1) * obs_dim_,
-                               obs_dim_),
-        ag_next_);
+    space_->encode_one(obs_row(t + 1), ag_next_);
     timers_.phi_encode += seconds_since(t_code);
     if (!done) last_reward += static_cast<float>(step_reward_[t]);  // stops at the first success
     double sq = 0;

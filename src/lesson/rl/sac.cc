@@ -75,8 +75,7 @@ void Sac::act(std::span<const float> obs, std::span<float> action, bool determin
   if (raw_) {
     PolicyPass& p = s_.act;
     s_.eps.resize(act_dim_);
-    if (!deterministic)
-      for (auto& e : s_.eps) e = static_cast<float>(rng.normal());
+    if (!deterministic) fill_normal(s_.eps, rng);
     forward_policy(p, obs.data(), 1, deterministic ? nullptr : s_.eps.data());
     std::copy_n(p.action.data(), act_dim_, action.begin());
     return;
@@ -216,9 +215,9 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
   // Both noise draws first, in the definition's order (next action, then the policy's sample):
   // nothing else draws from rng in between.
   s.eps.resize(an);
-  for (auto& e : s.eps) e = static_cast<float>(rng.normal());
+  fill_normal(s.eps, rng);
   s.eps_pol.resize(an);
-  for (auto& e : s.eps_pol) e = static_cast<float>(rng.normal());
+  fill_normal(s.eps_pol, rng);
 
   // The update as a graph of pieces (TaskGraph in worker.h). kNext, kY, kRoute and the policy's
   // backward pass are this thread's; either thread may take the others, in its own order.
@@ -273,15 +272,15 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
           s.p2 = s.q2p.forward(q2_, s.x_pol.data(), n);
         break;
       case kG1:
+      case kG2: {
+        const bool one = id == kG1;
         g.wait(kRoute);
-        s.g_action.resize(an);
-        s.q1p.backward(s.gp1.data(), WeightGrads::kNone, s.g_action.data(), O, A);
+        std::vector<float>& ga = one ? s.g_action : s.g_action2;
+        ga.resize(an);
+        (one ? s.q1p : s.q2p).backward((one ? s.gp1 : s.gp2).data(), WeightGrads::kNone, ga.data(),
+                                       O, A);
         break;
-      case kG2:
-        g.wait(kRoute);
-        s.g_action2.resize(an);
-        s.q2p.backward(s.gp2.data(), WeightGrads::kNone, s.g_action2.data(), O, A);
-        break;
+      }
       default: throw std::logic_error("Sac: unknown piece");
     }
   };

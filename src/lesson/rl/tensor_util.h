@@ -11,10 +11,14 @@ namespace lesson::rl {
 
 // A tensor of standard normals drawn from rng (our stream, so runs are reproducible and the
 // state is part of every checkpoint).
+// Standard normals from rng, in order, into x.
+inline void fill_normal(std::span<float> x, Rng& rng) {
+  for (float& e : x) e = static_cast<float>(rng.normal());
+}
+
 inline torch::Tensor normal_tensor(Rng& rng, std::initializer_list<int64_t> shape) {
   torch::Tensor t = torch::empty(shape, torch::kFloat32);
-  float* p = t.data_ptr<float>();
-  for (int64_t i = 0; i < t.numel(); ++i) p[i] = static_cast<float>(rng.normal());
+  fill_normal({t.data_ptr<float>(), static_cast<size_t>(t.numel())}, rng);
   return t;
 }
 

@@ -96,12 +96,22 @@ void Worker::wait_for(uint64_t target) {
   }
 }
 
+// Until ready(a's value): a spin first, then sleeps on a's futex; returns the value seen.
+template <typename T, typename Ready>
+T await(const std::atomic<T>& a, Ready ready) {
+  T v;
+  auto look = [&] { return ready(v = a.load(std::memory_order_acquire)); };
+  if (!spin_until(look))
+    while (!look()) a.wait(v, std::memory_order_acquire);
+  return v;
+}
+
+void Signal::wait() const {
+  await(flag_, [](bool set) { return set; });
+}
+
 bool Progress::wait_for(int n) const {
-  if (!spin_until([&] { return n_.load(std::memory_order_acquire) >= n; })) {
-    int v;
-    while ((v = n_.load(std::memory_order_acquire)) < n) n_.wait(v, std::memory_order_acquire);
-  }
-  return n_.load(std::memory_order_acquire) != kAborted;
+  return await(n_, [n](int v) { return v >= n; }) != kAborted;
 }
 
 void TaskGraph::reset(int pieces) {
@@ -112,7 +122,7 @@ void TaskGraph::reset(int pieces) {
   n_ = pieces;
   for (int i = 0; i < n_; ++i) {
     slots_[i].taken.store(false, std::memory_order_relaxed);
-    slots_[i].done.store(false, std::memory_order_relaxed);
+    slots_[i].done.reset();
   }
   aborted_.store(false, std::memory_order_relaxed);
   failed_.store(false, std::memory_order_relaxed);
@@ -120,20 +130,13 @@ void TaskGraph::reset(int pieces) {
 }
 
 void TaskGraph::wait(int id) const {
-  const std::atomic<bool>& done = slots_[id].done;
-  auto ready = [&] { return done.load(std::memory_order_acquire); };
-  // The other thread is ours and mid-update: spin rather than pay a futex wake-up.
-  if (!spin_until(ready))
-    while (!ready()) done.wait(false, std::memory_order_acquire);
+  slots_[id].done.wait();
   if (aborted_.load(std::memory_order_acquire)) throw Aborted();
 }
 
 void TaskGraph::abort() {
   aborted_.store(true, std::memory_order_release);
-  for (int i = 0; i < n_; ++i) {
-    slots_[i].done.store(true, std::memory_order_release);
-    slots_[i].done.notify_all();
-  }
+  for (int i = 0; i < n_; ++i) slots_[i].done.set();
 }
 
 void run_pair(Worker* worker, const std::function<void()>& a, const std::function<void()>& b) {

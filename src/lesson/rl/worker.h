@@ -46,7 +46,8 @@ class Worker {
   std::thread thread_;
 };
 
-// A one-shot signal from one thread to another (C++20 atomic wait: a short spin, then a futex).
+// A one-shot signal from one thread to another. Waits spin briefly, then sleep on the flag's
+// futex (C++20 atomic wait): the other thread is ours and usually about to set it.
 class Signal {
  public:
   void reset() { flag_.store(false, std::memory_order_relaxed); }
@@ -54,9 +55,7 @@ class Signal {
     flag_.store(true, std::memory_order_release);
     flag_.notify_one();
   }
-  void wait() const {
-    while (!flag_.load(std::memory_order_acquire)) flag_.wait(false, std::memory_order_acquire);
-  }
+  void wait() const;
 
  private:
   std::atomic<bool> flag_{false};
@@ -72,8 +71,9 @@ class Progress {
     n_.notify_one();
   }
   void abort() { publish(kAborted); }
-  // Waits until at least n are published (spinning briefly first: a step comes every ~1 ms,
-  // and the publisher's wake-up call would sit on its critical path); false if aborted.
+  // Waits until at least n are published (spinning briefly first, as Signal: a step comes
+  // every ~1 ms, and a wake-up call would sit on the publisher's critical path); false if
+  // aborted.
   bool wait_for(int n) const;
 
  private:
@@ -111,7 +111,8 @@ class TaskGraph {
 
  private:
   struct Slot {
-    std::atomic<bool> taken{false}, done{false};
+    std::atomic<bool> taken{false};
+    Signal done;
   };
   template <typename F>
   void execute(int id, F& f) {
@@ -124,8 +125,7 @@ class TaskGraph {
       abort();
       throw;
     }
-    slots_[id].done.store(true, std::memory_order_release);
-    slots_[id].done.notify_all();
+    slots_[id].done.set();
   }
   std::unique_ptr<Slot[]> slots_;
   int n_ = 0, capacity_ = 0;
