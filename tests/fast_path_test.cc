@@ -166,7 +166,10 @@ TEST_F(FastPath, DdpgTwoThreadsSameBitsAsOne) {
 // parameters (policy, both critics, the target) after several steps, with the target clamp.
 TEST_F(FastPath, SacRawUpdateMatchesAutograd) {
   for (double low : {-std::numeric_limits<double>::infinity(), -2.0}) {
-    SacConfig config{.hidden = {64, 64}, .lr = 1e-3, .target_low = low, .target_high = 0.0};
+    // The clamp, and the reference's two critic steps (Quirk 4) where it is on.
+    const bool separate = low > -10;
+    SacConfig config{.hidden = {64, 64}, .lr = 1e-3, .target_low = low, .target_high = 0.0,
+                     .separate_critic_steps = separate};
     Rng i1(51), i2(51);
     Sac plain(11, 3, 2.5, config, i1), fast(11, 3, 2.5, config, i2);
     Rng r1(52), r2(52);
@@ -181,6 +184,9 @@ TEST_F(FastPath, SacRawUpdateMatchesAutograd) {
       EXPECT_NEAR(a.log_prob, b.log_prob, 1e-4 * (1 + std::abs(a.log_prob)));
     }
     EXPECT_EQ(r1.state().words[0], r2.state().words[0]);  // the same draws
+    EXPECT_EQ(plain.critic_optimizer().steps(), separate ? 10 : 5);
+    EXPECT_EQ(fast.critic_optimizer().steps(), separate ? 10 : 5);
+    EXPECT_EQ(fast.policy_optimizer().steps(), 5);
     expect_close(plain.policy_params(), fast.policy_params(), 1e-4, "policy");
     expect_close(plain.critic_params(), fast.critic_params(), 1e-4, "critic");
     expect_close(plain.target_params(), fast.target_params(), 1e-4, "target");
@@ -242,8 +248,10 @@ TEST_F(FastPath, SlownessRawUpdateMatchesAutograd) {
 // thread takes which piece (the worker starts at once, or after a job already queued, as the
 // env step is in the trainer).
 TEST_F(FastPath, SacTwoThreadsSameBitsAsOne) {
+  for (bool separate : {false, true}) {
+  const SacConfig config{.separate_critic_steps = separate};
   Rng i1(61), i2(61);
-  Sac one(11, 3, 2.5, SacConfig{}, i1), two(11, 3, 2.5, SacConfig{}, i2);
+  Sac one(11, 3, 2.5, config, i1), two(11, 3, 2.5, config, i2);
   Worker worker;
   Rng r1(62), r2(62);
   torch::manual_seed(10);
@@ -263,6 +271,33 @@ TEST_F(FastPath, SacTwoThreadsSameBitsAsOne) {
   expect_same_bits(one.policy_params(), two.policy_params(), "policy");
   expect_same_bits(one.critic_params(), two.critic_params(), "critic");
   expect_same_bits(one.target_params(), two.target_params(), "target");
+  }
+}
+
+// The two critic steps change the update in the way Adam's arithmetic says. A first Adam step
+// moves each parameter by lr (sign of its gradient), so after one update from the same start:
+// joint, every critic parameter by lr; separate, Q1 by lr (real step) + 0.670 lr (momentum
+// step at t = 2: 0.09 g / 0.19 over sqrt(0.000999 g^2 / 0.001999)) and Q2 by 0 (m = 0 at t = 1)
+// + 0.744 lr (its real step at t = 2: 0.1 g / 0.19 over sqrt(0.001 g^2 / 0.001999)).
+TEST_F(FastPath, SacSeparateCriticStepsMoveEachQAsAdamSays) {
+  Rng i1(71), i2(71);
+  Sac joint(11, 3, 2.5, SacConfig{}, i1),
+      separate(11, 3, 2.5, SacConfig{.separate_critic_steps = true}, i2);
+  Rng r1(72), r2(72);
+  torch::manual_seed(11);
+  const SacBatchData d = random_sac_batch(128, 11, 3, 2.5, 2.0, /*some_terminal=*/false);
+  const auto before = joint.critic_params().flat().clone();
+  const SacLosses a = joint.update_raw(d.raw(), r1), b = separate.update_raw(d.raw(), r2);
+  EXPECT_EQ(a.critic, b.critic);  // the losses are of the parameters before the step
+  const int64_t half = before.numel() / 2;  // Q1 then Q2, the same shape
+  auto moved = [&](Sac& s, int64_t from, int64_t n) {
+    return (s.critic_params().flat().narrow(0, from, n) - before.narrow(0, from, n))
+        .abs().sum().item<double>();
+  };
+  const double q1_ratio = moved(separate, 0, half) / moved(joint, 0, half);
+  const double q2_ratio = moved(separate, half, half) / moved(joint, half, half);
+  EXPECT_NEAR(q1_ratio, 1.670, 0.01);
+  EXPECT_NEAR(q2_ratio, 0.744, 0.01);
 }
 
 TEST_F(FastPath, WorkerRethrowsAndRecovers) {

@@ -65,6 +65,74 @@ TEST_F(Learners, SoftUpdateAndCopy) {
   EXPECT_TRUE(torch::equal(a.flat(), b.flat()));
 }
 
+// Quirk 4's double step by hand: one buffer holding two "networks" (one value each), two
+// updates of begin_step(2) with the first's real gradient at sub-step 0 and the second's at
+// sub-step 1, zero-gradient (momentum-only) steps at the others. lr 0.1, betas 0.9/0.999:
+//   p0: g = 0.5, 0 | 0.25, 0   m = 0.05, 0.045, 0.0655, 0.05895     p = 0.9, 0.832994, 0.758084, 0.696723
+//   p1: g = 0, -1  | 0, 2      m = 0, -0.1, -0.09, 0.119            p = 2, 2.074414, 2.131936, 2.101003
+// (p -= lr * (m / (1 - b1^t)) / (sqrt(v / (1 - b2^t)) + eps) with t the step count 1..4.)
+TEST_F(Learners, AdamSubStepsByHand) {
+  Rng rng(1);
+  ParamBuffer params;
+  params.add_linear(1, 1, Init::kTorchDefault);  // weight, bias: two values
+  params.finalize(rng);
+  ASSERT_EQ(params.numel(), 2);
+  FlatAdam adam(params, {.lr = 0.1});
+  params.data()[0] = 1.f;
+  params.data()[1] = 2.f;
+  const float grads[2][2] = {{0.5f, -1.f}, {0.25f, 2.f}};
+  const double want_m[2][2] = {{0.045, -0.1}, {0.05895, 0.119}};
+  const double want_v[2][2] = {{0.00024975, 0.001}, {0.0003116882498, 0.004998001}};
+  const double want_p[2][2] = {{0.8329941785, 2.074413681}, {0.6967230386, 2.101002757}};
+  for (int u = 0; u < 2; ++u) {
+    params.grad_data()[0] = grads[u][0];
+    params.grad_data()[1] = grads[u][1];
+    adam.begin_step(2);
+    adam.apply_one_of(0, 1, /*real=*/0);
+    adam.apply_one_of(1, 2, /*real=*/1);
+    EXPECT_EQ(adam.steps(), 2 * (u + 1));
+    for (int i = 0; i < 2; ++i) {
+      // Relative 2e-5: in float, 1 - 0.999 is 0.00099998713.
+      EXPECT_NEAR(adam.exp_avg()[i], want_m[u][i], 2e-5 * std::abs(want_m[u][i])) << u << " " << i;
+      EXPECT_NEAR(adam.exp_avg_sq()[i], want_v[u][i], 2e-5 * want_v[u][i]) << u << " " << i;
+      EXPECT_NEAR(params.data()[i], want_p[u][i], 5e-6) << "update " << u << " param " << i;
+    }
+  }
+}
+
+// The same double step against LibTorch's own Adam run as the reference's SAC runs its critic
+// optimizer under PyTorch 1.4: zero the gradients (to zeros, not undefined), backpropagate L1,
+// step; zero, backpropagate L2, step (spec algorithm.md Quirk 4).
+TEST_F(Learners, AdamSubStepsMatchTwoTorchStepsWithZeroedGradients) {
+  Rng rng(3);
+  ParamBuffer params;
+  params.add_linear(4, 3, Init::kTorchDefault);  // 15 values: "Q1" = the first 9, "Q2" the rest
+  params.finalize(rng);
+  const int64_t n = params.numel(), split = 9;
+  torch::Tensor ref = params.flat().detach().clone().requires_grad_(true);
+  torch::optim::Adam torch_adam({ref}, torch::optim::AdamOptions(1e-2));
+  FlatAdam adam(params, {.lr = 1e-2});
+  torch::manual_seed(4);
+  for (int u = 0; u < 3; ++u) {
+    const torch::Tensor g = torch::randn({n});
+    const torch::Tensor mask1 = torch::arange(n) < split;
+    // Ours: each range's real gradient in one sub-step.
+    params.grad().copy_(g);
+    adam.begin_step(2);
+    adam.apply_one_of(0, split, 0);
+    adam.apply_one_of(split, n, 1);
+    // LibTorch's: Q1's gradient (Q2's zero), step; Q2's (Q1's zero), step.
+    ref.mutable_grad() = torch::where(mask1, g, torch::zeros_like(g));
+    torch_adam.step();
+    ref.mutable_grad() = torch::where(mask1, torch::zeros_like(g), g);
+    torch_adam.step();
+    // Float rounding differs in order only (~3e-7); a missing or extra momentum step moves a
+    // parameter by ~5e-3.
+    EXPECT_LT((params.flat() - ref.detach()).abs().max().item<double>(), 2e-6) << "update " << u;
+  }
+  EXPECT_EQ(adam.steps(), 6);
+}
+
 // The flat-buffer path against torch::nn::Linear + torch::optim::Adam on identical inputs:
 // forward, gradients, clipping and several Adam steps with coupled weight decay.
 TEST_F(Learners, FlatPathMatchesPlainLibTorch) {

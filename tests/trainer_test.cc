@@ -106,6 +106,48 @@ TEST(TrainConfig, EveryPresetResolvesInBothVariants) {
   EXPECT_EQ(exp::resolve_config(point).high.c, 10);
 }
 
+// The reference's low-level schedule: each rate halves at every multiple of lr_decay_every,
+// from its own base (spec 2.4 step 1; the critic's was once replaced by the actor's).
+TEST(LowLevel, LearningRatesHalveEveryNEpisodesFromTheirOwnBase) {
+  EXPECT_EQ(hrl::decayed_lr(2e-4, 0, 3000), 2e-4);
+  EXPECT_EQ(hrl::decayed_lr(2e-4, 2999, 3000), 2e-4);
+  EXPECT_EQ(hrl::decayed_lr(2e-4, 3000, 3000), 1e-4);
+  EXPECT_EQ(hrl::decayed_lr(2e-4, 8999, 3000), 5e-5);
+  EXPECT_EQ(hrl::decayed_lr(2e-4, 9000, 3000), 2.5e-5);
+  EXPECT_EQ(hrl::decayed_lr(2e-4, 9000, 0), 2e-4);
+  hrl::LowSection low;
+  low.ddpg.actor_hidden = low.ddpg.critic_hidden = {8};
+  low.ddpg.lr_actor = 2e-4;
+  low.ddpg.lr_critic = 3e-4;
+  low.lr_decay_every = 10;
+  Rng rng(1);
+  hrl::LowLevel l(4, 2, 2, 1.0, low, rng);
+  for (long e = 0; e < 10; ++e) l.start_episode(e);
+  EXPECT_EQ(l.ddpg()->actor_optimizer().lr(), 2e-4);
+  EXPECT_EQ(l.ddpg()->critic_optimizer().lr(), 3e-4);
+  for (long e = 10; e < 20; ++e) l.start_episode(e);
+  EXPECT_EQ(l.ddpg()->actor_optimizer().lr(), 1e-4);
+  EXPECT_EQ(l.ddpg()->critic_optimizer().lr(), 1.5e-4);
+  l.start_episode(20);
+  EXPECT_EQ(l.ddpg()->actor_optimizer().lr(), 5e-5);
+  EXPECT_EQ(l.ddpg()->critic_optimizer().lr(), 7.5e-5);
+}
+
+// A run evaluates at its end as well as on the interval, so eval.csv's last row is the final
+// result: 8 episodes (indices 0-7) with eval.interval = 3 evaluate after episodes 3, 6 and 7.
+TEST(Trainer, EvaluatesAtTheEndOfEveryRun) {
+  const auto d = fresh_dir("final_eval");
+  const auto r = run(small("nchain", 74 * 8), d);
+  EXPECT_TRUE(r.finished);
+  const auto eval = exp::read_csv(d / "eval.csv");
+  ASSERT_EQ(eval.size(), 4u);  // header + 3
+  EXPECT_EQ(eval[1][0], "3");
+  EXPECT_EQ(eval[2][0], "6");
+  EXPECT_EQ(eval[3][0], "7");
+  EXPECT_EQ(std::stol(eval.back()[1]), 74 * 8);
+  fs::remove_all(d);
+}
+
 TEST(Trainer, SameSeedSameLogsDifferentSeedDiffers) {
   for (const char* preset : {"nchain", "point-maze"}) {
     const long steps = std::string(preset) == "nchain" ? 740 : 4000;

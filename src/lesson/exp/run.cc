@@ -250,8 +250,10 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     const std::vector<double> values = progress_values(s, w, rate);
     progress.row(as_row(values));
     log_scalars(events, "train", progress_columns(), values, s.env_steps);
+    // Evaluate every eval.interval episodes and once more at the end, so a run's last eval.csv
+    // row is its final result (spec 2.8 evaluates only on the interval).
     if (trainer->evaluation_due() || trainer->finished()) {
-      if (trainer->evaluation_due()) {
+      {
         const hrl::EvalStats e = trainer->evaluate();
         const std::vector<double> ev{static_cast<double>(e.episode), static_cast<double>(e.env_steps),
                                      e.hard_success, e.random_success, wall()};

@@ -38,6 +38,10 @@ void TrainConfig::bind(OptionBinder& b) {
   b.add("gamma", &high.sac.gamma, "discount", 0.0, 1.0);
   b.add("tau", &high.sac.tau, "target smoothing per update", 0.0, 1.0);
   b.add("alpha", &high.sac.alpha, "fixed entropy coefficient", 0.0, kBig);
+  b.add("separate_critic_steps", &high.sac.separate_critic_steps,
+        "L1 and L2 each take a step of the one critic Adam, so each Q network also gets a "
+        "zero-gradient momentum step per update, as the reference ran on PyTorch 1.4 (Quirk 4); "
+        "false: one joint step on L1 + L2");
 
   b.set_prefix("low.");
   b.add("algo", &low.algo, "ddpg (reference) or sac (paper Appendix B)", {"ddpg", "sac"});

@@ -34,7 +34,7 @@ struct HighSection {
   int buffer_size = 1'000'000;
   // Quirk 8: clamp the target to [-T, 0] (the reference does so for "sparse" envs: NChain).
   bool clamp_target = false;
-  rl::SacConfig sac;
+  rl::SacConfig sac{.separate_critic_steps = true};  // the reference's two critic steps (Quirk 4)
 };
 
 struct LowSection {

@@ -100,10 +100,17 @@ rl::LowLosses LowLevel::update(const rl::EpisodeReplay& replay, int index, Rng& 
   return {l.policy, l.critic, l.q_mean};
 }
 
+double decayed_lr(double base, long episode, int every) {
+  if (every <= 0 || episode <= 0) return base;
+  return base * std::pow(0.5, static_cast<double>(episode / every));
+}
+
 void LowLevel::start_episode(long episode) {
-  if (!ddpg_ || config_.lr_decay_every <= 0) return;
-  if (episode > 0 && episode % config_.lr_decay_every == 0)
-    ddpg_->set_lr(config_.ddpg.lr_actor * std::pow(0.5, episode / config_.lr_decay_every));
+  const int every = config_.lr_decay_every;
+  if (!ddpg_ || every <= 0) return;
+  if (episode > 0 && episode % every == 0)
+    ddpg_->set_lr(decayed_lr(config_.ddpg.lr_actor, episode, every),
+                  decayed_lr(config_.ddpg.lr_critic, episode, every));
 }
 
 void LowLevel::save(exp::Archive& ar, const std::string& p) {

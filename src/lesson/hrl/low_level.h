@@ -18,6 +18,10 @@ class Archive;
 
 namespace lesson::hrl {
 
+// The reference's low-level learning-rate schedule (spec algorithm.md 2.4 step 1): the base
+// rate halved every `every` episodes, base * 0.5^floor(episode / every); every <= 0: never.
+double decayed_lr(double base, long episode, int every);
+
 class LowLevel {
  public:
   LowLevel(int obs_dim, int goal_dim, int act_dim, double action_max, const LowSection& config,
@@ -29,7 +33,8 @@ class LowLevel {
 
   // One update from the episode buffer; index = position within the burst (target schedule).
   rl::LowLosses update(const rl::EpisodeReplay& replay, int index, Rng& replay_rng, Rng& sac_rng);
-  // Learning-rate schedule: halve every lr_decay_every episodes (ddpg; spec 2.4 step 1).
+  // Learning-rate schedule: at each multiple of lr_decay_every, the actor's and the critic's
+  // rates become decayed_lr of their own base rates (ddpg; spec 2.4 step 1).
   void start_episode(long episode);
 
   void save(exp::Archive& ar, const std::string& prefix);

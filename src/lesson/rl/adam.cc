@@ -1,6 +1,7 @@
 #include "lesson/rl/adam.h"
 
 #include <cmath>
+#include <stdexcept>
 
 namespace lesson::rl {
 
@@ -28,22 +29,34 @@ __attribute__((target_clones("arch=x86-64-v4", "avx2,fma", "default"))) void ada
 }
 }  // namespace
 
-void FlatAdam::begin_step() {
+void FlatAdam::begin_step(int sub_steps) {
+  if (sub_steps < 1 || sub_steps > kMaxSubSteps)
+    throw std::invalid_argument("FlatAdam::begin_step: sub_steps must be 1.." +
+                                std::to_string(kMaxSubSteps));
   ensure_state();
-  ++step_;
-  const double bc1 = 1.0 - std::pow(config_.beta1, step_);
-  const double bc2 = 1.0 - std::pow(config_.beta2, step_);
-  step_size_ = static_cast<float>(config_.lr / bc1);
-  inv_sqrt_bc2_ = static_cast<float>(1.0 / std::sqrt(bc2));
+  sub_steps_ = sub_steps;
+  for (int i = 0; i < sub_steps; ++i) {
+    ++step_;
+    const double bc1 = 1.0 - std::pow(config_.beta1, step_);
+    const double bc2 = 1.0 - std::pow(config_.beta2, step_);
+    step_size_[i] = static_cast<float>(config_.lr / bc1);
+    inv_sqrt_bc2_[i] = static_cast<float>(1.0 / std::sqrt(bc2));
+  }
 }
 
-void FlatAdam::apply(int64_t begin, int64_t end, float grad_scale) {
+void FlatAdam::apply(int64_t begin, int64_t end, float grad_scale, int sub_step) {
   const float b1 = static_cast<float>(config_.beta1), b2 = static_cast<float>(config_.beta2);
   const float wd = static_cast<float>(config_.weight_decay);
   const float eps = static_cast<float>(config_.eps);
   adam_pass(end - begin, params_->data() + begin, params_->grad_data() + begin, grad_scale,
-            m_.data() + begin, v_.data() + begin, b1, b2, wd, step_size_, inv_sqrt_bc2_, eps);
+            m_.data() + begin, v_.data() + begin, b1, b2, wd, step_size_[sub_step],
+            inv_sqrt_bc2_[sub_step], eps);
   params_->refresh_transposed(begin, end);
+}
+
+void FlatAdam::apply_one_of(int64_t begin, int64_t end, int real, float grad_scale) {
+  // A zero gradient as grad_scale 0: the buffer's (finite) gradient times 0.
+  for (int i = 0; i < sub_steps_; ++i) apply(begin, end, i == real ? grad_scale : 0.f, i);
 }
 
 void FlatAdam::step(float grad_scale) {

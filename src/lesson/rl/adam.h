@@ -26,8 +26,16 @@ class FlatAdam {
   // The same step in parts, for two threads each updating one network of a shared buffer:
   // begin_step() once, then apply() over disjoint ranges that cover the buffer (each range's
   // W^T refreshed by its apply).
-  void begin_step();
-  void apply(int64_t begin, int64_t end, float grad_scale = 1.f);
+  //
+  // begin_step(n) advances the step count by n at once, for n successive steps whose
+  // sub-step i (0-based) apply(..., i) takes with step count (old count + i + 1).
+  void begin_step(int sub_steps = 1);
+  void apply(int64_t begin, int64_t end, float grad_scale = 1.f, int sub_step = 0);
+  // All the sub-steps of begin_step(n) on one range, in order: the real gradient at sub-step
+  // `real`, a zero gradient (a momentum-only step) at the others. This is what the reference's
+  // twin critic gets from PyTorch <= 1.4, where zero_grad() zeroes rather than drops gradients
+  // and two step() calls on one optimizer each move both Q networks (spec algorithm.md Quirk 4).
+  void apply_one_of(int64_t begin, int64_t end, int real, float grad_scale = 1.f);
   void set_lr(double lr) { config_.lr = lr; }
   double lr() const { return config_.lr; }
   int64_t steps() const { return step_; }
@@ -44,7 +52,10 @@ class FlatAdam {
   AdamConfig config_;
   std::vector<float> m_, v_;
   int64_t step_ = 0;
-  float step_size_ = 0, inv_sqrt_bc2_ = 0;  // this step's bias corrections (begin_step)
+  // The bias corrections of each sub-step of the last begin_step.
+  static constexpr int kMaxSubSteps = 4;
+  int sub_steps_ = 0;
+  float step_size_[kMaxSubSteps] = {}, inv_sqrt_bc2_[kMaxSubSteps] = {};
 };
 
 }  // namespace lesson::rl

@@ -236,9 +236,9 @@ void Ddpg::soft_update_targets() {
   critic_target_params_.soft_update_from(critic_params_, config_.polyak);
 }
 
-void Ddpg::set_lr(double lr) {
-  actor_adam_.set_lr(lr);
-  critic_adam_.set_lr(lr);
+void Ddpg::set_lr(double actor_lr, double critic_lr) {
+  actor_adam_.set_lr(actor_lr);
+  critic_adam_.set_lr(critic_lr);
 }
 
 int64_t Ddpg::macs_per_update_row() const {

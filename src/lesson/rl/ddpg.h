@@ -59,7 +59,7 @@ class Ddpg {
   // then soft_update_targets(), each half on its own thread.
   LowLosses update_raw(const RawLowBatch& batch, Worker* worker, bool soft_update = false);
   void soft_update_targets();
-  void set_lr(double lr);
+  void set_lr(double actor_lr, double critic_lr);
 
   torch::Tensor actor(const torch::Tensor& obs, const torch::Tensor& goal, bool target) const;
   torch::Tensor q(const torch::Tensor& obs, const torch::Tensor& goal, const torch::Tensor& action,

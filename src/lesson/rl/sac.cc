@@ -108,8 +108,12 @@ SacLosses Sac::update(const SacBatch& b, Rng& rng) {
   critic_params_.zero_grad();
   auto [q1, q2] = twin_q(b.obs, b.action);
   const torch::Tensor critic_loss = (q1 - y).pow(2).mean() + (q2 - y).pow(2).mean();
-  critic_loss.backward();
-  critic_adam_.step();
+  critic_loss.backward();  // each Q network's gradient is its own loss's
+  begin_critic_step();
+  const auto [q1_begin, q1_end] = q1_.param_range();
+  const auto [q2_begin, q2_end] = q2_.param_range();
+  critic_step(true, q1_begin, q1_end);
+  critic_step(false, q2_begin, q2_end);
 
   // Policy: mean(alpha * log pi(a~|x) - min Q(x, a~)), with the updated critic held fixed.
   policy_params_.zero_grad();
@@ -128,6 +132,17 @@ SacLosses Sac::update(const SacBatch& b, Rng& rng) {
   out.q_mean = q.mean().item<double>();
   out.log_prob = log_prob.mean().item<double>();
   return out;
+}
+
+void Sac::begin_critic_step() { critic_adam_.begin_step(config_.separate_critic_steps ? 2 : 1); }
+
+void Sac::critic_step(bool first, int64_t begin, int64_t end) {
+  if (!config_.separate_critic_steps) {
+    critic_adam_.apply(begin, end);
+    return;
+  }
+  // step() after L1, then after L2: Q1's real step comes first, Q2's second.
+  critic_adam_.apply_one_of(begin, end, first ? 0 : 1);
 }
 
 void Sac::forward_policy(PolicyPass& p, const float* obs, int n, const float* eps) const {
@@ -211,7 +226,7 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
   const int body_in = kPieces, body_w = kPieces + body_depth;  // body pieces (see sac.h)
   s.tasks.reset(kPieces + 2 * body_depth);
   concat_rows(s.x_sa, n, b.obs, O, b.action, A);
-  critic_adam_.begin_step();
+  begin_critic_step();
   // Both noise draws first, in the definition's order (next action, then the policy's sample):
   // nothing else draws from rng in between.
   s.eps.resize(an);
@@ -258,7 +273,7 @@ SacLosses Sac::update_raw(const RawSacBatch& b, Rng& rng, Worker* worker) {
         }
         (one ? s.q1 : s.q2).backward(gc.data(), WeightGrads::kOverwrite);
         const int64_t begin = one ? q1_begin : q2_begin, end = one ? q1_end : q2_end;
-        critic_adam_.apply(begin, end);
+        critic_step(one, begin, end);
         target_params_.soft_update_from(critic_params_, 1.0 - config_.tau, begin, end);
         break;
       }

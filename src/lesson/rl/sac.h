@@ -25,6 +25,10 @@ struct SacConfig {
   // Target clamp (Quirk 8: the reference clamps to [-T, 0] when the env's reward is "sparse").
   double target_low = -std::numeric_limits<double>::infinity();
   double target_high = std::numeric_limits<double>::infinity();
+  // Quirk 4, as the reference ran it (PyTorch 1.4): L1 and L2 each take their own step() of the
+  // one critic Adam, so per update each Q network gets its real step and a zero-gradient
+  // (momentum-only) step, and the step count rises by 2. false: one joint step on L1 + L2.
+  bool separate_critic_steps = false;
 };
 
 struct SacBatch {
@@ -49,8 +53,8 @@ class Sac {
   void act(std::span<const float> obs, std::span<float> action, bool deterministic, Rng& rng) const;
 
   // One update: twin-Q regression to the soft target, then the policy step, then the target
-  // critic's soft update. The policy loss uses the critic after its step (Quirk 5), and both Q
-  // losses share one Adam step (Quirk 4, the set-to-None behaviour).
+  // critic's soft update. The policy loss uses the critic after its step (Quirk 5); the Q losses
+  // share one Adam step, or take one each (config.separate_critic_steps, Quirk 4).
   SacLosses update(const SacBatch& batch, Rng& rng);
   // The same update by hand-written passes (raw_mlp.h): the same draws from rng, the same
   // mathematics within float rounding. With a worker, Q2's share (its target pass, critic
@@ -80,6 +84,9 @@ class Sac {
 
  private:
   std::pair<torch::Tensor, torch::Tensor> heads(const torch::Tensor& obs) const;
+  // The critic's Adam step on one Q network's range (first: Q1), after begin_critic_step().
+  void begin_critic_step();
+  void critic_step(bool first, int64_t begin, int64_t end);
 
   SacConfig config_;
   int act_dim_;
