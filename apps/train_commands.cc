@@ -86,8 +86,8 @@ void add_train_commands(CLI::App& app) {
     cmd->callback([] {
       auto trainer = exp::load_run(dir);
       exp::configure_threads(trainer->config().run.threads);
-      const double hard = trainer->evaluate_success(trainer->test_env(), episodes);
-      const double random = trainer->evaluate_success(trainer->train_env(), episodes);
+      const double hard = trainer->evaluate_success(trainer->test_env(), episodes).success;
+      const double random = trainer->evaluate_success(trainer->train_env(), episodes).success;
       if (json) {
         fmt::print("{}\n", nlohmann::json{{"run", dir},
                                           {"episodes", episodes},

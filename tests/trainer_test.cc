@@ -14,6 +14,7 @@
 #include "lesson/exp/csv.h"
 #include "lesson/exp/event_writer.h"
 #include "lesson/exp/run.h"
+#include "lesson/rl/replay.h"
 #include "lesson/rl/serialize.h"
 
 namespace lesson {
@@ -131,6 +132,83 @@ TEST(LowLevel, LearningRatesHalveEveryNEpisodesFromTheirOwnBase) {
   l.start_episode(20);
   EXPECT_EQ(l.ddpg()->actor_optimizer().lr(), 5e-5);
   EXPECT_EQ(l.ddpg()->critic_optimizer().lr(), 7.5e-5);
+}
+
+// The low level's reward and terminal rule (spec 2.6), by hand and from a stored episode.
+TEST(LowLevel, RewardIsMinusCoeffTimesTheDistanceFromTheNextAgToTheSubgoal) {
+  const std::vector<float> g{1.f, 2.f};
+  const auto r = hrl::low_reward(std::vector<float>{4.f, 6.f}, g, 0.1, 0.1);  // d = 5
+  EXPECT_FLOAT_EQ(r.reward, -0.5f);
+  EXPECT_EQ(r.not_done, 1.f);
+  EXPECT_EQ(hrl::low_reward(std::vector<float>{1.f, 2.1f}, g, 0.1, 0.1).not_done, 0.f);  // d = 0.1
+  EXPECT_EQ(hrl::low_reward(std::vector<float>{1.f, 2.11f}, g, 0.1, 0.1).not_done, 1.f);
+  EXPECT_FLOAT_EQ(hrl::low_reward(std::vector<float>{1.f, 2.f}, g, 0.01, 0.1).reward, 0.f);
+
+  // An episode whose stored values make the reward a known function of t: obs_t = (t, 0),
+  // ag_t = (t, 0), g_t = (t + 1 + 0.01 t, 0). So ||ag_{t+1} - g_t|| = 0.01 t (with ag_t instead
+  // of ag_{t+1} it would be 1 + 0.01 t), r_t = -0.1 * 0.01 t, terminal for t <= 10.
+  const int T = 40;
+  rl::EpisodeLayout layout{T, 2, 2, 1, 0};
+  rl::EpisodeReplay replay(2, layout);
+  rl::Episode ep;
+  ep.resize(layout);
+  for (int t = 0; t <= T; ++t) {
+    ep.obs[2 * t] = static_cast<float>(t);
+    ep.ag[2 * t] = static_cast<float>(t);
+    if (t < T) ep.goal[2 * t] = static_cast<float>(t + 1 + 0.01 * t);
+  }
+  replay.store(ep);
+  hrl::LowSection low;
+  low.ddpg.actor_hidden = low.ddpg.critic_hidden = {8};
+  low.batch = 256;
+  Rng init(1), rng(2);
+  hrl::LowLevel l(2, 2, 1, 1.0, low, init);
+  l.build_batch(replay, rng);
+  int terminal = 0;
+  for (int i = 0; i < low.batch; ++i) {
+    const int t = static_cast<int>(l.batch().obs[2 * i]);
+    EXPECT_EQ(l.batch().next_obs[2 * i], t + 1.f);
+    EXPECT_NEAR(l.batch_reward()[i], -0.1 * 0.01 * t, 1e-6) << "t = " << t;
+    // 0.01 t against 0.1 in float: t = 10 sits on the threshold, so it is left out.
+    if (t != 10) EXPECT_EQ(l.batch_not_done()[i], 0.01 * t > 0.1 ? 1.f : 0.f) << "t = " << t;
+    terminal += l.batch_not_done()[i] == 0.f;
+  }
+  EXPECT_GT(terminal, 0);
+}
+
+// The diagnostics columns on NChain with the lowest-bit feature, where they are known: phi is
+// the state's lowest bit (0 or 1), so phi_norm and phi_step (the fraction of the 74 steps on odd
+// states, and that flip the bit) are multiples of 1/74 in [0, 1], and the high level's
+// uniform deltas in [-abs_range, abs_range] have mean norm abs_range / 2 in 1-D.
+TEST(Trainer, DiagnosticsColumnsOnAKnownFeature) {
+  const auto d = fresh_dir("diagnostics");
+  run(small("nchain", 74 * 40, {"phi.method=lowest-bit", "high.abs_range=1"}), d);
+  const auto rows = exp::read_csv(d / "progress.csv");
+  auto col = [&](const std::string& name) {
+    const auto it = std::find(rows[0].begin(), rows[0].end(), name);
+    EXPECT_NE(it, rows[0].end()) << name;
+    return static_cast<size_t>(it - rows[0].begin());
+  };
+  double delta = 0;
+  for (size_t r = 1; r < rows.size(); ++r) {
+    const double reach = std::stod(rows[r][col("subgoal_reach")]);
+    EXPECT_GE(reach, 0.0);
+    EXPECT_LE(reach, 1.0);
+    EXPECT_LE(std::stod(rows[r][col("subgoal_progress")]), 1.0);
+    const double norm = std::stod(rows[r][col("phi_norm")]), step = std::stod(rows[r][col("phi_step")]);
+    for (double v : {norm, step}) {
+      EXPECT_GE(v, 0.0);
+      EXPECT_LE(v, 1.0);
+      EXPECT_NEAR(v * 74, std::round(v * 74), 1e-6);
+    }
+    EXPECT_GT(step, 0.0);
+    delta += std::stod(rows[r][col("delta_norm")]);
+  }
+  EXPECT_NEAR(delta / (rows.size() - 1), 0.5, 0.06);  // 120 uniform draws
+  const auto eval = exp::read_csv(d / "eval.csv");
+  EXPECT_EQ(eval[0][4], "hard_final_distance");
+  EXPECT_EQ(eval[1][4], "nan");  // NChain's goal is not a position
+  fs::remove_all(d);
 }
 
 // A run evaluates at its end as well as on the interval, so eval.csv's last row is the final

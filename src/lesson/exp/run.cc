@@ -114,34 +114,80 @@ void configure_threads(int threads) {
     f(threads);
 }
 
+namespace {
+
+// A log's columns, one table: each column's name beside how its value is read, so the two
+// cannot drift apart. The wall-clock columns (named wall_*) come last.
+template <class Stats>
+struct Column {
+  const char* name;
+  double (*value)(const Stats&);
+};
+#define LESSON_COLUMN(S, field) \
+  Column<S> { #field, [](const S& s) { return static_cast<double>(s.field); } }
+
+const std::vector<Column<hrl::EpisodeStats>>& progress_table() {
+  using S = hrl::EpisodeStats;
+  static const std::vector<Column<S>> t = {
+      LESSON_COLUMN(S, episode),          LESSON_COLUMN(S, env_steps),
+      LESSON_COLUMN(S, phi_loss),         LESSON_COLUMN(S, phi_slowness),
+      LESSON_COLUMN(S, phi_push),         LESSON_COLUMN(S, phi_hinge_active),
+      LESSON_COLUMN(S, phi_updates),      LESSON_COLUMN(S, low_actor_loss),
+      LESSON_COLUMN(S, low_critic_loss),  LESSON_COLUMN(S, low_q),
+      LESSON_COLUMN(S, low_updates),      LESSON_COLUMN(S, high_critic_loss),
+      LESSON_COLUMN(S, high_policy_loss), LESSON_COLUMN(S, high_q),
+      LESSON_COLUMN(S, high_updates),     LESSON_COLUMN(S, train_success),
+      LESSON_COLUMN(S, final_distance),   LESSON_COLUMN(S, high_reward),
+      LESSON_COLUMN(S, subgoal_distance), LESSON_COLUMN(S, coverage),
+      LESSON_COLUMN(S, subgoal_reach),    LESSON_COLUMN(S, subgoal_progress),
+      LESSON_COLUMN(S, delta_norm),       LESSON_COLUMN(S, phi_norm),
+      LESSON_COLUMN(S, phi_step)};
+  return t;
+}
+
+const std::vector<Column<hrl::EvalStats>>& eval_table() {
+  using S = hrl::EvalStats;
+  static const std::vector<Column<S>> t = {
+      LESSON_COLUMN(S, episode),        LESSON_COLUMN(S, env_steps),
+      LESSON_COLUMN(S, hard_success),   LESSON_COLUMN(S, random_success),
+      LESSON_COLUMN(S, hard_final_distance), LESSON_COLUMN(S, random_final_distance)};
+  return t;
+}
+#undef LESSON_COLUMN
+
+template <class Stats>
+std::vector<std::string> column_names(const std::vector<Column<Stats>>& table,
+                                      std::initializer_list<const char*> wall) {
+  std::vector<std::string> names;
+  for (const auto& c : table) names.emplace_back(c.name);
+  names.insert(names.end(), wall.begin(), wall.end());
+  return names;
+}
+
+// One log row, in its table's order, then the wall-clock values.
+template <class Stats>
+std::vector<double> column_values(const std::vector<Column<Stats>>& table, const Stats& s,
+                                  std::initializer_list<double> wall) {
+  std::vector<double> values;
+  for (const auto& c : table) values.push_back(c.value(s));
+  values.insert(values.end(), wall.begin(), wall.end());
+  return values;
+}
+
+}  // namespace
+
 const std::vector<std::string>& progress_columns() {
-  static const std::vector<std::string> c = {
-      "episode",          "env_steps",        "phi_loss",        "phi_slowness",
-      "phi_push",         "phi_hinge_active", "phi_updates",     "low_actor_loss",
-      "low_critic_loss",  "low_q",            "low_updates",     "high_critic_loss",
-      "high_policy_loss", "high_q",           "high_updates",    "train_success",
-      "final_distance",   "high_reward",      "subgoal_distance", "coverage",        "wall_time_s",
-      "wall_steps_per_s"};
+  static const std::vector<std::string> c =
+      column_names(progress_table(), {"wall_time_s", "wall_steps_per_s"});
   return c;
 }
 
 const std::vector<std::string>& eval_columns() {
-  static const std::vector<std::string> c = {"episode", "env_steps", "hard_success",
-                                             "random_success", "wall_time_s"};
+  static const std::vector<std::string> c = column_names(eval_table(), {"wall_time_s"});
   return c;
 }
 
 namespace {
-
-// One progress.csv row, in progress_columns() order.
-std::vector<double> progress_values(const hrl::EpisodeStats& s, double wall, double rate) {
-  return {static_cast<double>(s.episode), static_cast<double>(s.env_steps), s.phi_loss,
-          s.phi_slowness, s.phi_push, s.phi_hinge_active, static_cast<double>(s.phi_updates),
-          s.low_actor_loss, s.low_critic_loss, s.low_q, static_cast<double>(s.low_updates),
-          s.high_critic_loss, s.high_policy_loss, s.high_q, static_cast<double>(s.high_updates),
-          s.train_success, s.final_distance, s.high_reward, s.subgoal_distance, s.coverage,
-          wall, rate};
-}
 
 std::vector<std::string> as_row(const std::vector<double>& values) {
   std::vector<std::string> row;
@@ -247,7 +293,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     const hrl::EpisodeStats s = trainer->train_episode();
     const double w = wall();
     const double rate = (trainer->env_steps() - steps_at_start) / std::max(w, 1e-9);
-    const std::vector<double> values = progress_values(s, w, rate);
+    const std::vector<double> values = column_values(progress_table(), s, {w, rate});
     progress.row(as_row(values));
     log_scalars(events, "train", progress_columns(), values, s.env_steps);
     // Evaluate every eval.interval episodes and once more at the end, so a run's last eval.csv
@@ -255,8 +301,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     if (trainer->evaluation_due() || trainer->finished()) {
       {
         const hrl::EvalStats e = trainer->evaluate();
-        const std::vector<double> ev{static_cast<double>(e.episode), static_cast<double>(e.env_steps),
-                                     e.hard_success, e.random_success, wall()};
+        const std::vector<double> ev = column_values(eval_table(), e, {wall()});
         eval.row(as_row(ev));
         log_scalars(events, "eval", eval_columns(), ev, e.env_steps);
         result.last_hard_success = e.hard_success;

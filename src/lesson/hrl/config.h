@@ -34,7 +34,10 @@ struct HighSection {
   int buffer_size = 1'000'000;
   // Quirk 8: clamp the target to [-T, 0] (the reference does so for "sparse" envs: NChain).
   bool clamp_target = false;
-  rl::SacConfig sac{.separate_critic_steps = true};  // the reference's two critic steps (Quirk 4)
+  // The presets turn on the reference's two critic steps (high.separate_critic_steps, Quirk 4);
+  // the struct keeps the joint step so that a run whose config.toml predates the key resumes
+  // as it ran.
+  rl::SacConfig sac;
 };
 
 struct LowSection {
@@ -67,6 +70,9 @@ struct EvalSection {
   bool early_stop = false;
   int early_stop_episode = 0;  // 0: never by time
   bool keep_all_checkpoints = false;
+  // Diagnostics only: an interval "reaches" its subgoal when it ends within this of it in phi
+  // space (progress.csv subgoal_reach).
+  double reach_distance = 1.0;
 };
 
 struct TrainConfig {

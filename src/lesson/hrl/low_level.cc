@@ -42,20 +42,29 @@ void LowLevel::act(std::span<const float> obs, std::span<const float> goal, bool
       action[i] = static_cast<float>(rng.uniform(-action_max_, action_max_));
 }
 
+LowReward low_reward(std::span<const float> next_ag, std::span<const float> goal, double coeff,
+                     double done_distance) {
+  double sq = 0;
+  for (size_t j = 0; j < goal.size(); ++j) {
+    const double d = next_ag[j] - goal[j];
+    sq += d * d;
+  }
+  const double dist = std::sqrt(sq);
+  return {static_cast<float>(-coeff * dist), dist > done_distance ? 1.f : 0.f};
+}
+
 void LowLevel::build_batch(const rl::EpisodeReplay& replay, Rng& rng) {
   const int b = config_.batch;
   replay.sample_transitions(b, rng, sampled_);
   reward_.resize(b);
   not_done_.resize(b);
+  const size_t k = goal_dim_;
   for (int i = 0; i < b; ++i) {
-    double sq = 0;
-    for (int j = 0; j < goal_dim_; ++j) {
-      const double d = sampled_.next_ag[i * goal_dim_ + j] - sampled_.goal[i * goal_dim_ + j];
-      sq += d * d;
-    }
-    const double dist = std::sqrt(sq);
-    reward_[i] = static_cast<float>(-config_.reward_coeff * dist);
-    not_done_[i] = dist > config_.done_distance ? 1.f : 0.f;
+    const LowReward r = low_reward({sampled_.next_ag.data() + i * k, k},
+                                   {sampled_.goal.data() + i * k, k}, config_.reward_coeff,
+                                   config_.done_distance);
+    reward_[i] = r.reward;
+    not_done_[i] = r.not_done;
   }
 }
 

@@ -22,6 +22,15 @@ namespace lesson::hrl {
 // rate halved every `every` episodes, base * 0.5^floor(episode / every); every <= 0: never.
 double decayed_lr(double base, long episode, int every);
 
+// The low level's reward and terminal flag for one stored transition (spec 2.6): with
+// d = ||ag_{t+1} - g_t|| (both as stored at collection time, Quirk 1), r = -coeff * d, and the
+// transition is terminal (not_done = 0) when d <= done_distance.
+struct LowReward {
+  float reward, not_done;
+};
+LowReward low_reward(std::span<const float> next_ag, std::span<const float> goal, double coeff,
+                     double done_distance);
+
 class LowLevel {
  public:
   LowLevel(int obs_dim, int goal_dim, int act_dim, double action_max, const LowSection& config,
@@ -55,8 +64,13 @@ class LowLevel {
     if (sac_) sac_->use_raw(on);
   }
 
- private:
+  // Draws a batch and computes its rewards and terminal flags (what update() learns from).
   void build_batch(const rl::EpisodeReplay& replay, Rng& rng);
+  const rl::EpisodeReplay::TransitionBatch& batch() const { return sampled_; }
+  const std::vector<float>& batch_reward() const { return reward_; }
+  const std::vector<float>& batch_not_done() const { return not_done_; }
+
+ private:
 
   LowSection config_;
   int obs_dim_, goal_dim_, act_dim_;

@@ -31,6 +31,23 @@ std::unique_ptr<envs::GoalEnv> make_run_env(const TrainConfig& c, const char* go
   return envs::make_env(c.run.env, o);
 }
 
+// ||achieved - desired||, where the two are comparable (mazes); NaN otherwise (NChain).
+double goal_distance(const envs::Obs& obs) {
+  if (obs.achieved_goal.size() != obs.desired_goal.size()) return kNaN;
+  double sq = 0;
+  for (size_t j = 0; j < obs.achieved_goal.size(); ++j) {
+    const double d = obs.achieved_goal[j] - obs.desired_goal[j];
+    sq += d * d;
+  }
+  return std::sqrt(sq);
+}
+
+double l2_distance(std::span<const float> a, std::span<const float> b) {
+  double sq = 0;
+  for (size_t j = 0; j < a.size(); ++j) sq += (a[j] - b[j]) * static_cast<double>(a[j] - b[j]);
+  return std::sqrt(sq);
+}
+
 int replay_capacity(const LowSection& low, int T) {
   return low.buffer_episodes > 0 ? low.buffer_episodes : std::max(1, 1'000'000 / T);
 }
@@ -220,6 +237,11 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
   bool high_due = false, phi_pending = false;
   float last_reward = 0.f;
   double subgoal_distance_sum = 0;
+  // Diagnostics (no effect on training): how far each interval asks to go and gets.
+  double interval_start_distance = 0, reach_sum = 0, progress_sum = 0, delta_sum = 0;
+  double phi_norm_sum = 0, phi_step_sum = 0;
+  int intervals = 0;
+  const std::vector<float> zero_latent(k_, 0.f);
   const bool phi_learns = space_->learnable();
   const bool low_learns_per_step =
       config_.low.update_every_step && !collect_only && !low_frozen_;
@@ -276,9 +298,14 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     space_->encode_one(obs_row(t + 1), ag_next_);
     timers_.phi_encode += seconds_since(t_code);
     if (!done) last_reward += static_cast<float>(step_reward_[t]);  // stops at the first success
-    double sq = 0;
-    for (int j = 0; j < k_; ++j) sq += (ag_next_[j] - subgoal_[j]) * (ag_next_[j] - subgoal_[j]);
-    subgoal_distance_sum += std::sqrt(sq);
+    const double to_subgoal = l2_distance(ag_next_, subgoal_);
+    subgoal_distance_sum += to_subgoal;
+    phi_norm_sum += l2_distance(ag_, zero_latent);
+    phi_step_sum += l2_distance(ag_next_, ag_);
+    if ((t + 1) % c == 0 || t + 1 == T_) {  // the interval's last step
+      reach_sum += to_subgoal <= config_.eval.reach_distance ? 1 : 0;
+      progress_sum += interval_start_distance > 0 ? 1 - to_subgoal / interval_start_distance : 0;
+    }
     st.high_reward += step_reward_[t];
     std::copy(ag_.begin(), ag_.end(), episode_data_.ag.begin() + t * k_);
     std::copy(subgoal_.begin(), subgoal_.end(), episode_data_.goal.begin() + t * k_);
@@ -292,6 +319,9 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     auto t_act = Clock::now();
     choose_subgoal(x_, ag_);  // base: phi(s_t) from the previous step (Quirk 1b)
     timers_.act += seconds_since(t_act);
+    interval_start_distance = l2_distance(ag_, subgoal_);
+    delta_sum += l2_distance(delta_, zero_latent);
+    ++intervals;
     last_x_ = x_;
     last_delta_ = delta_;
     last_reward = 0.f;
@@ -347,15 +377,13 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
   high_replay_.push(last_x_, last_delta_, last_reward, x_, done ? 0.f : 1.f);  // not terminal
   low_replay_.store(episode_data_);
   st.subgoal_distance = subgoal_distance_sum / T_;
+  st.subgoal_reach = reach_sum / intervals;
+  st.subgoal_progress = progress_sum / intervals;
+  st.delta_norm = delta_sum / intervals;
+  st.phi_norm = phi_norm_sum / T_;
+  st.phi_step = phi_step_sum / T_;
 
-  if (obs.achieved_goal.size() == obs.desired_goal.size()) {
-    double sq = 0;
-    for (size_t j = 0; j < obs.achieved_goal.size(); ++j) {
-      const double d = obs.achieved_goal[j] - obs.desired_goal[j];
-      sq += d * d;
-    }
-    st.final_distance = std::sqrt(sq);
-  }
+  st.final_distance = goal_distance(obs);
   if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) st.coverage = chain->coverage();
 
   if (!low_frozen_ && !collect_only && !config_.low.update_every_step)
@@ -406,18 +434,27 @@ bool Trainer::rollout(envs::GoalEnv& env, const std::function<void(const Rollout
   return false;
 }
 
-double Trainer::evaluate_success(envs::GoalEnv& env, int episodes) {
+Trainer::Evaluation Trainer::evaluate_success(envs::GoalEnv& env, int episodes) {
   int successes = 0;
-  for (int i = 0; i < episodes; ++i) successes += rollout(env, {});
-  return static_cast<double>(successes) / episodes;
+  double distance = 0;
+  for (int i = 0; i < episodes; ++i) {
+    successes += rollout(env, {});
+    distance += goal_distance(env.obs());
+  }
+  return {static_cast<double>(successes) / episodes, distance / episodes};
 }
 
 EvalStats Trainer::evaluate() {
   EvalStats e;
   e.episode = episode_ - 1;  // the episode after which it ran
   e.env_steps = env_steps_;
-  e.hard_success = evaluate_success(*test_env_, config_.eval.episodes);
-  e.random_success = evaluate_success(random_env_ ? *random_env_ : *train_env_, config_.eval.episodes);
+  const Evaluation hard = evaluate_success(*test_env_, config_.eval.episodes);
+  const Evaluation random =
+      evaluate_success(random_env_ ? *random_env_ : *train_env_, config_.eval.episodes);
+  e.hard_success = hard.success;
+  e.hard_final_distance = hard.final_distance;
+  e.random_success = random.success;
+  e.random_final_distance = random.final_distance;
   hard_success_log_.push_back(e.hard_success);
   if (config_.eval.early_stop && !low_frozen_) {
     const size_t n = std::min<size_t>(5, hard_success_log_.size());

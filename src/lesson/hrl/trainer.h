@@ -36,11 +36,19 @@ struct EpisodeStats {
   double high_reward = 0;     // sum of the episode's env rewards
   double subgoal_distance = kNaN;  // mean over steps of ||phi(s_t+1) - g_t|| (low-level progress)
   double coverage = kNaN;     // NChain only
+  // How the two levels meet, per high-level interval (phi as it was during collection):
+  double subgoal_reach = kNaN;     // fraction of intervals ending within eval.reach_distance of g
+  double subgoal_progress = kNaN;  // mean of 1 - ||phi(s_end) - g|| / ||phi(s_start) - g||
+  double delta_norm = kNaN;        // mean ||delta||: how far the high level asks to go
+  double phi_norm = kNaN;          // mean ||phi(s_t)||: the size of phi's outputs
+  double phi_step = kNaN;          // mean ||phi(s_t+1) - phi(s_t)||: motion per env step in phi
 };
 
 struct EvalStats {
   long episode = 0, env_steps = 0;
   double hard_success = 0, random_success = 0;
+  // Mean distance to the goal where the rollouts ended (x, y; x, y, z in Fall).
+  double hard_final_distance = kNaN, random_final_distance = kNaN;
 };
 
 // Timing of the loop's parts, for `lesson bench train` (wall-clock, not checkpointed).
@@ -63,7 +71,11 @@ class Trainer {
   // Hard-goal and random-goal success (10 deterministic rollouts each by default), then the
   // early-stopping rule.
   EvalStats evaluate();
-  double evaluate_success(envs::GoalEnv& env, int episodes);
+  struct Evaluation {
+    double success = 0;                 // fraction of rollouts that succeeded
+    double final_distance = kNaN;       // mean distance to the goal where they ended (mazes)
+  };
+  Evaluation evaluate_success(envs::GoalEnv& env, int episodes);
 
   // One deterministic rollout as evaluation runs it (spec 2.8); on_step sees every state,
   // the final one included. Returns the rollout's success.
