@@ -89,28 +89,40 @@ void add_analysis_commands(CLI::App& app) {
   {
     auto* cmd = app.add_subcommand("slowness", "Table 1: mean ||f(s_t) - f(s_t+1)|| under the run's policy");
     static std::string dir;
-    static int transitions = 100, rollouts = 5;
+    static int transitions = 100, rollouts = 5, states = 5000;
     static uint64_t seed = 0;
     static bool json = false;
     cmd->add_option("RUN", dir, "run directory")->required();
     cmd->add_option("--transitions", transitions, "transitions sampled")->check(CLI::PositiveNumber);
     cmd->add_option("--rollouts", rollouts, "hard-goal rollouts to sample from")->check(CLI::PositiveNumber);
     cmd->add_option("--seed", seed, "seed of the sample and of the random representations");
+    cmd->add_option("--states", states, "replay states for what phi follows (R^2 of affine fits)")
+        ->check(CLI::PositiveNumber);
     cmd->add_flag("--json", json, "print JSON");
     cmd->callback([] {
       auto trainer = exp::load_run(dir);
       exp::configure_threads(trainer->config().run.threads);
       const auto rows = exp::slowness_table(*trainer, transitions, rollouts, seed);
+      const auto follows = exp::phi_dependence(*trainer, states, seed);
       if (json) {
-        nlohmann::json j = nlohmann::json::array();
+        nlohmann::json j = nlohmann::json::array(), d = nlohmann::json::array();
         for (const auto& r : rows)
-          j.push_back({{"representation", r.representation}, {"slowness", r.slowness}, {"detail", r.detail}});
-        fmt::print("{}\n", nlohmann::json{{"run", dir}, {"env_steps", trainer->env_steps()}, {"rows", j}}.dump(2));
+          j.push_back({{"representation", r.representation}, {"slowness", r.slowness},
+                       {"relative", r.relative}, {"detail", r.detail}});
+        for (const auto& r : follows) d.push_back({{"feature", r.feature}, {"r2", r.r2}});
+        fmt::print("{}\n", nlohmann::json{{"run", dir}, {"env_steps", trainer->env_steps()},
+                                          {"rows", j}, {"phi_follows", d}}
+                               .dump(2));
         return;
       }
       fmt::print("{} at {} env steps ({} transitions from {} hard-goal rollouts)\n", dir,
                  trainer->env_steps(), transitions, rollouts);
-      for (const auto& r : rows) fmt::print("  {:<20} {:10.4f}   {}\n", r.representation, r.slowness, r.detail);
+      fmt::print("  {:<20} {:>10} {:>10}   {}\n", "representation", "slowness", "/ spread", "");
+      for (const auto& r : rows)
+        fmt::print("  {:<20} {:10.4f} {:10.4f}   {}\n", r.representation, r.slowness, r.relative, r.detail);
+      fmt::print("what {} follows: R^2 of an affine fit over {} replay states\n", trainer->space().name(), states);
+      const size_t shown = std::min<size_t>(follows.size(), 8);
+      for (size_t i = 0; i < shown; ++i) fmt::print("  {:<20} {:10.3f}\n", follows[i].feature, follows[i].r2);
     });
   }
   {

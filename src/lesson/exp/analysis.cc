@@ -31,6 +31,81 @@ double mean_change(const subgoal::Space& f, const std::vector<Transition>& ts) {
   return mean_slowness(f, pairs);
 }
 
+// sqrt(mean ||v - mean v||^2) over rows of width w.
+double spread(const std::vector<float>& rows, int w) {
+  const size_t n = rows.size() / w;
+  double total = 0;
+  for (int j = 0; j < w; ++j) {
+    double mean = 0, sq = 0;
+    for (size_t i = 0; i < n; ++i) mean += rows[i * w + j];
+    mean /= n;
+    for (size_t i = 0; i < n; ++i) sq += (rows[i * w + j] - mean) * (rows[i * w + j] - mean);
+    total += sq / n;
+  }
+  return std::sqrt(total);
+}
+
+// The transitions' first states through f, as rows of f.dim().
+std::vector<float> encode_states(const subgoal::Space& f, const std::vector<Transition>& ts) {
+  std::vector<float> out(ts.size() * f.dim());
+  for (size_t i = 0; i < ts.size(); ++i) f.encode_one(ts[i].obs, {out.data() + i * f.dim(), static_cast<size_t>(f.dim())});
+  return out;
+}
+
+SlownessRow slowness_row(const subgoal::Space& f, const std::vector<Transition>& ts,
+                         std::string name, std::string detail) {
+  const double s = mean_change(f, ts);
+  return {std::move(name), s, std::move(detail), s / spread(encode_states(f, ts), f.dim())};
+}
+
+// 1 - SSE / SST of the least-squares affine fit of y (n rows of width k) on x (n rows of
+// width p, p small), all k outputs pooled.
+double r_squared(const std::vector<double>& x, int p, const std::vector<double>& y, int k) {
+  const size_t n = y.size() / k;
+  const int q = p + 1;  // with the intercept
+  auto feature = [&](size_t i, int a) { return a == 0 ? 1.0 : x[i * p + a - 1]; };
+  std::vector<double> xtx(q * q, 0.0);
+  for (size_t i = 0; i < n; ++i)
+    for (int a = 0; a < q; ++a)
+      for (int b = 0; b < q; ++b) xtx[a * q + b] += feature(i, a) * feature(i, b);
+  double sse = 0, sst = 0;
+  for (int d = 0; d < k; ++d) {
+    std::vector<double> m = xtx, beta(q, 0.0);
+    for (int a = 0; a < q; ++a)
+      for (size_t i = 0; i < n; ++i) beta[a] += feature(i, a) * y[i * k + d];
+    // Gaussian elimination with partial pivoting; a (near-)constant feature gets weight 0.
+    std::vector<int> used(q, 1);
+    for (int col = 0; col < q; ++col) {
+      int piv = col;
+      for (int r = col + 1; r < q; ++r)
+        if (std::abs(m[r * q + col]) > std::abs(m[piv * q + col])) piv = r;
+      if (std::abs(m[piv * q + col]) < 1e-12 * (1 + std::abs(xtx[0]))) {
+        used[col] = 0;
+        continue;
+      }
+      for (int c2 = 0; c2 < q; ++c2) std::swap(m[col * q + c2], m[piv * q + c2]);
+      std::swap(beta[col], beta[piv]);
+      for (int r = 0; r < q; ++r) {
+        if (r == col) continue;
+        const double f = m[r * q + col] / m[col * q + col];
+        for (int c2 = 0; c2 < q; ++c2) m[r * q + c2] -= f * m[col * q + c2];
+        beta[r] -= f * beta[col];
+      }
+    }
+    for (int a = 0; a < q; ++a) beta[a] = used[a] ? beta[a] / m[a * q + a] : 0.0;
+    double mean = 0;
+    for (size_t i = 0; i < n; ++i) mean += y[i * k + d];
+    mean /= n;
+    for (size_t i = 0; i < n; ++i) {
+      double fit = 0;
+      for (int a = 0; a < q; ++a) fit += beta[a] * feature(i, a);
+      sse += (y[i * k + d] - fit) * (y[i * k + d] - fit);
+      sst += (y[i * k + d] - mean) * (y[i * k + d] - mean);
+    }
+  }
+  return sst > 0 ? 1.0 - sse / sst : 0.0;
+}
+
 }  // namespace
 
 double mean_slowness(const subgoal::Space& f,
@@ -69,13 +144,13 @@ std::vector<SlownessRow> slowness_table(hrl::Trainer& trainer, int transitions, 
   const subgoal::Space& own = trainer.space();
   const int k = own.dim();
   const int obs_dim = static_cast<int>(all[0].obs.size());
-  rows.push_back({own.name(), mean_change(own, all), "the run's subgoal space"});
+  rows.push_back(slowness_row(own, all, own.name(), "the run's subgoal space"));
 
   Rng init(seed + 1);
   subgoal::SlownessConfig cfg = trainer.config().phi.slowness;
   cfg.c = trainer.config().high.c;
   const subgoal::Slowness random_phi(obs_dim, cfg, init);
-  rows.push_back({"random-init phi", mean_change(random_phi, all), "same network, untrained"});
+  rows.push_back(slowness_row(random_phi, all, "random-init phi", "same network, untrained"));
 
   std::vector<int> coords;
   while (static_cast<int>(coords.size()) < std::min(k, obs_dim)) {
@@ -85,14 +160,50 @@ std::vector<SlownessRow> slowness_table(hrl::Trainer& trainer, int transitions, 
   const subgoal::FixedFeatures random_coords("random coordinates", obs_dim, coords);
   std::string which;
   for (int c : coords) which += (which.empty() ? "s[" : ", ") + std::to_string(c);
-  rows.push_back({"random coordinates", mean_change(random_coords, all), which + "]"});
+  rows.push_back(slowness_row(random_coords, all, "random coordinates", which + "]"));
 
   if (envs::is_maze_env(trainer.config().run.env)) {
     // Oracle (x, y) from the env's true position (the observation hides it in Images tasks).
     double sum = 0;
-    for (const auto& t : all) sum += std::hypot(t.pos[0] - t.next_pos[0], t.pos[1] - t.next_pos[1]);
-    rows.push_back({"oracle (x, y)", sum / all.size(), "true robot position"});
+    std::vector<float> xy;
+    for (const auto& t : all) {
+      sum += std::hypot(t.pos[0] - t.next_pos[0], t.pos[1] - t.next_pos[1]);
+      xy.insert(xy.end(), {t.pos[0], t.pos[1]});
+    }
+    const double s = sum / all.size();
+    rows.push_back({"oracle (x, y)", s, "true robot position", s / spread(xy, 2)});
   }
+  return rows;
+}
+
+std::vector<DependenceRow> phi_dependence(hrl::Trainer& trainer, int states, uint64_t seed) {
+  const rl::EpisodeReplay& replay = trainer.low_replay();
+  if (replay.size() == 0) throw std::runtime_error("phi dependence: the run's replay buffer is empty");
+  const auto& layout = replay.layout();
+  const subgoal::Space& f = trainer.space();
+  const int k = f.dim(), obs_dim = layout.obs_dim;
+  Rng rng(seed);
+  std::vector<double> obs, pos, latent;
+  std::vector<float> z(k);
+  for (int i = 0; i < states; ++i) {
+    const int slot = static_cast<int>(rng.below(replay.size()));
+    const int t = static_cast<int>(rng.below(layout.T + 1));
+    const float* o = replay.obs(slot, t);
+    obs.insert(obs.end(), o, o + obs_dim);
+    if (layout.pos_dim >= 2) pos.insert(pos.end(), replay.pos(slot, t), replay.pos(slot, t) + 2);
+    f.encode_one({o, static_cast<size_t>(obs_dim)}, z);
+    latent.insert(latent.end(), z.begin(), z.end());
+  }
+  std::vector<DependenceRow> rows;
+  if (!pos.empty()) rows.push_back({"position (x, y)", r_squared(pos, 2, latent, k)});
+  std::vector<DependenceRow> coords;
+  std::vector<double> column(states);
+  for (int j = 0; j < obs_dim; ++j) {
+    for (int i = 0; i < states; ++i) column[i] = obs[static_cast<size_t>(i) * obs_dim + j];
+    coords.push_back({fmt::format("s[{}]", j), r_squared(column, 1, latent, k)});
+  }
+  std::sort(coords.begin(), coords.end(), [](const auto& a, const auto& b) { return a.r2 > b.r2; });
+  rows.insert(rows.end(), coords.begin(), coords.end());
   return rows;
 }
 

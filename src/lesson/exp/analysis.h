@@ -18,6 +18,9 @@ struct SlownessRow {
   std::string representation;
   double slowness = 0;  // mean ||f(s_t) - f(s_t+1)||_2 over the sampled transitions
   std::string detail;
+  // slowness over the representation's spread, sqrt(mean ||f(s) - mean f||^2) over the same
+  // states: free of f's scale, so representations of different sizes compare.
+  double relative = 0;
 };
 
 // Transitions from `rollouts` deterministic hard-goal rollouts of the run's final policy;
@@ -26,6 +29,15 @@ struct SlownessRow {
 // mazes, the oracle (x, y).
 std::vector<SlownessRow> slowness_table(hrl::Trainer& trainer, int transitions, int rollouts,
                                         uint64_t seed);
+
+// What the run's phi follows: over `states` states drawn from its replay buffer, the share of
+// phi's variance (all k dimensions together) that a least-squares affine fit explains from the
+// true position (x, y) jointly, and from each observation coordinate alone (best first).
+struct DependenceRow {
+  std::string feature;
+  double r2 = 0;
+};
+std::vector<DependenceRow> phi_dependence(hrl::Trainer& trainer, int states, uint64_t seed);
 
 struct VizOptions {
   std::filesystem::path out;

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <future>
 #include <nlohmann/json.hpp>
 
 #include "lesson/exp/archive.h"
@@ -205,14 +206,36 @@ void log_scalars(EventWriter& events, const std::string& group, const std::vecto
   events.flush();
 }
 
-void write_checkpoint(hrl::Trainer& trainer, const RunFiles& files, bool keep_copy) {
-  Archive ar;
-  trainer.save(ar);
-  fs::create_directories(files.checkpoints());
-  ar.save(files.latest());
-  if (keep_copy)
-    ar.save(files.checkpoints() / fmt::format("step-{:010d}.ckpt", trainer.env_steps()));
-}
+// Checkpoints are written beside training: the archive (a copy of the whole state at this
+// point) is built on the training thread, then checksummed, written and fsynced on a thread of
+// its own. The next checkpoint, and the end of the run, wait for the one in flight and rethrow
+// its error (which names the file); until a write completes, latest.ckpt is the previous one.
+class CheckpointWriter {
+ public:
+  ~CheckpointWriter() {
+    if (pending_.valid()) pending_.wait();  // an error here was already reported, or is moot
+  }
+  void write(hrl::Trainer& trainer, const RunFiles& files, bool keep_copy) {
+    wait();
+    auto ar = std::make_shared<Archive>();
+    trainer.save(*ar);
+    fs::create_directories(files.checkpoints());
+    const fs::path latest = files.latest();
+    const fs::path copy =
+        keep_copy ? files.checkpoints() / fmt::format("step-{:010d}.ckpt", trainer.env_steps())
+                  : fs::path();
+    pending_ = std::async(std::launch::async, [ar, latest, copy] {
+      ar->save(latest);
+      if (!copy.empty()) ar->save(copy);
+    });
+  }
+  void wait() {
+    if (pending_.valid()) pending_.get();
+  }
+
+ private:
+  std::future<void> pending_;
+};
 
 void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const TrainResult& r,
                    const std::string& method) {
@@ -285,6 +308,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
   ProgressLine line;
   EventWriter events(o.out);
 
+  CheckpointWriter checkpoints;
   const auto t0 = Clock::now();
   const long steps_at_start = trainer->env_steps();
   long episodes_this_call = 0;
@@ -309,12 +333,13 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
                                        ? e.hard_success
                                        : std::max(result.best_hard_success, e.hard_success);
       }
-      write_checkpoint(*trainer, files, config.eval.keep_all_checkpoints);
+      checkpoints.write(*trainer, files, config.eval.keep_all_checkpoints);
     }
     if (o.progress)
       line.update(trainer->env_steps(), trainer->config().run.total_steps, rate, result.last_hard_success);
     if (o.stop_after_episodes >= 0 && ++episodes_this_call >= o.stop_after_episodes) break;
   }
+  checkpoints.wait();
   if (o.progress) line.finish();
   result.episodes = trainer->episode();
   result.env_steps = trainer->env_steps();
