@@ -7,6 +7,7 @@
 #include "lesson/exp/analysis.h"
 #include "lesson/exp/event_writer.h"
 #include "lesson/exp/plot.h"
+#include "lesson/exp/run.h"
 #include "lesson/exp/stats.h"
 #include "lesson/exp/sweep.h"
 #include "lesson/subgoal/fixed_features.h"
@@ -132,6 +133,31 @@ TEST(Slowness, MetricOnAHandBuiltPhi) {
   // Another selection sees only what its coordinate does.
   const subgoal::FixedFeatures middle("middle", 3, {1});
   EXPECT_DOUBLE_EQ(mean_slowness(middle, pairs), (18.0 + 4.0) / 2);
+}
+
+// What phi follows, on a run whose subgoal space is the oracle (x, y) = (s[0], s[1]) of the
+// Point: position explains all of it, and the best single coordinates are x and y; the
+// heading s[2], turned at random, explains almost none. And the scale-free slowness of the
+// oracle row equals the oracle space's own (the same x, y through the observation).
+TEST(Slowness, PhiDependenceAndRelativeSlownessOnTheOracle) {
+  PresetRequest r;
+  r.preset = "point-maze";
+  r.steps = 1000;
+  r.sets = {"phi.method=oracle", "env.max_episode_steps=100", "low.actor_hidden=16",
+            "low.critic_hidden=16", "high.hidden=16", "low.updates_per_episode=2"};
+  hrl::Trainer t(resolve_config(r));
+  for (int e = 0; e < 10; ++e) t.train_episode();
+  const auto rows = phi_dependence(t, 2000, 3);
+  ASSERT_EQ(rows[0].feature, "position (x, y)");
+  EXPECT_GT(rows[0].r2, 0.9999);
+  EXPECT_TRUE(rows[1].feature == "s[0]" || rows[1].feature == "s[1]") << rows[1].feature;
+  for (const auto& row : rows)
+    if (row.feature == "s[2]") EXPECT_LT(row.r2, 0.2);
+  const auto table = slowness_table(t, 200, 2, 4);
+  ASSERT_EQ(table.front().representation, "oracle");
+  ASSERT_EQ(table.back().representation, "oracle (x, y)");
+  EXPECT_NEAR(table.front().relative, table.back().relative, 1e-4);
+  EXPECT_GT(table.front().relative, 0.0);
 }
 
 }  // namespace
