@@ -167,6 +167,32 @@ TEST(MazeEnv, PointReplayActionQuirk) {
   EXPECT_EQ(c, std::vector<float>(8, 1.f));
 }
 
+// Q4 variant: the same Point motion, its heading observed as (cos, sin). After turning 1 rad
+// per step for 10 steps the raw heading has left [-pi, pi]; the wrapped pair stays on the unit
+// circle and agrees with it.
+TEST(MazeEnv, PointHeadingAsCosSin) {
+  EnvOptions o;
+  o.point_heading_sincos = true;
+  auto raw = make_env("point-maze"), wrapped = make_env("point-maze", o);
+  EXPECT_EQ(wrapped->spec().observation.dim(), 7u);
+  raw->reset(3);
+  wrapped->reset(3);
+  const std::vector<float> a{0.5f, 1.f};
+  for (int t = 0; t < 10; ++t) {
+    raw->step(a);
+    wrapped->step(a);
+  }
+  const auto& r = raw->obs().observation;
+  const auto& w = wrapped->obs().observation;
+  EXPECT_GT(r[2], 9.0f);
+  EXPECT_EQ(w[0], r[0]);  // x, y and the velocities as before
+  EXPECT_EQ(w[1], r[1]);
+  EXPECT_NEAR(w[2], std::cos(r[2]), 1e-5);
+  EXPECT_NEAR(w[3], std::sin(r[2]), 1e-5);
+  for (int j = 0; j < 3; ++j) EXPECT_EQ(w[4 + j], r[3 + j]);
+  EXPECT_EQ(wrapped->obs().achieved_goal, raw->obs().achieved_goal);
+}
+
 TEST(MazeEnv, WrongActionSizeIsAnError) {
   auto env = make_env("ant-maze");
   env->reset(0);

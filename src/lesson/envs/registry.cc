@@ -27,6 +27,9 @@ void EnvOptions::bind(OptionBinder& b) {
         "stores it");
   b.add("point_clip_turn", &point_clip_turn,
         "Q3: clip the Point's turn to its nominal +-0.25 (the reference allows +-1)");
+  b.add("point_heading_sincos", &point_heading_sincos,
+        "Q4: the Point observes its heading as (cos, sin), 7 dims (the reference observes the raw, "
+        "unbounded angle, which a learned phi can follow instead of the position)");
   b.add("ant_standing_init", &ant_standing_init,
         "Q5: start the Ant from ant.xml's standing init_qpos (the reference uses qpos0)");
   b.add("top_down_fold", &top_down_fold,
@@ -101,6 +104,7 @@ std::unique_ptr<GoalEnv> make_env(const std::string& name, const EnvOptions& o) 
     c.robot_options.ant_collision_revert = o.ant_collision_revert;
     c.robot_options.ant_standing_init = o.ant_standing_init;
     c.robot_options.point_clip_turn = o.point_clip_turn;
+    c.robot_options.point_heading_sincos = o.point_heading_sincos;
     c.robot_options.point_scale_stored_action = o.point_scale_stored_action;
     c.mjcf_options.block_solimp_all_geoms = o.block_solimp_all_geoms;
     return std::make_unique<maze::MazeEnv>(std::move(c));

@@ -20,6 +20,7 @@ struct EnvOptions {
   bool ant_collision_revert = false;      // Q1
   bool point_scale_stored_action = true;  // Q2
   bool point_clip_turn = false;           // Q3
+  bool point_heading_sincos = false;      // Q4: the reference observes the raw, unbounded heading
   bool ant_standing_init = false;         // Q5
   bool top_down_fold = true;              // Q6
   bool block_solimp_all_geoms = true;     // Q8

@@ -57,7 +57,8 @@ class Point final : public Robot {
   double torso_start_height() const override { return 0.0; }
   int qpos_dim() const override { return 3; }
   int qvel_dim() const override { return 3; }
-  int obs_dim() const override { return 6; }
+  // (x, y, heading, vx, vy, heading rate); with point_heading_sincos the heading is (cos, sin).
+  int obs_dim() const override { return options_.point_heading_sincos ? 7 : 6; }
   std::vector<double> action_low() const override {
     return {-1.0, options_.point_clip_turn ? -kNominalTurn : -1.0};
   }
@@ -94,8 +95,16 @@ class Point final : public Robot {
   }
 
   void observe(const mjData* d, float* out) const override {
-    for (int i = 0; i < 3; ++i) out[i] = static_cast<float>(d->qpos[i]);
-    for (int i = 0; i < 3; ++i) out[3 + i] = static_cast<float>(d->qvel[i]);
+    out[0] = static_cast<float>(d->qpos[0]);
+    out[1] = static_cast<float>(d->qpos[1]);
+    int i = 2;
+    if (options_.point_heading_sincos) {
+      out[i++] = static_cast<float>(std::cos(d->qpos[2]));
+      out[i++] = static_cast<float>(std::sin(d->qpos[2]));
+    } else {
+      out[i++] = static_cast<float>(d->qpos[2]);
+    }
+    for (int j = 0; j < 3; ++j) out[i++] = static_cast<float>(d->qvel[j]);
   }
 
   void to_replay_action(std::span<float> action) const override {

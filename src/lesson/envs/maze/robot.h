@@ -20,6 +20,7 @@ struct RobotOptions {
   bool ant_collision_revert = false;  // Quirk Q1: the reference's Ant revert is a no-op
   bool ant_standing_init = false;     // Quirk Q5: the reference starts from qpos0, not init_qpos
   bool point_clip_turn = false;       // Quirk Q3: the reference never clips the Point's turn
+  bool point_heading_sincos = false;  // Quirk Q4: the reference observes the raw heading
   bool point_scale_stored_action = true;  // Quirk Q2: replay stores 0.2 * a0 for the Point
 };
 
