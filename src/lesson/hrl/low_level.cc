@@ -6,6 +6,7 @@
 #include "lesson/exp/archive.h"
 #include "lesson/rl/serialize.h"
 #include "lesson/rl/tensor_util.h"
+#include "lesson/util/distance.h"
 
 namespace lesson::hrl {
 
@@ -44,12 +45,7 @@ void LowLevel::act(std::span<const float> obs, std::span<const float> goal, bool
 
 LowReward low_reward(std::span<const float> next_ag, std::span<const float> goal, double coeff,
                      double done_distance) {
-  double sq = 0;
-  for (size_t j = 0; j < goal.size(); ++j) {
-    const double d = next_ag[j] - goal[j];
-    sq += d * d;
-  }
-  const double dist = std::sqrt(sq);
+  const double dist = l2_distance(next_ag, goal);
   return {static_cast<float>(-coeff * dist), dist > done_distance ? 1.f : 0.f};
 }
 

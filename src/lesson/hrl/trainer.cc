@@ -13,6 +13,7 @@
 #include "lesson/rl/serialize.h"
 #include "lesson/subgoal/fixed_features.h"
 #include "lesson/subgoal/slowness.h"
+#include "lesson/util/distance.h"
 
 namespace lesson::hrl {
 namespace {
@@ -34,18 +35,7 @@ std::unique_ptr<envs::GoalEnv> make_run_env(const TrainConfig& c, const char* go
 // ||achieved - desired||, where the two are comparable (mazes); NaN otherwise (NChain).
 double goal_distance(const envs::Obs& obs) {
   if (obs.achieved_goal.size() != obs.desired_goal.size()) return kNaN;
-  double sq = 0;
-  for (size_t j = 0; j < obs.achieved_goal.size(); ++j) {
-    const double d = obs.achieved_goal[j] - obs.desired_goal[j];
-    sq += d * d;
-  }
-  return std::sqrt(sq);
-}
-
-double l2_distance(std::span<const float> a, std::span<const float> b) {
-  double sq = 0;
-  for (size_t j = 0; j < a.size(); ++j) sq += (a[j] - b[j]) * static_cast<double>(a[j] - b[j]);
-  return std::sqrt(sq);
+  return l2_distance(obs.achieved_goal, obs.desired_goal);
 }
 
 int replay_capacity(const LowSection& low, int T) {
@@ -241,7 +231,6 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
   double interval_start_distance = 0, reach_sum = 0, progress_sum = 0, delta_sum = 0;
   double phi_norm_sum = 0, phi_step_sum = 0;
   int intervals = 0;
-  const std::vector<float> zero_latent(k_, 0.f);
   const bool phi_learns = space_->learnable();
   const bool low_learns_per_step =
       config_.low.update_every_step && !collect_only && !low_frozen_;
@@ -300,7 +289,7 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     if (!done) last_reward += static_cast<float>(step_reward_[t]);  // stops at the first success
     const double to_subgoal = l2_distance(ag_next_, subgoal_);
     subgoal_distance_sum += to_subgoal;
-    phi_norm_sum += l2_distance(ag_, zero_latent);
+    phi_norm_sum += l2_norm(ag_);
     phi_step_sum += l2_distance(ag_next_, ag_);
     if ((t + 1) % c == 0 || t + 1 == T_) {  // the interval's last step
       reach_sum += to_subgoal <= config_.eval.reach_distance ? 1 : 0;
@@ -320,7 +309,7 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     choose_subgoal(x_, ag_);  // base: phi(s_t) from the previous step (Quirk 1b)
     timers_.act += seconds_since(t_act);
     interval_start_distance = l2_distance(ag_, subgoal_);
-    delta_sum += l2_distance(delta_, zero_latent);
+    delta_sum += l2_norm(delta_);
     ++intervals;
     last_x_ = x_;
     last_delta_ = delta_;

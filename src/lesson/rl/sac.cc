@@ -137,12 +137,8 @@ SacLosses Sac::update(const SacBatch& b, Rng& rng) {
 void Sac::begin_critic_step() { critic_adam_.begin_step(config_.separate_critic_steps ? 2 : 1); }
 
 void Sac::critic_step(bool first, int64_t begin, int64_t end) {
-  if (!config_.separate_critic_steps) {
-    critic_adam_.apply(begin, end);
-    return;
-  }
-  // step() after L1, then after L2: Q1's real step comes first, Q2's second.
-  critic_adam_.apply_one_of(begin, end, first ? 0 : 1);
+  // One joint step; or step() after L1, then after L2: Q1's real step first, Q2's second.
+  critic_adam_.apply_one_of(begin, end, config_.separate_critic_steps && !first ? 1 : 0);
 }
 
 void Sac::forward_policy(PolicyPass& p, const float* obs, int n, const float* eps) const {
