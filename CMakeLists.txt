@@ -25,6 +25,14 @@ find_path(DNNL_INCLUDE_DIR oneapi/dnnl/dnnl.h REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
+# Plain C++ only: no x86 per-CPU clones or intrinsics (util/simd.h). On by itself off x86; CI
+# also builds and runs the unit tests with it on, so the fallback keeps working.
+option(LESSON_PORTABLE "build without x86 target clones and intrinsics" OFF)
+if(NOT CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
+  set(LESSON_PORTABLE ON CACHE BOOL "" FORCE)
+endif()
+add_compile_definitions(LESSON_PORTABLE=$<BOOL:${LESSON_PORTABLE}>)
+
 # ---- environments (no torch dependency) -----------------------------------------------------
 add_library(lesson_envs STATIC
   src/lesson/envs/goal_env.cc
@@ -41,46 +49,54 @@ add_library(lesson_envs STATIC
 target_include_directories(lesson_envs PUBLIC src)
 target_link_libraries(lesson_envs PUBLIC mujoco::mujoco fmt::fmt)
 
-# ---- experiment utilities: checkpoints, CSV logs, TOML configs, progress ----------------------
-add_library(lesson_exp STATIC
-  src/lesson/exp/atomic_file.cc
-  src/lesson/exp/archive.cc
-  src/lesson/exp/csv.cc
-  src/lesson/exp/toml_config.cc
-  src/lesson/exp/progress.cc
+# ---- thread primitives: the worker thread, signals, the task graph ----------------------------
+add_library(lesson_concurrency STATIC src/lesson/concurrency/worker.cc)
+target_include_directories(lesson_concurrency PUBLIC src)
+find_package(Threads REQUIRED)
+target_link_libraries(lesson_concurrency PUBLIC Threads::Threads ${CMAKE_DL_LIBS})
+
+# ---- io: checkpoint archives, atomic files, CSV logs, TOML configs, the progress line ---------
+add_library(lesson_io STATIC
+  src/lesson/io/atomic_file.cc
+  src/lesson/io/archive.cc
+  src/lesson/io/csv.cc
+  src/lesson/io/toml_config.cc
+  src/lesson/io/progress.cc
 )
-target_include_directories(lesson_exp PUBLIC src)
-target_link_libraries(lesson_exp PUBLIC fmt::fmt tomlplusplus::tomlplusplus)
+target_include_directories(lesson_io PUBLIC src)
+target_link_libraries(lesson_io PUBLIC fmt::fmt tomlplusplus::tomlplusplus)
 
 # ---- learners, subgoal spaces, the hierarchical agent (LibTorch) --------------------------------
 add_library(lesson_agent STATIC
   src/lesson/rl/params.cc
   src/lesson/rl/adam.cc
   src/lesson/rl/mlp.cc
-  src/lesson/rl/onednn_linear.cc
-  src/lesson/rl/raw_mlp.cc
-  src/lesson/rl/worker.cc
+  src/lesson/rl/fast/onednn_linear.cc
+  src/lesson/rl/fast/raw_mlp.cc
+  src/lesson/rl/fast/sac_raw.cc
+  src/lesson/rl/fast/ddpg_raw.cc
   src/lesson/rl/sac.cc
   src/lesson/rl/ddpg.cc
   src/lesson/rl/replay.cc
   src/lesson/rl/serialize.cc
   src/lesson/subgoal/fixed_features.cc
   src/lesson/subgoal/slowness.cc
+  src/lesson/subgoal/slowness_raw.cc
   src/lesson/hrl/config.cc
   src/lesson/hrl/low_level.cc
   src/lesson/hrl/trainer.cc
 )
 target_include_directories(lesson_agent PUBLIC src)
 # The learners' hot loops: vectorise (sqrt without errno), IEEE arithmetic otherwise.
-set_source_files_properties(src/lesson/rl/adam.cc src/lesson/rl/params.cc src/lesson/rl/onednn_linear.cc
-  src/lesson/rl/raw_mlp.cc  PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
-target_link_libraries(lesson_agent PUBLIC lesson_envs lesson_exp ${TORCH_LIBRARIES} ${DNNL_LIBRARY})
+set_source_files_properties(src/lesson/rl/adam.cc src/lesson/rl/params.cc
+  src/lesson/rl/fast/onednn_linear.cc src/lesson/rl/fast/raw_mlp.cc PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
+target_link_libraries(lesson_agent PUBLIC lesson_envs lesson_io lesson_concurrency ${TORCH_LIBRARIES} ${DNNL_LIBRARY})
 
 # ---- TensorBoard event files (protobuf) ---------------------------------------------------------
-protobuf_generate_cpp(TB_PROTO_SRCS TB_PROTO_HDRS src/lesson/exp/tensorboard.proto)
-add_library(lesson_tensorboard STATIC src/lesson/exp/event_writer.cc ${TB_PROTO_SRCS})
+protobuf_generate_cpp(TB_PROTO_SRCS TB_PROTO_HDRS src/lesson/io/tensorboard.proto)
+add_library(lesson_tensorboard STATIC src/lesson/io/event_writer.cc ${TB_PROTO_SRCS})
 target_include_directories(lesson_tensorboard PUBLIC src PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
-target_link_libraries(lesson_tensorboard PUBLIC lesson_exp protobuf::libprotobuf)
+target_link_libraries(lesson_tensorboard PUBLIC lesson_io protobuf::libprotobuf)
 
 # ---- a run on disk: presets, run directory, resume ------------------------------------------------
 add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc
@@ -106,14 +122,18 @@ add_executable(lesson_tests
 target_link_libraries(lesson_tests PRIVATE lesson_envs GTest::gtest_main)
 include(GoogleTest)
 gtest_discover_tests(lesson_tests DISCOVERY_TIMEOUT 60)
-add_executable(lesson_exp_tests tests/exp_test.cc)
-target_link_libraries(lesson_exp_tests PRIVATE lesson_exp GTest::gtest_main)
-gtest_discover_tests(lesson_exp_tests DISCOVERY_TIMEOUT 60)
+add_executable(lesson_concurrency_tests tests/concurrency_test.cc)
+target_link_libraries(lesson_concurrency_tests PRIVATE lesson_concurrency GTest::gtest_main)
+gtest_discover_tests(lesson_concurrency_tests DISCOVERY_TIMEOUT 60)
+add_executable(lesson_io_tests tests/io_test.cc)
+target_link_libraries(lesson_io_tests PRIVATE lesson_io GTest::gtest_main)
+gtest_discover_tests(lesson_io_tests DISCOVERY_TIMEOUT 60)
 add_executable(lesson_agent_tests tests/learners_test.cc tests/fast_path_test.cc tests/replay_test.cc tests/trainer_test.cc
   tests/experiment_test.cc)
 target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
 gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)
+add_test(NAME layer_order COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.py ${CMAKE_SOURCE_DIR}/src)
 
 # ---- benchmarks -------------------------------------------------------------------------------
 add_executable(lesson_bench bench/env_bench.cc)

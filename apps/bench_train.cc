@@ -8,7 +8,7 @@
 
 #include "commands.h"
 #include "lesson/exp/run.h"
-#include "lesson/rl/raw_mlp.h"
+#include "lesson/rl/fast/raw_mlp.h"
 
 namespace lesson::cli {
 namespace {

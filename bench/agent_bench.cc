@@ -32,8 +32,8 @@ void BM_DdpgRawUpdate(benchmark::State& state) {
   exp::configure_threads(1);
   Rng rng(1);
   rl::Ddpg ddpg(29, 2, 8, 16.0, {}, rng);
-  std::unique_ptr<rl::Worker> worker;
-  if (state.range(0) == 2) worker = std::make_unique<rl::Worker>();
+  std::unique_ptr<concurrency::Worker> worker;
+  if (state.range(0) == 2) worker = std::make_unique<concurrency::Worker>();
   const int64_t b = 128;
   std::vector<torch::Tensor> t{torch::randn({b, 29}), torch::randn({b, 2}), torch::randn({b, 8}),
                                -torch::rand({b, 1}), torch::randn({b, 29}), torch::ones({b, 1})};
@@ -90,8 +90,8 @@ void BM_SacRawUpdate(benchmark::State& state) {
   // Arg 0: one thread; 1: with an idle worker; 2: with a worker busy for 0.7 ms first, as in
   // the paper variant's loop, where the env step runs there before the update's share.
   const int mode = static_cast<int>(state.range(0));
-  std::unique_ptr<rl::Worker> worker;
-  if (mode > 0) worker = std::make_unique<rl::Worker>();
+  std::unique_ptr<concurrency::Worker> worker;
+  if (mode > 0) worker = std::make_unique<concurrency::Worker>();
   for (auto _ : state) {
     if (mode == 2)
       worker->submit([] {

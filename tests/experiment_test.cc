@@ -5,7 +5,7 @@
 #include <fstream>
 
 #include "lesson/exp/analysis.h"
-#include "lesson/exp/event_writer.h"
+#include "lesson/io/event_writer.h"
 #include "lesson/exp/plot.h"
 #include "lesson/exp/run.h"
 #include "lesson/exp/stats.h"
@@ -86,9 +86,9 @@ TEST(Plot, AggregatesSeedsAndWritesAPngOfTheRequestedSize) {
 
 TEST(TensorBoard, Crc32cKnownValues) {
   // The CRC-32C check value, and the iSCSI test vector of 32 zero bytes.
-  EXPECT_EQ(crc32c("123456789", 9), 0xE3069283u);
+  EXPECT_EQ(io::crc32c("123456789", 9), 0xE3069283u);
   const std::vector<unsigned char> zeros(32, 0);
-  EXPECT_EQ(crc32c(zeros.data(), zeros.size()), 0x8A9136AAu);
+  EXPECT_EQ(io::crc32c(zeros.data(), zeros.size()), 0x8A9136AAu);
 }
 
 TEST(TensorBoard, EventsParseBackWithValidCrcs) {
@@ -97,14 +97,14 @@ TEST(TensorBoard, EventsParseBackWithValidCrcs) {
   fs::create_directories(dir);
   fs::path file;
   {
-    EventWriter w(dir);
+    io::EventWriter w(dir);
     w.add_scalar("eval/hard_success", 0.25, 25000);
     w.add_scalar("train/phi_loss", 1.5, 500);
     w.add_scalar("train/phi_loss", -3.0, 1000);
     file = w.path();
   }
   EXPECT_TRUE(file.filename().string().starts_with("events.out.tfevents."));
-  const auto events = read_scalar_events(file);
+  const auto events = io::read_scalar_events(file);
   ASSERT_EQ(events.size(), 3u);
   EXPECT_EQ(events[0].tag, "eval/hard_success");
   EXPECT_EQ(events[0].step, 25000);
@@ -119,7 +119,7 @@ TEST(TensorBoard, EventsParseBackWithValidCrcs) {
   }
   bytes[bytes.size() - 8] ^= 0x40;
   std::ofstream(file, std::ios::binary | std::ios::trunc) << bytes;
-  EXPECT_THROW(read_scalar_events(file), std::runtime_error);
+  EXPECT_THROW(io::read_scalar_events(file), std::runtime_error);
   fs::remove_all(dir);
 }
 

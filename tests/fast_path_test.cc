@@ -11,9 +11,9 @@
 
 #include "lesson/exp/run.h"
 #include "lesson/rl/ddpg.h"
-#include "lesson/rl/raw_mlp.h"
+#include "lesson/rl/fast/raw_mlp.h"
+#include "lesson/concurrency/worker.h"
 #include "lesson/rl/sac.h"
-#include "lesson/rl/worker.h"
 #include "lesson/subgoal/slowness.h"
 
 namespace lesson::rl {
@@ -148,7 +148,7 @@ TEST_F(FastPath, DdpgRawUpdateMatchesAutograd) {
 TEST_F(FastPath, DdpgTwoThreadsSameBitsAsOne) {
   Rng r1(31), r2(31);
   Ddpg one(9, 2, 4, 1.0, DdpgConfig{}, r1), two(9, 2, 4, 1.0, DdpgConfig{}, r2);
-  Worker worker;
+  concurrency::Worker worker;
   torch::manual_seed(6);
   for (int it = 0; it < 4; ++it) {
     const Batch b = random_batch(128, 9, 2, 4, 1.0);
@@ -252,7 +252,7 @@ TEST_F(FastPath, SacTwoThreadsSameBitsAsOne) {
   const SacConfig config{.separate_critic_steps = separate};
   Rng i1(61), i2(61);
   Sac one(11, 3, 2.5, config, i1), two(11, 3, 2.5, config, i2);
-  Worker worker;
+  concurrency::Worker worker;
   Rng r1(62), r2(62);
   torch::manual_seed(10);
   for (int it = 0; it < 8; ++it) {
@@ -298,82 +298,6 @@ TEST_F(FastPath, SacSeparateCriticStepsMoveEachQAsAdamSays) {
   const double q2_ratio = moved(separate, half, half) / moved(joint, half, half);
   EXPECT_NEAR(q1_ratio, 1.670, 0.01);
   EXPECT_NEAR(q2_ratio, 0.744, 0.01);
-}
-
-TEST_F(FastPath, WorkerRethrowsAndRecovers) {
-  Worker worker;
-  int ran = 0;
-  EXPECT_THROW(run_pair(&worker, [&] { ++ran; }, [] { throw std::runtime_error("boom"); }),
-               std::runtime_error);
-  run_pair(&worker, [&] { ++ran; }, [&] { ++ran; });
-  EXPECT_EQ(ran, 3);
-}
-
-// The pipelined interval's hand-off: the waiter sees every published step's writes, in order,
-// and an aborted producer releases it instead of leaving it waiting forever.
-TEST_F(FastPath, ProgressPublishesInOrderAndAborts) {
-  Worker worker;
-  Progress progress;
-  std::vector<int> rows(64, -1);
-  worker.submit([&] {
-    for (int t = 0; t < 64; ++t) {
-      rows[t] = t * t;
-      progress.publish(t + 1);
-    }
-  });
-  for (int t = 0; t < 64; ++t) {
-    ASSERT_TRUE(progress.wait_for(t + 1));
-    EXPECT_EQ(rows[t], t * t);
-  }
-  worker.wait();
-
-  progress.reset();
-  worker.submit([&] {
-    progress.publish(1);
-    progress.abort();
-    throw std::runtime_error("env failed");
-  });
-  EXPECT_FALSE(progress.wait_for(5));  // returns, and says the steps will never come
-  EXPECT_THROW(worker.wait(), std::runtime_error);
-}
-
-// Two threads taking the same pieces in their own topological orders: each piece runs once,
-// after its dependency; a piece that throws releases the other thread, and the graph keeps
-// the cause.
-TEST_F(FastPath, TaskGraphRunsEachPieceOnceAndKeepsTheError) {
-  Worker worker;
-  TaskGraph g;
-  std::atomic<int> runs[4] = {0, 0, 0, 0};
-  int value[4] = {0, 0, 0, 0};
-  for (int round = 0; round < 50; ++round) {
-    g.reset(4);
-    for (auto& r : runs) r = 0;
-    auto piece = [&](int id) {
-      ++runs[id];
-      if (id == 1 || id == 3) g.wait(id - 1);  // 1 needs 0, 3 needs 2
-      value[id] = id == 1 || id == 3 ? value[id - 1] + 1 : 10 * (id + 1) + round;
-    };
-    worker.submit([&] {
-      for (int id : {2, 3, 0, 1}) g.take(id, piece);
-    });
-    for (int id : {0, 1, 2, 3}) g.take(id, piece);
-    g.wait(1);
-    g.wait(3);
-    worker.wait();
-    for (int id = 0; id < 4; ++id) EXPECT_EQ(runs[id].load(), 1) << id;
-    EXPECT_EQ(value[1], 11 + round);
-    EXPECT_EQ(value[3], 31 + round);
-  }
-
-  g.reset(4);
-  worker.submit([&] {
-    g.take(0, [](int) { throw std::invalid_argument("piece failed"); });
-  });
-  std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  EXPECT_THROW(g.wait(0), TaskGraph::Aborted);
-  EXPECT_THROW(worker.wait(), std::invalid_argument);
-  ASSERT_TRUE(g.error() != nullptr);
-  EXPECT_THROW(std::rethrow_exception(g.error()), std::invalid_argument);
 }
 
 }  // namespace

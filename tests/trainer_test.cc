@@ -10,9 +10,9 @@
 #include <filesystem>
 #include <fstream>
 
-#include "lesson/exp/archive.h"
-#include "lesson/exp/csv.h"
-#include "lesson/exp/event_writer.h"
+#include "lesson/io/archive.h"
+#include "lesson/io/csv.h"
+#include "lesson/io/event_writer.h"
 #include "lesson/exp/run.h"
 #include "lesson/rl/replay.h"
 #include "lesson/rl/serialize.h"
@@ -43,7 +43,7 @@ fs::path fresh_dir(const std::string& name) {
 
 // CSV contents without the wall_ columns.
 std::vector<std::vector<std::string>> comparable(const fs::path& csv) {
-  auto rows = exp::read_csv(csv);
+  auto rows = io::read_csv(csv);
   std::vector<size_t> keep;
   for (size_t i = 0; i < rows[0].size(); ++i)
     if (!rows[0][i].starts_with("wall_")) keep.push_back(i);
@@ -183,7 +183,7 @@ TEST(LowLevel, RewardIsMinusCoeffTimesTheDistanceFromTheNextAgToTheSubgoal) {
 TEST(Trainer, DiagnosticsColumnsOnAKnownFeature) {
   const auto d = fresh_dir("diagnostics");
   run(small("nchain", 74 * 40, {"phi.method=lowest-bit", "high.abs_range=1"}), d);
-  const auto rows = exp::read_csv(d / "progress.csv");
+  const auto rows = io::read_csv(d / "progress.csv");
   auto col = [&](const std::string& name) {
     const auto it = std::find(rows[0].begin(), rows[0].end(), name);
     EXPECT_NE(it, rows[0].end()) << name;
@@ -205,7 +205,7 @@ TEST(Trainer, DiagnosticsColumnsOnAKnownFeature) {
     delta += std::stod(rows[r][col("delta_norm")]);
   }
   EXPECT_NEAR(delta / (rows.size() - 1), 0.5, 0.06);  // 120 uniform draws
-  const auto eval = exp::read_csv(d / "eval.csv");
+  const auto eval = io::read_csv(d / "eval.csv");
   EXPECT_EQ(eval[0][4], "hard_final_distance");
   EXPECT_EQ(eval[1][4], "nan");  // NChain's goal is not a position
   fs::remove_all(d);
@@ -217,7 +217,7 @@ TEST(Trainer, EvaluatesAtTheEndOfEveryRun) {
   const auto d = fresh_dir("final_eval");
   const auto r = run(small("nchain", 74 * 8), d);
   EXPECT_TRUE(r.finished);
-  const auto eval = exp::read_csv(d / "eval.csv");
+  const auto eval = io::read_csv(d / "eval.csv");
   ASSERT_EQ(eval.size(), 4u);  // header + 3
   EXPECT_EQ(eval[1][0], "3");
   EXPECT_EQ(eval[2][0], "6");
@@ -247,11 +247,11 @@ TEST(Trainer, SameSeedSameLogsDifferentSeedDiffers) {
 TEST(Trainer, CheckpointRoundTripIsExact) {
   hrl::Trainer a(small("point-maze", 100000, {"env.max_episode_steps=100", "phi.start_episode=0"}));
   for (int i = 0; i < 4; ++i) a.train_episode();
-  exp::Archive saved;
+  io::Archive saved;
   a.save(saved);
   hrl::Trainer b(small("point-maze", 100000, {"env.max_episode_steps=100", "phi.start_episode=0"}, 99));
   b.load(saved);
-  exp::Archive again;
+  io::Archive again;
   b.save(again);
   ASSERT_EQ(saved.keys(), again.keys());
   for (const auto& k : saved.keys()) EXPECT_EQ(saved.raw(k), again.raw(k)) << k;
@@ -290,9 +290,9 @@ TEST(Trainer, TensorBoardEventsMirrorTheCsvLogs) {
   for (const auto& e : fs::directory_iterator(d))
     if (e.path().filename().string().starts_with("events.out.tfevents.")) events = e.path();
   ASSERT_FALSE(events.empty());
-  const auto scalars = exp::read_scalar_events(events);
-  const auto progress = exp::read_csv(d / "progress.csv");
-  const auto eval = exp::read_csv(d / "eval.csv");
+  const auto scalars = io::read_scalar_events(events);
+  const auto progress = io::read_csv(d / "progress.csv");
+  const auto eval = io::read_csv(d / "eval.csv");
   std::vector<std::pair<int64_t, float>> coverage, hard;
   for (const auto& s : scalars) {
     if (s.tag == "train/coverage") coverage.emplace_back(s.step, s.value);
@@ -376,7 +376,7 @@ TEST(Trainer, LearnerThreadsDoNotChangeTheRun) {
     }
     EXPECT_GT(one.train_episode().high_updates, 0);
     two.train_episode();
-    exp::Archive sa, sb;
+    io::Archive sa, sb;
     one.save(sa);
     two.save(sb);
     ASSERT_EQ(sa.keys(), sb.keys());
@@ -407,7 +407,7 @@ TEST(Trainer, TransferLoadsPhiAndTheLowLevel) {
   auto target_config = small("point-maze", 200, {"env.max_episode_steps=200"}, 5);
   // Compare the loaded weights with the source checkpoint.
   hrl::Trainer t(target_config);
-  const auto ar = exp::Archive::load(src / "checkpoints" / "latest.ckpt");
+  const auto ar = io::Archive::load(src / "checkpoints" / "latest.ckpt");
   t.load_transfer(ar);
   EXPECT_EQ(ar.floats("low.actor"), std::vector<float>(t.low().ddpg()->actor_params().data(),
                                                        t.low().ddpg()->actor_params().data() +

@@ -10,7 +10,7 @@
 #include <stdexcept>
 
 #include "lesson/envs/maze/maze_env.h"
-#include "lesson/exp/archive.h"
+#include "lesson/io/archive.h"
 #include "lesson/exp/plot.h"
 #include "lesson/exp/run.h"
 #include "lesson/subgoal/fixed_features.h"
@@ -271,7 +271,7 @@ void draw_rollout(const fs::path& run, const VizOptions& o) {
   std::vector<std::pair<std::string, Trace>> latents;  // (title, trace)
   const Trace final_trace = trace_rollout(*trainer);
   for (const auto& ck : o.checkpoints) {
-    trainer->load(Archive::load(ck));
+    trainer->load(io::Archive::load(ck));
     latents.emplace_back(fmt::format("phi at {} steps", trainer->env_steps()), trace_rollout(*trainer));
   }
   if (o.checkpoints.empty())

@@ -9,15 +9,15 @@
 #include <set>
 #include <stdexcept>
 
-#include "lesson/exp/csv.h"
-#include "lesson/exp/toml_config.h"
+#include "lesson/io/csv.h"
+#include "lesson/io/toml_config.h"
 
 namespace lesson::exp {
 namespace fs = std::filesystem;
 
 namespace {
 
-std::string config_value(const FlatConfig& c, const std::string& key) {
+std::string config_value(const io::FlatConfig& c, const std::string& key) {
   for (const auto& [k, v] : c)
     if (k == key) return v;
   return "";
@@ -32,7 +32,7 @@ size_t column(const std::vector<std::string>& header, const std::string& name, c
 }  // namespace
 
 RunCurve read_run_curve(const fs::path& run, const std::string& metric_in) {
-  const FlatConfig config = flatten_toml_file(run / "config.toml");
+  const io::FlatConfig config = io::flatten_toml_file(run / "config.toml");
   RunCurve c;
   c.env = config_value(config, "run.env");
   c.label = config_value(config, "phi.method");
@@ -42,7 +42,7 @@ RunCurve read_run_curve(const fs::path& run, const std::string& metric_in) {
   const bool coverage = metric == "coverage";
   const fs::path file = run / (coverage ? "progress.csv" : "eval.csv");
   if (!fs::exists(file)) return c;  // a run that has not logged yet
-  const auto rows = read_csv(file);
+  const auto rows = io::read_csv(file);
   if (rows.empty()) return c;
   const size_t xi = column(rows[0], coverage ? "episode" : "env_steps", file);
   const size_t yi = column(rows[0], metric, file);

@@ -12,11 +12,11 @@
 #include <future>
 #include <nlohmann/json.hpp>
 
-#include "lesson/exp/archive.h"
-#include "lesson/exp/atomic_file.h"
-#include "lesson/exp/csv.h"
-#include "lesson/exp/event_writer.h"
-#include "lesson/exp/progress.h"
+#include "lesson/io/archive.h"
+#include "lesson/io/atomic_file.h"
+#include "lesson/io/csv.h"
+#include "lesson/io/event_writer.h"
+#include "lesson/io/progress.h"
 
 #ifndef LESSON_SOURCE_CONFIGS
 #define LESSON_SOURCE_CONFIGS "configs"
@@ -62,7 +62,7 @@ hrl::TrainConfig resolve_config(const PresetRequest& r) {
   OptionBinder binder;
   config.bind(binder);
   const fs::path path = preset_path(r.preset);
-  const FlatConfig flat = flatten_toml_file(path);
+  const io::FlatConfig flat = io::flatten_toml_file(path);
   auto apply = [&](const std::string& key, const std::string& value) {
     try {
       binder.set(key, value);
@@ -85,16 +85,16 @@ hrl::TrainConfig resolve_config(const PresetRequest& r) {
 std::string config_to_toml(hrl::TrainConfig& config) {
   OptionBinder binder;
   config.bind(binder);
-  FlatConfig flat;
+  io::FlatConfig flat;
   for (const auto& d : binder.docs()) flat.emplace_back(d.key, d.current);
-  return to_toml(flat, hrl::TrainConfig::string_keys());
+  return io::to_toml(flat, hrl::TrainConfig::string_keys());
 }
 
 hrl::TrainConfig config_from_toml_file(const fs::path& path) {
   hrl::TrainConfig config;
   OptionBinder binder;
   config.bind(binder);
-  for (const auto& [k, v] : flatten_toml_file(path)) {
+  for (const auto& [k, v] : io::flatten_toml_file(path)) {
     try {
       binder.set(k, v);
     } catch (const ConfigError& e) {
@@ -192,12 +192,12 @@ namespace {
 
 std::vector<std::string> as_row(const std::vector<double>& values) {
   std::vector<std::string> row;
-  for (double v : values) row.push_back(fmt_num(v));
+  for (double v : values) row.push_back(io::fmt_num(v));
   return row;
 }
 
 // The same numbers as the CSV row, as TensorBoard scalars against env steps.
-void log_scalars(EventWriter& events, const std::string& group, const std::vector<std::string>& columns,
+void log_scalars(io::EventWriter& events, const std::string& group, const std::vector<std::string>& columns,
                  const std::vector<double>& values, int64_t env_steps) {
   for (size_t i = 0; i < columns.size(); ++i) {
     if (columns[i] == "episode" || columns[i] == "env_steps" || std::isnan(values[i])) continue;
@@ -217,7 +217,7 @@ class CheckpointWriter {
   }
   void write(hrl::Trainer& trainer, const RunFiles& files, bool keep_copy) {
     wait();
-    auto ar = std::make_shared<Archive>();
+    auto ar = std::make_shared<io::Archive>();
     trainer.save(*ar);
     fs::create_directories(files.checkpoints());
     const fs::path latest = files.latest();
@@ -249,7 +249,7 @@ void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const Train
                    {"wall_seconds", r.wall_seconds}};
   j["last_hard_success"] = std::isnan(r.last_hard_success) ? nlohmann::json() : nlohmann::json(r.last_hard_success);
   j["best_hard_success"] = std::isnan(r.best_hard_success) ? nlohmann::json() : nlohmann::json(r.best_hard_success);
-  write_file_atomic(files.summary(), j.dump(2) + "\n");
+  io::write_file_atomic(files.summary(), j.dump(2) + "\n");
 }
 
 }  // namespace
@@ -262,7 +262,7 @@ std::unique_ptr<hrl::Trainer> load_run(const fs::path& dir) {
   if (!fs::exists(files.latest()))
     throw std::runtime_error(fmt::format("{}: no checkpoint yet ({} is missing)", dir.string(),
                                          files.latest().string()));
-  trainer->load(Archive::load(files.latest()));
+  trainer->load(io::Archive::load(files.latest()));
   return trainer;
 }
 
@@ -275,17 +275,17 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     config = config_from_toml_file(files.config());
     if (o.total_steps) config.run.total_steps = *o.total_steps;
     trainer = std::make_unique<hrl::Trainer>(config);
-    if (fs::exists(files.latest())) trainer->load(Archive::load(files.latest()));
+    if (fs::exists(files.latest())) trainer->load(io::Archive::load(files.latest()));
     // Rows past the checkpoint are redone: drop them so the CSVs match an uninterrupted run.
     const long episodes = trainer->episode();
     if (fs::exists(files.progress()))
-      truncate_csv_rows(files.progress(),
+      io::truncate_csv_rows(files.progress(),
                         [&](const std::vector<std::string>& row) { return std::stol(row[0]) < episodes; });
     if (fs::exists(files.eval()))
-      truncate_csv_rows(files.eval(),
+      io::truncate_csv_rows(files.eval(),
                         [&](const std::vector<std::string>& row) { return std::stol(row[0]) < episodes; });
     if (fs::exists(files.eval()))
-      for (const auto& row : read_csv(files.eval())) {
+      for (const auto& row : io::read_csv(files.eval())) {
         if (row.empty() || row[0] == "episode") continue;
         result.last_hard_success = std::stod(row[2]);
         result.best_hard_success = std::isnan(result.best_hard_success)
@@ -299,14 +299,14 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
           o.out.string(), o.out.string()));
     fs::create_directories(o.out);
     trainer = std::make_unique<hrl::Trainer>(config);
-    if (o.init_from) trainer->load_transfer(Archive::load(RunFiles{*o.init_from}.latest()));
-    write_file_atomic(files.config(), config_to_toml(config));
+    if (o.init_from) trainer->load_transfer(io::Archive::load(RunFiles{*o.init_from}.latest()));
+    io::write_file_atomic(files.config(), config_to_toml(config));
   }
   const bool resume_csv = o.resume;
-  CsvWriter progress(files.progress(), progress_columns(), resume_csv);
-  CsvWriter eval(files.eval(), eval_columns(), resume_csv);
-  ProgressLine line;
-  EventWriter events(o.out);
+  io::CsvWriter progress(files.progress(), progress_columns(), resume_csv);
+  io::CsvWriter eval(files.eval(), eval_columns(), resume_csv);
+  io::ProgressLine line;
+  io::EventWriter events(o.out);
 
   CheckpointWriter checkpoints;
   const auto t0 = Clock::now();

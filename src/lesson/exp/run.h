@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "lesson/exp/toml_config.h"
+#include "lesson/io/toml_config.h"
 #include "lesson/hrl/config.h"
 #include "lesson/hrl/trainer.h"
 

@@ -13,8 +13,8 @@
 #include <stdexcept>
 #include <thread>
 
-#include "lesson/exp/atomic_file.h"
-#include "lesson/exp/csv.h"
+#include "lesson/io/atomic_file.h"
+#include "lesson/io/csv.h"
 #include "lesson/util/options.h"
 
 extern char** environ;
@@ -62,7 +62,7 @@ bool finished(const fs::path& dir) {
   const fs::path summary = dir / "summary.json";
   if (!fs::exists(summary)) return false;
   try {
-    return nlohmann::json::parse(read_file(summary)).value("finished", false);
+    return nlohmann::json::parse(io::read_file(summary)).value("finished", false);
   } catch (const std::exception&) {
     return false;
   }
@@ -72,7 +72,7 @@ bool finished(const fs::path& dir) {
 std::string run_status(const fs::path& dir) {
   const fs::path p = dir / "progress.csv";
   if (!fs::exists(p)) return "starting";
-  const auto rows = read_csv(p);
+  const auto rows = io::read_csv(p);
   if (rows.size() < 2) return "starting";
   return fmt::format("{} steps", rows.back().at(1));
 }

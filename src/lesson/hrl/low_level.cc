@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "lesson/exp/archive.h"
+#include "lesson/io/archive.h"
 #include "lesson/rl/serialize.h"
 #include "lesson/rl/tensor_util.h"
 #include "lesson/util/distance.h"
@@ -118,7 +118,7 @@ void LowLevel::start_episode(long episode) {
                   decayed_lr(config_.ddpg.lr_critic, episode, every));
 }
 
-void LowLevel::save(exp::Archive& ar, const std::string& p) {
+void LowLevel::save(io::Archive& ar, const std::string& p) {
   if (ddpg_) {
     rl::save_params(ar, p + "actor", ddpg_->actor_params());
     rl::save_params(ar, p + "critic", ddpg_->critic_params());
@@ -135,7 +135,7 @@ void LowLevel::save(exp::Archive& ar, const std::string& p) {
   }
 }
 
-void LowLevel::load(const exp::Archive& ar, const std::string& p) {
+void LowLevel::load(const io::Archive& ar, const std::string& p) {
   if (ddpg_) {
     rl::load_params(ar, p + "actor", ddpg_->actor_params());
     rl::load_params(ar, p + "critic", ddpg_->critic_params());
@@ -152,7 +152,7 @@ void LowLevel::load(const exp::Archive& ar, const std::string& p) {
   }
 }
 
-void LowLevel::load_transfer(const exp::Archive& ar, const std::string& p, bool with_critic) {
+void LowLevel::load_transfer(const io::Archive& ar, const std::string& p, bool with_critic) {
   if (ddpg_) {
     rl::load_params(ar, p + "actor", ddpg_->actor_params());
     ddpg_->actor_target_params().copy_from(ddpg_->actor_params());

@@ -12,7 +12,7 @@
 #include "lesson/rl/replay.h"
 #include "lesson/rl/sac.h"
 
-namespace lesson::exp {
+namespace lesson::io {
 class Archive;
 }
 
@@ -46,18 +46,18 @@ class LowLevel {
   // rates become decayed_lr of their own base rates (ddpg; spec 2.4 step 1).
   void start_episode(long episode);
 
-  void save(exp::Archive& ar, const std::string& prefix);
-  void load(const exp::Archive& ar, const std::string& prefix);
+  void save(io::Archive& ar, const std::string& prefix);
+  void load(const io::Archive& ar, const std::string& prefix);
   // Transfer (spec 2.11, 5.5): the policy (and optionally the critic) from another run; targets
   // synced to the loaded weights, optimizers fresh.
-  void load_transfer(const exp::Archive& ar, const std::string& prefix, bool with_critic);
+  void load_transfer(const io::Archive& ar, const std::string& prefix, bool with_critic);
 
   rl::Ddpg* ddpg() { return ddpg_.get(); }
   rl::Sac* sac() { return sac_.get(); }
   int64_t macs_per_update() const;
   void use_onednn(bool on) { if (ddpg_) ddpg_->use_onednn(on); else sac_->use_onednn(on); }
   // Hand-written passes (raw_mlp.h) for acting and updates, and the second thread they may use.
-  void use_raw(bool on, rl::Worker* worker) {
+  void use_raw(bool on, concurrency::Worker* worker) {
     raw_ = on;
     worker_ = worker;
     if (ddpg_) ddpg_->use_raw(on);
@@ -80,7 +80,7 @@ class LowLevel {
   rl::EpisodeReplay::TransitionBatch sampled_;
   std::vector<float> reward_, not_done_, input_, obs_goal_, next_obs_goal_;
   bool raw_ = false;
-  rl::Worker* worker_ = nullptr;
+  concurrency::Worker* worker_ = nullptr;
 };
 
 }  // namespace lesson::hrl

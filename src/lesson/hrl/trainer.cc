@@ -9,7 +9,7 @@
 #include <thread>
 
 #include "lesson/envs/nchain.h"
-#include "lesson/exp/archive.h"
+#include "lesson/io/archive.h"
 #include "lesson/rl/serialize.h"
 #include "lesson/subgoal/fixed_features.h"
 #include "lesson/subgoal/slowness.h"
@@ -107,7 +107,7 @@ Trainer::Trainer(TrainConfig config)
   low_->use_onednn(config_.run.onednn);
   // A second thread only where there is a second core: its hand-offs spin briefly.
   if (config_.run.learner_threads >= 2 && std::thread::hardware_concurrency() >= 2)
-    worker_ = std::make_unique<rl::Worker>();
+    worker_ = std::make_unique<concurrency::Worker>();
   low_->use_raw(config_.run.raw_passes, worker_.get());
   high_->use_raw(config_.run.raw_passes);
   high_->use_onednn(config_.run.onednn);
@@ -149,7 +149,7 @@ void Trainer::choose_subgoal(const std::vector<float>& x, std::span<const float>
     subgoal_[j] = static_cast<float>(std::clamp<double>(base[j] + delta_[j], -clip, clip));
 }
 
-void Trainer::maybe_update_high(EpisodeStats& st, rl::Worker* worker) {
+void Trainer::maybe_update_high(EpisodeStats& st, concurrency::Worker* worker) {
   if (high_replay_.size() <= config_.high.batch) return;
   const auto t0 = Clock::now();
   high_replay_.sample(config_.high.batch, replay_rng_, high_sampled_);
@@ -266,7 +266,7 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     std::copy(obs.achieved_goal.begin(), obs.achieved_goal.end(),
               episode_data_.pos.begin() + (t + 1) * layout.pos_dim);
   };
-  auto learner_part = [&](int t, rl::Worker* worker) {
+  auto learner_part = [&](int t, concurrency::Worker* worker) {
     ++env_steps_;
     ++timers_.steps;
     const bool phi_due = phi_learns && !collect_only && episode_ > config_.phi.start_episode &&
@@ -323,7 +323,7 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
       // low level's per-step update).
       for (int t = t0; t < t1; ++t) {
         act_part(t);
-        rl::run_pair(worker_.get(), [&] { learner_part(t, worker_.get()); }, [&] { env_part(t); });
+        concurrency::run_pair(worker_.get(), [&] { learner_part(t, worker_.get()); }, [&] { env_part(t); });
         consume_part(t);
       }
       continue;
@@ -467,7 +467,7 @@ int64_t Trainer::macs_phi_update() const {
 
 // ---- checkpoints ---------------------------------------------------------------------------
 
-void Trainer::save(exp::Archive& ar) {
+void Trainer::save(io::Archive& ar) {
   const int64_t counters[4] = {episode_, env_steps_, furthest_task_episodes_, low_frozen_ ? 1 : 0};
   ar.put_i64s("trainer.counters", counters, 4);
   ar.put_doubles("trainer.hard_success_log", hard_success_log_.data(), hard_success_log_.size());
@@ -511,7 +511,7 @@ void Trainer::save(exp::Archive& ar) {
                 static_cast<size_t>(high_replay_.size()) * high_replay_.row_width());
 }
 
-void Trainer::load(const exp::Archive& ar) {
+void Trainer::load(const io::Archive& ar) {
   int64_t dims[5];
   ar.get_i64s("trainer.dims", dims, 5);
   if (dims[0] != obs_dim_ || dims[1] != goal_dim_ || dims[2] != act_dim_ || dims[3] != k_ || dims[4] != T_)
@@ -565,7 +565,7 @@ void Trainer::load(const exp::Archive& ar) {
                 static_cast<size_t>(hc[0]) * high_replay_.row_width());
 }
 
-void Trainer::load_transfer(const exp::Archive& ar, bool with_low_critic) {
+void Trainer::load_transfer(const io::Archive& ar, bool with_low_critic) {
   space_->load(ar, "phi.");
   low_->load_transfer(ar, "low.", with_low_critic);
 }

@@ -16,7 +16,7 @@
 #include "lesson/rl/sac.h"
 #include "lesson/subgoal/space.h"
 
-namespace lesson::exp {
+namespace lesson::io {
 class Archive;
 }
 
@@ -108,15 +108,15 @@ class Trainer {
   int64_t macs_high_update() const;
   int64_t macs_phi_update() const;
 
-  void save(exp::Archive& ar);
-  void load(const exp::Archive& ar);
+  void save(io::Archive& ar);
+  void load(const io::Archive& ar);
   // Transfer (Fig. 6): phi and the low level from another run; high level stays fresh.
-  void load_transfer(const exp::Archive& ar, bool with_low_critic = true);
+  void load_transfer(const io::Archive& ar, bool with_low_critic = true);
 
  private:
   void high_input(const envs::Obs& obs, std::vector<float>& x) const;
   void choose_subgoal(const std::vector<float>& x, std::span<const float> base);
-  void maybe_update_high(EpisodeStats& stats, rl::Worker* worker);
+  void maybe_update_high(EpisodeStats& stats, concurrency::Worker* worker);
   void learn_phi(EpisodeStats& stats);
 
   TrainConfig config_;
@@ -128,7 +128,7 @@ class Trainer {
   int k_;  // subgoal dimension, from the space
   std::unique_ptr<LowLevel> low_;
   std::unique_ptr<rl::Sac> high_;
-  std::unique_ptr<rl::Worker> worker_;  // run.learner_threads = 2
+  std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2
   rl::EpisodeReplay low_replay_;
   rl::TransitionReplay high_replay_;
   rl::TransitionReplay::Batch high_sampled_;
@@ -144,7 +144,7 @@ class Trainer {
       replay_action_;
   std::vector<double> step_reward_;   // per step of the episode, from the env part
   std::vector<uint8_t> step_success_;
-  rl::Progress progress_;             // env parts published in the pipelined interval
+  concurrency::Progress progress_;             // env parts published in the pipelined interval
   LoopTimers timers_;
 };
 

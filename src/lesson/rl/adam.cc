@@ -3,6 +3,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "lesson/util/simd.h"
+
 namespace lesson::rl {
 
 FlatAdam::FlatAdam(ParamBuffer& params, AdamConfig config) : params_(&params), config_(config) {}
@@ -17,9 +19,9 @@ void FlatAdam::ensure_state() {
 namespace {
 // The fused update over one contiguous buffer; compiled for AVX2+FMA and for the baseline,
 // the loader picks the best the CPU has.
-__attribute__((target_clones("arch=x86-64-v4", "avx2,fma", "default"))) void adam_pass(
-    int64_t n, float* p, const float* g, float gs, float* m, float* v, float b1, float b2, float wd,
-    float step_size, float inv_sqrt_bc2, float eps) {
+LESSON_CLONES_V4 void adam_pass(int64_t n, float* p, const float* g, float gs, float* m, float* v,
+                                float b1, float b2, float wd, float step_size, float inv_sqrt_bc2,
+                                float eps) {
   for (int64_t i = 0; i < n; ++i) {
     const float gi = g[i] * gs + wd * p[i];
     m[i] = b1 * m[i] + (1.f - b1) * gi;

@@ -11,8 +11,8 @@
 #include "lesson/rl/adam.h"
 #include "lesson/rl/mlp.h"
 #include "lesson/rl/params.h"
-#include "lesson/rl/raw_mlp.h"
-#include "lesson/rl/worker.h"
+#include "lesson/rl/fast/raw_mlp.h"
+#include "lesson/concurrency/worker.h"
 
 namespace lesson::rl {
 
@@ -57,7 +57,7 @@ class Ddpg {
   // on worker's thread beside the actor step where worker is not null. Same mathematics as
   // update() within float rounding; the same bits with or without the worker. soft_update:
   // then soft_update_targets(), each half on its own thread.
-  LowLosses update_raw(const RawLowBatch& batch, Worker* worker, bool soft_update = false);
+  LowLosses update_raw(const RawLowBatch& batch, concurrency::Worker* worker, bool soft_update = false);
   void soft_update_targets();
   void set_lr(double actor_lr, double critic_lr);
 
@@ -91,8 +91,8 @@ class Ddpg {
     MlpPass actor_target, actor_target_hi, critic_target, actor, critic_mu, critic;
     std::vector<float> xa_t, xc_t, xa, xc_mu, xc, y, g_critic, g_critic_mu, tanh_z, mu, g_z,
         next_action;
-    Signal critic_free;      // the actor step no longer reads the critic's weights
-    Signal next_half_ready;  // the actor step's rows of the target action are written
+    concurrency::Signal critic_free;      // the actor step no longer reads the critic's weights
+    concurrency::Signal next_half_ready;  // the actor step's rows of the target action are written
   };
   Scratch s_;
   bool raw_ = false;

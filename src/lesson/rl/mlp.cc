@@ -2,7 +2,7 @@
 
 #include <stdexcept>
 
-#include "lesson/rl/onednn_linear.h"
+#include "lesson/rl/fast/onednn_linear.h"
 
 namespace lesson::rl {
 

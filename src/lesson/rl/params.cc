@@ -4,12 +4,13 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "lesson/util/simd.h"
+
 namespace lesson::rl {
 namespace {
 
 // Hot loops over whole buffers, compiled for AVX-512, AVX2+FMA and the baseline.
-__attribute__((target_clones("arch=x86-64-v4", "avx2,fma", "default"))) double sum_of_squares(
-    const float* g, int64_t n) {
+LESSON_CLONES_V4 double sum_of_squares(const float* g, int64_t n) {
   // 16 float lanes per block (a fixed order the compiler can vectorise), blocks summed in double.
   constexpr int kLanes = 16;
   constexpr int64_t kBlock = 4096;
@@ -26,12 +27,11 @@ __attribute__((target_clones("arch=x86-64-v4", "avx2,fma", "default"))) double s
   return total;
 }
 
-__attribute__((target_clones("avx2,fma", "default"))) void scale(float* g, int64_t n, float c) {
+LESSON_CLONES void scale(float* g, int64_t n, float c) {
   for (int64_t i = 0; i < n; ++i) g[i] *= c;
 }
 
-__attribute__((target_clones("avx2,fma", "default"))) void blend(float* t, const float* s, int64_t n,
-                                                                   float a, float b) {
+LESSON_CLONES void blend(float* t, const float* s, int64_t n, float a, float b) {
   for (int64_t i = 0; i < n; ++i) t[i] = a * t[i] + b * s[i];
 }
 

@@ -11,8 +11,8 @@
 #include "lesson/rl/adam.h"
 #include "lesson/rl/mlp.h"
 #include "lesson/rl/params.h"
-#include "lesson/rl/raw_mlp.h"
-#include "lesson/rl/worker.h"
+#include "lesson/rl/fast/raw_mlp.h"
+#include "lesson/concurrency/worker.h"
 
 namespace lesson::rl {
 
@@ -60,7 +60,7 @@ class Sac {
   // mathematics within float rounding. With a worker, Q2's share (its target pass, critic
   // step, Adam and target update on its range, and its passes in the policy step) runs there,
   // queued behind the worker's current job; the same bits with or without it.
-  SacLosses update_raw(const RawSacBatch& batch, Rng& rng, Worker* worker = nullptr);
+  SacLosses update_raw(const RawSacBatch& batch, Rng& rng, concurrency::Worker* worker = nullptr);
   // act() by hand-written passes instead of LibTorch.
   void use_raw(bool on) { raw_ = on; }
 
@@ -121,7 +121,7 @@ class Sac {
         g_action2, g_log_prob, g_mean, g_ls, g_h1, g_h2;
     const float *t1 = nullptr, *t2 = nullptr, *q1_sa = nullptr, *q2_sa = nullptr, *p1 = nullptr,
                 *p2 = nullptr;  // the Qs' outputs, in their passes
-    TaskGraph tasks;            // the update's pieces, shared with the worker
+    concurrency::TaskGraph tasks;            // the update's pieces, shared with the worker
   };
   mutable Scratch s_;
 };

@@ -7,7 +7,7 @@
 
 #include "lesson/rl/adam.h"
 #include "lesson/rl/mlp.h"
-#include "lesson/rl/raw_mlp.h"
+#include "lesson/rl/fast/raw_mlp.h"
 #include "lesson/subgoal/space.h"
 
 namespace lesson::subgoal {
@@ -41,8 +41,8 @@ class Slowness final : public Space {
   bool learnable() const override { return true; }
   void sample(const rl::EpisodeReplay& replay, Rng& rng) override;
   UpdateStats learn() override;
-  void save(exp::Archive& archive, const std::string& prefix) const override;
-  void load(const exp::Archive& archive, const std::string& prefix) override;
+  void save(io::Archive& archive, const std::string& prefix) const override;
+  void load(const io::Archive& archive, const std::string& prefix) override;
 
   torch::Tensor forward(const torch::Tensor& obs) const { return net_.forward(obs); }
   rl::ParamBuffer& params() { return params_; }

@@ -11,7 +11,7 @@
 #include "lesson/rl/replay.h"
 #include "lesson/util/rng.h"
 
-namespace lesson::exp {
+namespace lesson::io {
 class Archive;
 }
 
@@ -42,8 +42,8 @@ class Space {
     sample(replay, rng);
     return learn();
   }
-  virtual void save(exp::Archive& archive, const std::string& prefix) const {}
-  virtual void load(const exp::Archive& archive, const std::string& prefix) {}
+  virtual void save(io::Archive& archive, const std::string& prefix) const {}
+  virtual void load(const io::Archive& archive, const std::string& prefix) {}
 };
 
 }  // namespace lesson::subgoal

@@ -19,7 +19,7 @@
 #include <type_traits>
 #include <vector>
 
-namespace lesson::exp {
+namespace lesson::io {
 
 static_assert(std::endian::native == std::endian::little,
               "checkpoints store numbers in native byte order, assumed little-endian");
@@ -109,4 +109,4 @@ class Archive {
   std::string source_;  // the file it was loaded from, for error messages; empty if built
 };
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

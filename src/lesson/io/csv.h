@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-namespace lesson::exp {
+namespace lesson::io {
 
 class CsvWriter {
  public:
@@ -48,4 +48,4 @@ std::vector<std::vector<std::string>> read_csv(const std::filesystem::path& path
 void truncate_csv_rows(const std::filesystem::path& path,
                        const std::function<bool(const std::vector<std::string>& row)>& keep);
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

@@ -9,7 +9,7 @@
 #include <optional>
 #include <string>
 
-namespace lesson::exp {
+namespace lesson::io {
 
 class ProgressLine {
  public:
@@ -46,4 +46,4 @@ std::string format_progress(long env_steps, long total_steps, double steps_per_s
 // "--" for a negative or non-finite time.
 std::string format_eta(double seconds);
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

@@ -1,4 +1,4 @@
-#include "lesson/rl/raw_mlp.h"
+#include "lesson/rl/fast/raw_mlp.h"
 
 #include <oneapi/dnnl/dnnl.h>
 
@@ -6,13 +6,13 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "lesson/util/simd.h"
+
 namespace lesson::rl {
 namespace {
 
 // y[r, :] = max(y[r, :] + b, 0) (relu) or y[r, :] + b.
-__attribute__((target_clones("avx2,fma", "default"))) void add_bias(float* y, const float* b,
-                                                                      int64_t n, int64_t out,
-                                                                      bool relu) {
+LESSON_CLONES void add_bias(float* y, const float* b, int64_t n, int64_t out, bool relu) {
   for (int64_t r = 0; r < n; ++r) {
     float* row = y + r * out;
     if (relu)
@@ -23,18 +23,16 @@ __attribute__((target_clones("avx2,fma", "default"))) void add_bias(float* y, co
 }
 
 // g *= (h > 0), the ReLU's backward, given its output h.
-__attribute__((target_clones("avx2,fma", "default"))) void relu_backward(float* g, const float* h,
-                                                                           int64_t count) {
+LESSON_CLONES void relu_backward(float* g, const float* h, int64_t count) {
   for (int64_t i = 0; i < count; ++i) g[i] = h[i] > 0.f ? g[i] : 0.f;
 }
 
-__attribute__((target_clones("avx2,fma", "default"))) void relu_impl(float* h, const float* x,
-                                                                       int64_t count) {
+LESSON_CLONES void relu_impl(float* h, const float* x, int64_t count) {
   for (int64_t i = 0; i < count; ++i) h[i] = std::max(x[i], 0.f);
 }
 
-__attribute__((target_clones("avx2,fma", "default"))) void add_relu_backward_impl(
-    float* g, const float* g2, const float* h, int64_t count) {
+LESSON_CLONES void add_relu_backward_impl(float* g, const float* g2, const float* h,
+                                          int64_t count) {
   // The sum unconditionally, then the select: an add under the condition would not be
   // vectorised (GCC keeps possibly-trapping float ops where the source has them).
   for (int64_t i = 0; i < count; ++i) {
@@ -44,9 +42,7 @@ __attribute__((target_clones("avx2,fma", "default"))) void add_relu_backward_imp
 }
 
 // gb (=|+=) column sums of g [n, out].
-__attribute__((target_clones("avx2,fma", "default"))) void column_sums(const float* g, int64_t n,
-                                                                         int64_t out, float* gb,
-                                                                         bool accumulate) {
+LESSON_CLONES void column_sums(const float* g, int64_t n, int64_t out, float* gb, bool accumulate) {
   if (!accumulate) std::fill(gb, gb + out, 0.f);
   for (int64_t r = 0; r < n; ++r) {
     const float* row = g + r * out;

@@ -9,14 +9,14 @@
 #include <functional>
 #include <string>
 
-#include "lesson/exp/archive.h"
-#include "lesson/exp/atomic_file.h"
-#include "lesson/exp/csv.h"
-#include "lesson/exp/progress.h"
-#include "lesson/exp/toml_config.h"
+#include "lesson/io/archive.h"
+#include "lesson/io/atomic_file.h"
+#include "lesson/io/csv.h"
+#include "lesson/io/progress.h"
+#include "lesson/io/toml_config.h"
 #include "lesson/util/options.h"
 
-namespace lesson::exp {
+namespace lesson::io {
 namespace {
 
 namespace fs = std::filesystem;
@@ -484,4 +484,4 @@ TEST(Progress, TtyModeRewritesTheLine) {
 }
 
 }  // namespace
-}  // namespace lesson::exp
+}  // namespace lesson::io

@@ -7,7 +7,7 @@
 #include <string_view>
 #include <vector>
 
-namespace lesson::exp {
+namespace lesson::io {
 
 // Writes `bytes` to "<path>.tmp.<pid>" in the same directory, fsyncs it, then renames it over
 // `path`. Throws std::runtime_error naming `path` on any failure (the temporary is removed).
@@ -21,4 +21,4 @@ void write_file_atomic(const std::filesystem::path& path,
 // The whole file's bytes. Throws std::runtime_error naming `path` if it cannot be read.
 std::string read_file(const std::filesystem::path& path);
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

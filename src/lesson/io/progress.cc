@@ -1,4 +1,4 @@
-#include "lesson/exp/progress.h"
+#include "lesson/io/progress.h"
 
 #include <fmt/format.h>
 #include <unistd.h>
@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
-namespace lesson::exp {
+namespace lesson::io {
 
 ProgressLine::ProgressLine(std::FILE* out) : ProgressLine(out, ::isatty(::fileno(out)) != 0) {}
 
@@ -66,4 +66,4 @@ std::string format_eta(double seconds) {
   return fmt::format("{}h{:02}m", s / 3600, s % 3600 / 60);
 }
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

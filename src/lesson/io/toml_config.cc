@@ -1,4 +1,4 @@
-#include "lesson/exp/toml_config.h"
+#include "lesson/io/toml_config.h"
 
 #include <fmt/format.h>
 #include <toml++/toml.h>
@@ -10,10 +10,10 @@
 #include <set>
 #include <sstream>
 
-#include "lesson/exp/atomic_file.h"
+#include "lesson/io/atomic_file.h"
 #include "lesson/util/options.h"
 
-namespace lesson::exp {
+namespace lesson::io {
 namespace {
 
 struct Leaf {
@@ -215,4 +215,4 @@ std::string to_toml(const FlatConfig& flat, const std::vector<std::string>& stri
   return out;
 }
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

@@ -1,4 +1,4 @@
-#include "lesson/exp/event_writer.h"
+#include "lesson/io/event_writer.h"
 
 #include <fmt/format.h>
 #include <nmmintrin.h>
@@ -9,10 +9,10 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "lesson/exp/atomic_file.h"
+#include "lesson/io/atomic_file.h"
 #include "tensorboard.pb.h"
 
-namespace lesson::exp {
+namespace lesson::io {
 namespace {
 
 // Table-driven fallback (reflected polynomial 0x82F63B78).
@@ -122,4 +122,4 @@ std::vector<ScalarEvent> read_scalar_events(const std::filesystem::path& path) {
   return out;
 }
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

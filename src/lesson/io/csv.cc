@@ -1,4 +1,4 @@
-#include "lesson/exp/csv.h"
+#include "lesson/io/csv.h"
 
 #include <fmt/format.h>
 
@@ -9,9 +9,9 @@
 #include <fstream>
 #include <stdexcept>
 
-#include "lesson/exp/atomic_file.h"
+#include "lesson/io/atomic_file.h"
 
-namespace lesson::exp {
+namespace lesson::io {
 namespace {
 
 std::string join_line(const std::vector<std::string>& values, bool newline = true) {
@@ -139,4 +139,4 @@ void truncate_csv_rows(const std::filesystem::path& path,
   write_file_atomic(path, out);
 }
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

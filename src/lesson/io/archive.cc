@@ -1,4 +1,4 @@
-#include "lesson/exp/archive.h"
+#include "lesson/io/archive.h"
 
 #include <fmt/format.h>
 
@@ -7,9 +7,9 @@
 #include <fstream>
 #include <stdexcept>
 
-#include "lesson/exp/atomic_file.h"
+#include "lesson/io/atomic_file.h"
 
-namespace lesson::exp {
+namespace lesson::io {
 namespace {
 
 constexpr std::string_view kMagic = "LESSONCK";
@@ -221,4 +221,4 @@ Archive Archive::load(const std::filesystem::path& path) {
   return archive;
 }
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

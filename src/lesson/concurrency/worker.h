@@ -15,7 +15,7 @@
 #include <stdexcept>
 #include <thread>
 
-namespace lesson::rl {
+namespace lesson::concurrency {
 
 class Worker {
  public:
@@ -136,4 +136,4 @@ class TaskGraph {
 // Runs a then b, on two threads when worker is not null (b on the worker).
 void run_pair(Worker* worker, const std::function<void()>& a, const std::function<void()>& b);
 
-}  // namespace lesson::rl
+}  // namespace lesson::concurrency

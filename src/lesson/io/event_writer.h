@@ -9,7 +9,7 @@
 #include <string_view>
 #include <vector>
 
-namespace lesson::exp {
+namespace lesson::io {
 
 // CRC-32C (Castagnoli), with the SSE4.2 crc32 instruction where the CPU has it.
 uint32_t crc32c(const void* data, size_t n);
@@ -42,4 +42,4 @@ struct ScalarEvent {
 // Reads an event file back, checking every record's CRCs; throws naming the file on damage.
 std::vector<ScalarEvent> read_scalar_events(const std::filesystem::path& path);
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

@@ -1,16 +1,17 @@
-#include "lesson/rl/worker.h"
+#include "lesson/concurrency/worker.h"
 
 #include <dlfcn.h>
-#include <immintrin.h>
 
 #include <chrono>
 
-namespace lesson::rl {
+#include "lesson/util/simd.h"
+
+namespace lesson::concurrency {
 namespace {
 // The thread's own settings, as configure_threads makes them on the main thread: flush
 // denormals to zero (MXCSR is per thread) and one OpenMP thread for oneDNN's sgemm.
 void configure_this_thread() {
-  _mm_setcsr(_mm_getcsr() | 0x8040);  // FTZ | DAZ
+  flush_denormals_this_thread();
   using SetThreads = void (*)(int);
   if (auto* f = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "omp_set_num_threads"))) f(1);
 }
@@ -23,7 +24,7 @@ bool spin_until(Cond cond) {
   const auto end = std::chrono::steady_clock::now() + kSpin;
   for (int i = 0;; ++i) {
     if (cond()) return true;
-    _mm_pause();
+    cpu_relax();
     if ((i & 63) == 63 && std::chrono::steady_clock::now() > end) return cond();
   }
 }
@@ -158,4 +159,4 @@ void run_pair(Worker* worker, const std::function<void()>& a, const std::functio
   worker->wait();
 }
 
-}  // namespace lesson::rl
+}  // namespace lesson::concurrency

@@ -1,11 +1,11 @@
-#include "lesson/rl/onednn_linear.h"
+#include "lesson/rl/fast/onednn_linear.h"
 
 #include <torch/csrc/autograd/custom_function.h>
 
 #include <cstring>
 #include <stdexcept>
 
-#include "lesson/rl/raw_mlp.h"
+#include "lesson/rl/fast/raw_mlp.h"
 
 namespace lesson::rl {
 namespace {

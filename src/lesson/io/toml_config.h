@@ -8,7 +8,7 @@
 #include <utility>
 #include <vector>
 
-namespace lesson::exp {
+namespace lesson::io {
 
 using FlatConfig = std::vector<std::pair<std::string, std::string>>;
 
@@ -30,4 +30,4 @@ FlatConfig flatten_toml_file(const std::filesystem::path& path);
 // line if the result is not valid TOML (typically a string value missing from string_keys).
 std::string to_toml(const FlatConfig& flat, const std::vector<std::string>& string_keys);
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

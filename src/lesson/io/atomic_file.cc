@@ -1,4 +1,4 @@
-#include "lesson/exp/atomic_file.h"
+#include "lesson/io/atomic_file.h"
 
 #include <fcntl.h>
 #include <fmt/format.h>
@@ -10,7 +10,7 @@
 #include <memory>
 #include <stdexcept>
 
-namespace lesson::exp {
+namespace lesson::io {
 namespace {
 
 [[noreturn]] void fail(std::string_view what, const std::filesystem::path& path, int err) {
@@ -84,4 +84,4 @@ std::string read_file(const std::filesystem::path& path) {
   return bytes;
 }
 
-}  // namespace lesson::exp
+}  // namespace lesson::io

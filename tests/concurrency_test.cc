@@ -1,0 +1,93 @@
+// The thread primitives under the two-thread pipeline (concurrency/worker.h): errors cross
+// threads and release the waiting side, hand-offs keep their order, each task runs once.
+#include "lesson/concurrency/worker.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+namespace lesson::concurrency {
+namespace {
+
+TEST(Concurrency, WorkerRethrowsAndRecovers) {
+  Worker worker;
+  int ran = 0;
+  EXPECT_THROW(run_pair(&worker, [&] { ++ran; }, [] { throw std::runtime_error("boom"); }),
+               std::runtime_error);
+  run_pair(&worker, [&] { ++ran; }, [&] { ++ran; });
+  EXPECT_EQ(ran, 3);
+}
+
+// The pipelined interval's hand-off: the waiter sees every published step's writes, in order,
+// and an aborted producer releases it instead of leaving it waiting forever.
+TEST(Concurrency, ProgressPublishesInOrderAndAborts) {
+  Worker worker;
+  Progress progress;
+  std::vector<int> rows(64, -1);
+  worker.submit([&] {
+    for (int t = 0; t < 64; ++t) {
+      rows[t] = t * t;
+      progress.publish(t + 1);
+    }
+  });
+  for (int t = 0; t < 64; ++t) {
+    ASSERT_TRUE(progress.wait_for(t + 1));
+    EXPECT_EQ(rows[t], t * t);
+  }
+  worker.wait();
+
+  progress.reset();
+  worker.submit([&] {
+    progress.publish(1);
+    progress.abort();
+    throw std::runtime_error("env failed");
+  });
+  EXPECT_FALSE(progress.wait_for(5));  // returns, and says the steps will never come
+  EXPECT_THROW(worker.wait(), std::runtime_error);
+}
+
+// Two threads taking the same pieces in their own topological orders: each piece runs once,
+// after its dependency; a piece that throws releases the other thread, and the graph keeps
+// the cause.
+TEST(Concurrency, TaskGraphRunsEachPieceOnceAndKeepsTheError) {
+  Worker worker;
+  TaskGraph g;
+  std::atomic<int> runs[4] = {0, 0, 0, 0};
+  int value[4] = {0, 0, 0, 0};
+  for (int round = 0; round < 50; ++round) {
+    g.reset(4);
+    for (auto& r : runs) r = 0;
+    auto piece = [&](int id) {
+      ++runs[id];
+      if (id == 1 || id == 3) g.wait(id - 1);  // 1 needs 0, 3 needs 2
+      value[id] = id == 1 || id == 3 ? value[id - 1] + 1 : 10 * (id + 1) + round;
+    };
+    worker.submit([&] {
+      for (int id : {2, 3, 0, 1}) g.take(id, piece);
+    });
+    for (int id : {0, 1, 2, 3}) g.take(id, piece);
+    g.wait(1);
+    g.wait(3);
+    worker.wait();
+    for (int id = 0; id < 4; ++id) EXPECT_EQ(runs[id].load(), 1) << id;
+    EXPECT_EQ(value[1], 11 + round);
+    EXPECT_EQ(value[3], 31 + round);
+  }
+
+  g.reset(4);
+  worker.submit([&] {
+    g.take(0, [](int) { throw std::invalid_argument("piece failed"); });
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  EXPECT_THROW(g.wait(0), TaskGraph::Aborted);
+  EXPECT_THROW(worker.wait(), std::invalid_argument);
+  ASSERT_TRUE(g.error() != nullptr);
+  EXPECT_THROW(std::rethrow_exception(g.error()), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace lesson::concurrency
