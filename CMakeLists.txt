@@ -78,12 +78,16 @@ add_library(lesson_agent STATIC
   src/lesson/rl/sac.cc
   src/lesson/rl/ddpg.cc
   src/lesson/rl/replay.cc
-  src/lesson/rl/serialize.cc
+  src/lesson/rl/state.cc
   src/lesson/subgoal/fixed_features.cc
+  src/lesson/subgoal/random_bit.cc
   src/lesson/subgoal/slowness.cc
   src/lesson/subgoal/slowness_raw.cc
   src/lesson/hrl/config.cc
+  src/lesson/hrl/methods.cc
   src/lesson/hrl/low_level.cc
+  src/lesson/hrl/high_level.cc
+  src/lesson/hrl/schedule.cc
   src/lesson/hrl/trainer.cc
 )
 target_include_directories(lesson_agent PUBLIC src)

@@ -1,5 +1,6 @@
 // `lesson sweep` and `lesson plot`.
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -7,6 +8,7 @@
 #include "commands.h"
 #include "lesson/exp/plot.h"
 #include "lesson/exp/sweep.h"
+#include "lesson/hrl/methods.h"
 #include "lesson/util/options.h"
 
 namespace lesson::cli {
@@ -35,7 +37,7 @@ void add_experiment_commands(CLI::App& app) {
     static exp::SweepOptions o;
     static std::string methods = "lesson", seeds = "0-4", out;
     cmd->add_option("--preset", o.preset, "task preset")->required();
-    cmd->add_option("--methods", methods, "comma-separated: lesson, oracle, lowest-bit, random-bit");
+    cmd->add_option("--methods", methods, fmt::format("comma-separated: {}", fmt::join(hrl::method_names(), ", ")));
     cmd->add_option("--seeds", seeds, "seeds: 0-9, 1,3,5 or 0-2,7");
     cmd->add_option("--variant", o.variant, "reference or paper")->check(CLI::IsMember({"reference", "paper"}));
     cmd->add_option("--out", out, "sweep directory (one run directory per method and seed)")->required();
@@ -44,9 +46,13 @@ void add_experiment_commands(CLI::App& app) {
     cmd->add_option("--set", o.sets, "overrides for every run");
     cmd->callback([] {
       o.methods = split_commas(methods);
-      for (const auto& m : o.methods)
-        if (m != "lesson" && m != "oracle" && m != "lowest-bit" && m != "random-bit")
-          throw ConfigError(fmt::format("--methods: unknown method '{}'; valid: lesson, oracle, lowest-bit, random-bit", m));
+      for (const auto& m : o.methods) {
+        try {
+          hrl::find_method(m);
+        } catch (const ConfigError& e) {
+          throw ConfigError(fmt::format("--methods: {}", e.what()));
+        }
+      }
       o.seeds = exp::parse_seed_list(seeds);
       o.out = out;
       o.lesson_binary = self_binary();

@@ -8,6 +8,7 @@
 
 #include "commands.h"
 #include "lesson/exp/run.h"
+#include "lesson/hrl/methods.h"
 
 namespace lesson::cli {
 namespace {
@@ -39,7 +40,7 @@ void add_train_commands(CLI::App& app) {
     static bool quiet = false;
     cmd->add_option("--preset", req.preset, "task preset (configs/<name>.toml) or a .toml path");
     cmd->add_option("--method", req.method, "subgoal space")
-        ->check(CLI::IsMember({"lesson", "oracle", "lowest-bit", "random-bit"}));
+        ->check(CLI::IsMember(hrl::method_names()));
     cmd->add_option("--variant", req.variant, "reference (default) or paper")
         ->check(CLI::IsMember({"reference", "paper"}));
     cmd->add_option("--seed", seed, "run seed");

@@ -15,7 +15,6 @@
 #include "lesson/io/event_writer.h"
 #include "lesson/exp/run.h"
 #include "lesson/rl/replay.h"
-#include "lesson/rl/serialize.h"
 
 namespace lesson {
 namespace {
@@ -122,16 +121,16 @@ TEST(LowLevel, LearningRatesHalveEveryNEpisodesFromTheirOwnBase) {
   low.ddpg.lr_critic = 3e-4;
   low.lr_decay_every = 10;
   Rng rng(1);
-  hrl::LowLevel l(4, 2, 2, 1.0, low, rng);
+  hrl::DdpgLowLevel l(4, 2, 2, 1.0, low, rng);
   for (long e = 0; e < 10; ++e) l.start_episode(e);
-  EXPECT_EQ(l.ddpg()->actor_optimizer().lr(), 2e-4);
-  EXPECT_EQ(l.ddpg()->critic_optimizer().lr(), 3e-4);
+  EXPECT_EQ(l.ddpg().actor_optimizer().lr(), 2e-4);
+  EXPECT_EQ(l.ddpg().critic_optimizer().lr(), 3e-4);
   for (long e = 10; e < 20; ++e) l.start_episode(e);
-  EXPECT_EQ(l.ddpg()->actor_optimizer().lr(), 1e-4);
-  EXPECT_EQ(l.ddpg()->critic_optimizer().lr(), 1.5e-4);
+  EXPECT_EQ(l.ddpg().actor_optimizer().lr(), 1e-4);
+  EXPECT_EQ(l.ddpg().critic_optimizer().lr(), 1.5e-4);
   l.start_episode(20);
-  EXPECT_EQ(l.ddpg()->actor_optimizer().lr(), 5e-5);
-  EXPECT_EQ(l.ddpg()->critic_optimizer().lr(), 7.5e-5);
+  EXPECT_EQ(l.ddpg().actor_optimizer().lr(), 5e-5);
+  EXPECT_EQ(l.ddpg().critic_optimizer().lr(), 7.5e-5);
 }
 
 // The low level's reward and terminal rule (spec 2.6), by hand and from a stored episode.
@@ -162,7 +161,7 @@ TEST(LowLevel, RewardIsMinusCoeffTimesTheDistanceFromTheNextAgToTheSubgoal) {
   low.ddpg.actor_hidden = low.ddpg.critic_hidden = {8};
   low.batch = 256;
   Rng init(1), rng(2);
-  hrl::LowLevel l(2, 2, 1, 1.0, low, init);
+  hrl::DdpgLowLevel l(2, 2, 1, 1.0, low, init);
   l.build_batch(replay, rng);
   int terminal = 0;
   for (int i = 0; i < low.batch; ++i) {
@@ -409,9 +408,9 @@ TEST(Trainer, TransferLoadsPhiAndTheLowLevel) {
   hrl::Trainer t(target_config);
   const auto ar = io::Archive::load(src / "checkpoints" / "latest.ckpt");
   t.load_transfer(ar);
-  EXPECT_EQ(ar.floats("low.actor"), std::vector<float>(t.low().ddpg()->actor_params().data(),
-                                                       t.low().ddpg()->actor_params().data() +
-                                                           t.low().ddpg()->actor_params().numel()));
+  EXPECT_EQ(ar.floats("low.actor"), std::vector<float>(dynamic_cast<hrl::DdpgLowLevel&>(t.low()).ddpg().actor_params().data(),
+                                                       dynamic_cast<hrl::DdpgLowLevel&>(t.low()).ddpg().actor_params().data() +
+                                                           dynamic_cast<hrl::DdpgLowLevel&>(t.low()).ddpg().actor_params().numel()));
   EXPECT_EQ(t.episode(), 0);  // a fresh run otherwise
   exp::train_run(target_config, o);
   fs::remove_all(src);

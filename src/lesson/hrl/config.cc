@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include "lesson/hrl/methods.h"
+
 namespace lesson::hrl {
 
 void TrainConfig::bind(OptionBinder& b) {
@@ -77,7 +79,7 @@ void TrainConfig::bind(OptionBinder& b) {
         1 << 30);
 
   b.set_prefix("phi.");
-  b.add("method", &phi.method, "subgoal space", {"lesson", "oracle", "lowest-bit", "random-bit"});
+  b.add("method", &phi.method, "subgoal space (hrl/methods.cc)", method_names());
   b.add("hidden", &phi.slowness.hidden, "phi hidden widths", 1, 1 << 16);
   b.add("dim", &phi.slowness.dim, "subgoal dimension k", 1, 64);
   b.add("lr", &phi.slowness.lr, "phi Adam learning rate", 0.0, 1.0);
@@ -95,7 +97,12 @@ void TrainConfig::bind(OptionBinder& b) {
   b.add("random_on_train_env", &eval.random_on_train_env,
         "random-goal evaluation on the training env (Quirk 25)");
   b.add("early_stop", &eval.early_stop,
-        "freeze phi and the low level once the last 5 hard-goal rates average >= 0.9");
+        "freeze phi and the low level once the last early_stop_window hard-goal rates average "
+        ">= early_stop_success");
+  b.add("early_stop_window", &eval.early_stop_window, "evaluations averaged by early_stop", 1,
+        1 << 20);
+  b.add("early_stop_success", &eval.early_stop_success,
+        "mean hard-goal success at which early_stop freezes", 0.0, 1.0);
   b.add("early_stop_episode", &eval.early_stop_episode,
         "with early_stop, also freeze past this episode (0: never)", 0, 1 << 30);
   b.add("keep_all_checkpoints", &eval.keep_all_checkpoints, "keep a checkpoint per evaluation");

@@ -57,7 +57,7 @@ struct LowSection {
 };
 
 struct PhiSection {
-  std::string method = "lesson";  // lesson | oracle | lowest-bit | random-bit
+  std::string method = "lesson";  // one of hrl/methods.cc
   subgoal::SlownessConfig slowness;
   int start_episode = 10;    // phi updates once episode > this
   long freeze_at_step = 0;   // stop phi updates at this env step (0: never; Fig. 9)
@@ -68,6 +68,8 @@ struct EvalSection {
   int episodes = 10;
   bool random_on_train_env = true;  // Quirk 25: the random-goal evaluation uses the training env
   bool early_stop = false;
+  int early_stop_window = 5;         // the last n hard-goal evaluations ...
+  double early_stop_success = 0.9;   // ... average at least this: freeze (spec 2.9)
   int early_stop_episode = 0;  // 0: never by time
   bool keep_all_checkpoints = false;
   // Diagnostics only: an interval "reaches" its subgoal when it ends within this of it in phi

@@ -1,6 +1,5 @@
 // The low-level learner behind one interface: the reference's DDPG-style learner or the
-// paper's SAC (spec algorithm.md 2.6, Appendix B). Owns its batch building: rewards and
-// terminal flags are recomputed at sample time from the stored (stale) phi values (Quirk 1).
+// paper's SAC (spec algorithm.md 2.6, Appendix B).
 #pragma once
 
 #include <memory>
@@ -11,10 +10,7 @@
 #include "lesson/rl/ddpg.h"
 #include "lesson/rl/replay.h"
 #include "lesson/rl/sac.h"
-
-namespace lesson::io {
-class Archive;
-}
+#include "lesson/rl/state.h"
 
 namespace lesson::hrl {
 
@@ -31,38 +27,34 @@ struct LowReward {
 LowReward low_reward(std::span<const float> next_ag, std::span<const float> goal, double coeff,
                      double done_distance);
 
+// The interface the trainer sees. Batch building is shared: the reward and terminal flag are
+// recomputed at sample time from the stored (stale) phi values (Quirk 1), then each learner
+// takes its own step on the batch.
 class LowLevel {
  public:
-  LowLevel(int obs_dim, int goal_dim, int act_dim, double action_max, const LowSection& config,
-           Rng& init_rng);
+  virtual ~LowLevel() = default;
 
   // explore: the reference's Gaussian + epsilon-random noise (ddpg) or a policy draw (sac).
-  void act(std::span<const float> obs, std::span<const float> goal, bool explore, Rng& rng,
-           std::span<float> action);
-
+  virtual void act(std::span<const float> obs, std::span<const float> goal, bool explore,
+                   Rng& rng, std::span<float> action) = 0;
   // One update from the episode buffer; index = position within the burst (target schedule).
-  rl::LowLosses update(const rl::EpisodeReplay& replay, int index, Rng& replay_rng, Rng& sac_rng);
-  // Learning-rate schedule: at each multiple of lr_decay_every, the actor's and the critic's
-  // rates become decayed_lr of their own base rates (ddpg; spec 2.4 step 1).
-  void start_episode(long episode);
-
-  void save(io::Archive& ar, const std::string& prefix);
-  void load(const io::Archive& ar, const std::string& prefix);
-  // Transfer (spec 2.11, 5.5): the policy (and optionally the critic) from another run; targets
-  // synced to the loaded weights, optimizers fresh.
-  void load_transfer(const io::Archive& ar, const std::string& prefix, bool with_critic);
-
-  rl::Ddpg* ddpg() { return ddpg_.get(); }
-  rl::Sac* sac() { return sac_.get(); }
-  int64_t macs_per_update() const;
-  void use_onednn(bool on) { if (ddpg_) ddpg_->use_onednn(on); else sac_->use_onednn(on); }
-  // Hand-written passes (raw_mlp.h) for acting and updates, and the second thread they may use.
-  void use_raw(bool on, concurrency::Worker* worker) {
-    raw_ = on;
-    worker_ = worker;
-    if (ddpg_) ddpg_->use_raw(on);
-    if (sac_) sac_->use_raw(on);
+  rl::LowLosses update(const rl::EpisodeReplay& replay, int index, Rng& replay_rng, Rng& sac_rng) {
+    build_batch(replay, replay_rng);
+    return learn(index, sac_rng);
   }
+  // Called before each training episode (the learning-rate schedule lives here).
+  virtual void start_episode(long episode) {}
+
+  // Its checkpointed state, one list for both directions (rl/state.h).
+  virtual void state(rl::StateIo& io) = 0;
+  // Transfer (spec 2.11, 5.5): the policy (and optionally the critic) from another run's
+  // state; targets synced to the loaded weights, optimizers fresh.
+  virtual void load_transfer(rl::StateIo& io, bool with_critic) = 0;
+
+  virtual int64_t macs_per_update() const = 0;
+  virtual void use_onednn(bool on) = 0;
+  // Hand-written passes (rl/fast/) for acting and updates, and the second thread they may use.
+  virtual void use_raw(bool on, concurrency::Worker* worker) = 0;
 
   // Draws a batch and computes its rewards and terminal flags (what update() learns from).
   void build_batch(const rl::EpisodeReplay& replay, Rng& rng);
@@ -70,17 +62,70 @@ class LowLevel {
   const std::vector<float>& batch_reward() const { return reward_; }
   const std::vector<float>& batch_not_done() const { return not_done_; }
 
- private:
+ protected:
+  LowLevel(int obs_dim, int goal_dim, int act_dim, double action_max, const LowSection& config)
+      : config_(config),
+        obs_dim_(obs_dim),
+        goal_dim_(goal_dim),
+        act_dim_(act_dim),
+        action_max_(action_max) {}
+  // One step on the batch build_batch just drew.
+  virtual rl::LowLosses learn(int index, Rng& sac_rng) = 0;
 
   LowSection config_;
   int obs_dim_, goal_dim_, act_dim_;
   double action_max_;
-  std::unique_ptr<rl::Ddpg> ddpg_;
-  std::unique_ptr<rl::Sac> sac_;
   rl::EpisodeReplay::TransitionBatch sampled_;
-  std::vector<float> reward_, not_done_, input_, obs_goal_, next_obs_goal_;
+  std::vector<float> reward_, not_done_;
   bool raw_ = false;
   concurrency::Worker* worker_ = nullptr;
 };
+
+// The reference's learner (spec 2.6): deterministic actor, distance-transformed critic,
+// Gaussian + epsilon-random exploration, a halving learning rate.
+class DdpgLowLevel final : public LowLevel {
+ public:
+  DdpgLowLevel(int obs_dim, int goal_dim, int act_dim, double action_max, const LowSection& config,
+               Rng& init_rng);
+  void act(std::span<const float> obs, std::span<const float> goal, bool explore, Rng& rng,
+           std::span<float> action) override;
+  // At each multiple of lr_decay_every, the actor's and the critic's rates become decayed_lr of
+  // their own base rates (spec 2.4 step 1).
+  void start_episode(long episode) override;
+  void state(rl::StateIo& io) override;
+  void load_transfer(rl::StateIo& io, bool with_critic) override;
+  int64_t macs_per_update() const override;
+  void use_onednn(bool on) override { ddpg_.use_onednn(on); }
+  void use_raw(bool on, concurrency::Worker* worker) override;
+  rl::Ddpg& ddpg() { return ddpg_; }
+
+ private:
+  rl::LowLosses learn(int index, Rng& sac_rng) override;
+  rl::Ddpg ddpg_;
+};
+
+// The paper's low level (Appendix B): SAC over [s, g].
+class SacLowLevel final : public LowLevel {
+ public:
+  SacLowLevel(int obs_dim, int goal_dim, int act_dim, double action_max, const LowSection& config,
+              Rng& init_rng);
+  void act(std::span<const float> obs, std::span<const float> goal, bool explore, Rng& rng,
+           std::span<float> action) override;
+  void state(rl::StateIo& io) override;
+  void load_transfer(rl::StateIo& io, bool with_critic) override;
+  int64_t macs_per_update() const override;
+  void use_onednn(bool on) override { sac_.use_onednn(on); }
+  void use_raw(bool on, concurrency::Worker* worker) override;
+  rl::Sac& sac() { return sac_; }
+
+ private:
+  rl::LowLosses learn(int index, Rng& sac_rng) override;
+  rl::Sac sac_;
+  std::vector<float> input_, obs_goal_, next_obs_goal_;
+};
+
+// The learner named by config.algo (ddpg | sac).
+std::unique_ptr<LowLevel> make_low_level(int obs_dim, int goal_dim, int act_dim, double action_max,
+                                         const LowSection& config, Rng& init_rng);
 
 }  // namespace lesson::hrl

@@ -9,10 +9,9 @@
 #include <thread>
 
 #include "lesson/envs/nchain.h"
+#include "lesson/hrl/methods.h"
+#include "lesson/hrl/schedule.h"
 #include "lesson/io/archive.h"
-#include "lesson/rl/serialize.h"
-#include "lesson/subgoal/fixed_features.h"
-#include "lesson/subgoal/slowness.h"
 #include "lesson/util/distance.h"
 
 namespace lesson::hrl {
@@ -42,28 +41,12 @@ int replay_capacity(const LowSection& low, int T) {
   return low.buffer_episodes > 0 ? low.buffer_episodes : std::max(1, 1'000'000 / T);
 }
 
-}  // namespace
-
-std::unique_ptr<subgoal::Space> make_space(const TrainConfig& c, int obs_dim, Rng& init_rng) {
-  const std::string& m = c.phi.method;
-  if (m == "lesson") {
-    subgoal::SlownessConfig s = c.phi.slowness;
-    s.c = c.high.c;  // the negative is s_{t+c}
-    return std::make_unique<subgoal::Slowness>(obs_dim, s, init_rng);
-  }
-  if (m == "oracle") {
-    if (c.run.env == "nchain" || c.run.env.ends_with("-img"))
-      throw ConfigError(fmt::format(
-          "phi.method = oracle needs the robot's x, y in the observation; {} does not have them",
-          c.run.env));
-    return std::make_unique<subgoal::FixedFeatures>("oracle", obs_dim, std::vector<int>{0, 1});
-  }
-  if (m == "lowest-bit")
-    return std::make_unique<subgoal::FixedFeatures>("lowest-bit", obs_dim, std::vector<int>{0});
-  // random-bit: one observation coordinate drawn once per run (spec 4.3).
-  const int index = static_cast<int>(init_rng.below(obs_dim));
-  return std::make_unique<subgoal::FixedFeatures>("random-bit", obs_dim, std::vector<int>{index});
+// A running mean over n values seen so far.
+void running_mean(double& mean, double value, int n) {
+  mean = n == 0 ? value : mean + (value - mean) / (n + 1);
 }
+
+}  // namespace
 
 Trainer::Trainer(TrainConfig config)
     : config_(std::move(config)),
@@ -78,12 +61,14 @@ Trainer::Trainer(TrainConfig config)
       explore_rng_(stream_seed(config_.run.seed, 2)),
       replay_rng_(stream_seed(config_.run.seed, 3)),
       sac_rng_(stream_seed(config_.run.seed, 4)),
-      space_(make_space(config_, obs_dim_, init_rng_)),
+      // The parts draw their initial weights from init_rng_ in this order.
+      space_(find_method(config_.phi.method).make_space(config_, obs_dim_, init_rng_)),
       k_(space_->dim()),
+      low_(make_low_level(obs_dim_, k_, act_dim_, action_max_, config_.low, init_rng_)),
+      high_(std::make_unique<HighLevel>(obs_dim_ + goal_dim_, k_, T_, config_.high, init_rng_)),
       low_replay_(replay_capacity(config_.low, T_),
                   {T_, obs_dim_, k_, act_dim_,
-                   static_cast<int>(train_env_->spec().achieved_goal.dim())}),
-      high_replay_(config_.high.buffer_size, obs_dim_ + goal_dim_, k_) {
+                   static_cast<int>(train_env_->spec().achieved_goal.dim())}) {
   config_.validate(T_);
   // Both envs' streams start from the run seed, as the reference seeds both (env spec 10).
   train_env_->rng().reseed(config_.run.seed);
@@ -92,22 +77,10 @@ Trainer::Trainer(TrainConfig config)
     random_env_ = make_run_env(config_, "train");
     random_env_->rng().reseed(stream_seed(config_.run.seed, 5));
   }
-  low_ = std::make_unique<LowLevel>(obs_dim_, k_, act_dim_, action_max_, config_.low, init_rng_);
-  rl::SacConfig high = config_.high.sac;
-  if (config_.high.clamp_target) {
-    high.target_low = -T_;
-    high.target_high = 0.0;
-  }
-  high_ = std::make_unique<rl::Sac>(obs_dim_ + goal_dim_, k_, config_.high.abs_range, high, init_rng_);
-
-  if (auto* slow = dynamic_cast<subgoal::Slowness*>(space_.get())) {
-    slow->use_onednn(config_.run.onednn);
-    slow->use_raw(config_.run.raw_passes);
-  }
-  low_->use_onednn(config_.run.onednn);
   // A second thread only where there is a second core: its hand-offs spin briefly.
   if (config_.run.learner_threads >= 2 && std::thread::hardware_concurrency() >= 2)
     worker_ = std::make_unique<concurrency::Worker>();
+  low_->use_onednn(config_.run.onednn);
   low_->use_raw(config_.run.raw_passes, worker_.get());
   high_->use_raw(config_.run.raw_passes);
   high_->use_onednn(config_.run.onednn);
@@ -137,247 +110,217 @@ void Trainer::high_input(const envs::Obs& obs, std::vector<float>& x) const {
   std::copy(obs.desired_goal.begin(), obs.desired_goal.end(), x.begin() + obs_dim_);
 }
 
-void Trainer::choose_subgoal(const std::vector<float>& x, std::span<const float> base) {
-  if (episode_ < config_.high.random_episodes) {
-    for (auto& d : delta_)
-      d = static_cast<float>(explore_rng_.uniform(-config_.high.abs_range, config_.high.abs_range));
-  } else {
-    high_->act(x, delta_, /*deterministic=*/false, sac_rng_);
-  }
-  const double clip = config_.high.subgoal_clip;
-  for (int j = 0; j < k_; ++j)
-    subgoal_[j] = static_cast<float>(std::clamp<double>(base[j] + delta_[j], -clip, clip));
-}
-
-void Trainer::maybe_update_high(EpisodeStats& st, concurrency::Worker* worker) {
-  if (high_replay_.size() <= config_.high.batch) return;
+void Trainer::update_high(EpisodeStats& st, concurrency::Worker* worker) {
   const auto t0 = Clock::now();
-  high_replay_.sample(config_.high.batch, replay_rng_, high_sampled_);
-  const int64_t b = config_.high.batch;
-  auto t = [b](std::vector<float>& v, int64_t w) {
-    return torch::from_blob(v.data(), {b, w}, torch::kFloat32);
-  };
-  const rl::SacLosses l =
-      config_.run.raw_passes
-          ? high_->update_raw({high_sampled_.obs.data(), high_sampled_.action.data(),
-                               high_sampled_.reward.data(), high_sampled_.next_obs.data(),
-                               high_sampled_.mask.data(), static_cast<int>(b)},
-                              sac_rng_, worker)
-          : high_->update({t(high_sampled_.obs, obs_dim_ + goal_dim_), t(high_sampled_.action, k_),
-                           t(high_sampled_.reward, 1), t(high_sampled_.next_obs, obs_dim_ + goal_dim_),
-                           t(high_sampled_.mask, 1)},
-                          sac_rng_);
-  auto acc = [](double& mean, double v, int n) { mean = n == 0 ? v : mean + (v - mean) / (n + 1); };
-  acc(st.high_critic_loss, l.critic, st.high_updates);
-  acc(st.high_policy_loss, l.policy, st.high_updates);
-  acc(st.high_q, l.q_mean, st.high_updates);
+  const std::optional<rl::SacLosses> l = high_->update(replay_rng_, sac_rng_, worker);
+  if (!l) return;  // not more than a batch stored yet
+  running_mean(st.high_critic_loss, l->critic, st.high_updates);
+  running_mean(st.high_policy_loss, l->policy, st.high_updates);
+  running_mean(st.high_q, l->q_mean, st.high_updates);
   ++st.high_updates;
   timers_.high_update += seconds_since(t0);
   ++timers_.high_updates;
 }
 
+void Trainer::update_low(EpisodeStats& st, int index) {
+  const auto t0 = Clock::now();
+  const rl::LowLosses l = low_->update(low_replay_, index, replay_rng_, sac_rng_);
+  running_mean(st.low_actor_loss, l.actor, st.low_updates);
+  running_mean(st.low_critic_loss, l.critic, st.low_updates);
+  running_mean(st.low_q, l.q_mean, st.low_updates);
+  ++st.low_updates;
+  timers_.low_update += seconds_since(t0);
+  ++timers_.low_updates;
+}
+
 void Trainer::learn_phi(EpisodeStats& st) {
   const auto t0 = Clock::now();
   const subgoal::UpdateStats u = space_->learn();
-  auto acc = [&](double& mean, double v) {
-    mean = st.phi_updates == 0 ? v : mean + (v - mean) / (st.phi_updates + 1);
-  };
-  acc(st.phi_loss, u.loss);
-  acc(st.phi_slowness, u.slowness);
-  acc(st.phi_push, u.push);
-  acc(st.phi_hinge_active, u.hinge_active);
+  running_mean(st.phi_loss, u.loss, st.phi_updates);
+  running_mean(st.phi_slowness, u.slowness, st.phi_updates);
+  running_mean(st.phi_push, u.push, st.phi_updates);
+  running_mean(st.phi_hinge_active, u.hinge_active, st.phi_updates);
   ++st.phi_updates;
   timers_.phi_update += seconds_since(t0);
   ++timers_.phi_updates;
 }
 
-EpisodeStats Trainer::train_episode(bool collect_only) {
-  EpisodeStats st;
-  st.episode = episode_;
-  low_->start_episode(episode_);
-  const int c = config_.high.c;
-  const auto& layout = low_replay_.layout();
-  auto low_update = [&](int index) {
-    const auto t0 = Clock::now();
-    const rl::LowLosses l = low_->update(low_replay_, index, replay_rng_, sac_rng_);
-    auto acc = [&](double& mean, double v) {
-      mean = st.low_updates == 0 ? v : mean + (v - mean) / (st.low_updates + 1);
-    };
-    acc(st.low_actor_loss, l.actor);
-    acc(st.low_critic_loss, l.critic);
-    acc(st.low_q, l.q_mean);
-    ++st.low_updates;
-    timers_.low_update += seconds_since(t0);
-    ++timers_.low_updates;
-  };
+// ---- one training episode --------------------------------------------------------------------
 
-  const auto t_episode = Clock::now();
-  auto t_env = t_episode;
-  const envs::Obs& first = train_env_->reset();
-  timers_.env += seconds_since(t_env);
-  const envs::Obs& obs = train_env_->obs();  // the env's buffer, refreshed in place each step
-  if (goal_dim_ >= 2 && first.desired_goal[1] >= 8) ++furthest_task_episodes_;  // Quirk 6
-  auto t_enc = Clock::now();
-  space_->encode_one(obs.observation, ag_);
-  timers_.phi_encode += seconds_since(t_enc);
-  std::copy(obs.observation.begin(), obs.observation.end(), episode_data_.obs.begin());
-  std::copy(obs.achieved_goal.begin(), obs.achieved_goal.end(), episode_data_.pos.begin());
-
-  bool have_last = false, done = false;
-  bool high_due = false, phi_pending = false;
-  float last_reward = 0.f;
-  double subgoal_distance_sum = 0;
-  // Diagnostics (no effect on training): how far each interval asks to go and gets.
-  double interval_start_distance = 0, reach_sum = 0, progress_sum = 0, delta_sum = 0;
-  double phi_norm_sum = 0, phi_step_sum = 0;
-  int intervals = 0;
-  const bool phi_learns = space_->learnable();
-  const bool low_learns_per_step =
-      config_.low.update_every_step && !collect_only && !low_frozen_;
-
-  // A step is three parts. The env part (the low-level action, the env step, the step's rows of
-  // the episode) reads only the low actor, the subgoal and explore_rng_. The learner part (the
-  // previous step's phi update, its batch already drawn; this interval's high-level update;
-  // this step's phi batch; the paper's per-step low-level update) samples only episodes stored
-  // before this one. The consume part encodes the new observation with phi as it is and keeps
-  // the episode's statistics. Every stream is drawn in the same order however the parts are
-  // spread over the two threads: the same run bit for bit.
-  auto obs_row = [&](int t) {  // s_t as stored in the episode
-    return std::span<const float>(episode_data_.obs.data() + static_cast<size_t>(t) * obs_dim_,
-                                  obs_dim_);
-  };
-  auto act_part = [&](int t) {
-    auto t_act = Clock::now();
-    low_->act(obs_row(t), subgoal_, /*explore=*/!low_frozen_, explore_rng_, action_);
-    timers_.act += seconds_since(t_act);
-    replay_action_ = action_;
-    train_env_->to_replay_action(replay_action_);  // Quirk Q2 (Point)
-    std::copy(replay_action_.begin(), replay_action_.end(),
-              episode_data_.action.begin() + t * act_dim_);
-  };
-  auto env_part = [&](int t) {
-    const auto t0 = Clock::now();
-    const envs::Step step = train_env_->step(action_);
-    timers_.env += seconds_since(t0);
-    step_reward_[t] = step.reward;
-    step_success_[t] = step.success;
-    std::copy(obs.observation.begin(), obs.observation.end(),
-              episode_data_.obs.begin() + (t + 1) * obs_dim_);
-    std::copy(obs.achieved_goal.begin(), obs.achieved_goal.end(),
-              episode_data_.pos.begin() + (t + 1) * layout.pos_dim);
-  };
-  auto learner_part = [&](int t, concurrency::Worker* worker) {
-    ++env_steps_;
-    ++timers_.steps;
-    const bool phi_due = phi_learns && !collect_only && episode_ > config_.phi.start_episode &&
-                         !phi_frozen() && low_replay_.size() > 0;
-    if (phi_pending) learn_phi(st);  // before its triplet buffer is drawn again
-    if (high_due) maybe_update_high(st, worker);
-    high_due = false;
-    if (phi_due) space_->sample(low_replay_, replay_rng_);
-    if (low_learns_per_step && low_replay_.size() > 0) low_update(t);
-    phi_pending = phi_due;  // learnt beside the next env step: encode below uses phi as it was
-  };
-  auto consume_part = [&](int t) {
-    if (step_success_[t]) {
-      done = true;
-      st.train_success = 1;
-    }
-    const auto t_code = Clock::now();
-    space_->encode_one(obs_row(t + 1), ag_next_);
-    timers_.phi_encode += seconds_since(t_code);
-    if (!done) last_reward += static_cast<float>(step_reward_[t]);  // stops at the first success
-    const double to_subgoal = l2_distance(ag_next_, subgoal_);
-    subgoal_distance_sum += to_subgoal;
-    phi_norm_sum += l2_norm(ag_);
-    phi_step_sum += l2_distance(ag_next_, ag_);
-    if ((t + 1) % c == 0 || t + 1 == T_) {  // the interval's last step
-      reach_sum += to_subgoal <= config_.eval.reach_distance ? 1 : 0;
-      progress_sum += interval_start_distance > 0 ? 1 - to_subgoal / interval_start_distance : 0;
-    }
-    st.high_reward += step_reward_[t];
-    std::copy(ag_.begin(), ag_.end(), episode_data_.ag.begin() + t * k_);
-    std::copy(subgoal_.begin(), subgoal_.end(), episode_data_.goal.begin() + t * k_);
-    std::swap(ag_, ag_next_);
-  };
-
-  for (int t0 = 0; t0 < T_; t0 += c) {
-    const int t1 = std::min(t0 + c, T_);
-    high_input(obs, x_);
-    if (have_last) high_replay_.push(last_x_, last_delta_, last_reward, x_, done ? 0.f : 1.f);
-    auto t_act = Clock::now();
-    choose_subgoal(x_, ag_);  // base: phi(s_t) from the previous step (Quirk 1b)
-    timers_.act += seconds_since(t_act);
-    interval_start_distance = l2_distance(ag_, subgoal_);
-    delta_sum += l2_norm(delta_);
-    ++intervals;
-    last_x_ = x_;
-    last_delta_ = delta_;
-    last_reward = 0.f;
-    done = false;
-    have_last = true;
-    high_due = !collect_only;
-
-    if (worker_ == nullptr || low_learns_per_step) {
-      // In step: the env part of step t beside its learner part (the next action may need the
-      // low level's per-step update).
-      for (int t = t0; t < t1; ++t) {
-        act_part(t);
-        concurrency::run_pair(worker_.get(), [&] { learner_part(t, worker_.get()); }, [&] { env_part(t); });
-        consume_part(t);
-      }
-      continue;
-    }
-    // Pipelined: the worker runs the interval's env parts one after the other (nothing in
-    // them waits for the learner), while this thread runs the learner parts and consumes each
-    // step once it is published. The high-level update runs here on one thread.
-    progress_.reset();
-    worker_->submit([&] {
-      try {
-        for (int t = t0; t < t1; ++t) {
-          act_part(t);
-          env_part(t);
-          progress_.publish(t + 1 - t0);
-        }
-      } catch (...) {
-        progress_.abort();
-        throw;
-      }
-    });
-    try {
-      for (int t = t0; t < t1; ++t) {
-        learner_part(t, nullptr);
-        if (!progress_.wait_for(t + 1 - t0)) break;  // the env part threw: rethrown below
-        consume_part(t);
-      }
-    } catch (...) {
-      try {
-        worker_->wait();  // its job reads this frame: let it finish before unwinding
-      } catch (...) {
-      }
-      throw;
-    }
-    worker_->wait();
+// The episode's flags and statistics, and each env step as the four parts of schedule.h. The
+// learn part samples only episodes stored before this one; phi's update of step t is drawn at
+// step t and taken beside step t+1's env step, so consume(t) encodes with phi as it was.
+class Trainer::EpisodeRun final : public StepParts {
+ public:
+  EpisodeRun(Trainer& trainer, bool collect_only)
+      : tr_(trainer),
+        collect_only_(collect_only),
+        phi_learns_(trainer.space_->learnable()),
+        low_learns_per_step_(trainer.config_.low.update_every_step && !collect_only &&
+                             !trainer.low_frozen_) {
+    st_.episode = trainer.episode_;
   }
-  if (phi_pending) learn_phi(st);
-  timers_.stepping += seconds_since(t_episode);
-  std::copy(ag_.begin(), ag_.end(), episode_data_.ag.begin() + T_ * k_);
-  high_input(obs, x_);
-  high_replay_.push(last_x_, last_delta_, last_reward, x_, done ? 0.f : 1.f);  // not terminal
-  low_replay_.store(episode_data_);
-  st.subgoal_distance = subgoal_distance_sum / T_;
-  st.subgoal_reach = reach_sum / intervals;
-  st.subgoal_progress = progress_sum / intervals;
-  st.delta_norm = delta_sum / intervals;
-  st.phi_norm = phi_norm_sum / T_;
-  st.phi_step = phi_step_sum / T_;
 
-  st.final_distance = goal_distance(obs);
-  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) st.coverage = chain->coverage();
+  bool low_learns_per_step() const { return low_learns_per_step_; }
 
-  if (!low_frozen_ && !collect_only && !config_.low.update_every_step)
-    for (int n = 0; n < config_.low.updates_per_episode; ++n) low_update(n);
+  // s_0 and phi(s_0) (spec 2.4 step 2).
+  void reset() {
+    auto t0 = Clock::now();
+    const envs::Obs& first = tr_.train_env_->reset();
+    tr_.timers_.env += seconds_since(t0);
+    if (tr_.goal_dim_ >= 2 && first.desired_goal[1] >= 8) ++tr_.furthest_task_episodes_;  // Quirk 6
+    t0 = Clock::now();
+    tr_.space_->encode_one(first.observation, tr_.ag_);
+    tr_.timers_.phi_encode += seconds_since(t0);
+    std::copy(first.observation.begin(), first.observation.end(), tr_.episode_data_.obs.begin());
+    std::copy(first.achieved_goal.begin(), first.achieved_goal.end(), tr_.episode_data_.pos.begin());
+  }
 
+  // A high-level decision at step t0 (steps 3-4): the previous interval's transition is
+  // stored now that its next state is known; the new subgoal is phi(s_t0) + delta, with phi
+  // as encoded at the previous step (Quirk 1b).
+  void decide() {
+    Trainer& tr = tr_;
+    tr.high_input(obs(), tr.x_);
+    if (have_last_) tr.high_->store(tr.last_x_, tr.last_delta_, last_reward_, tr.x_, done_);
+    const auto t0 = Clock::now();
+    tr.high_->choose(tr.x_, tr.episode_, tr.explore_rng_, tr.sac_rng_, tr.delta_);
+    absolute_subgoal(tr.ag_, tr.delta_, tr.config_.high.subgoal_clip, tr.subgoal_);
+    tr.timers_.act += seconds_since(t0);
+    interval_start_distance_ = l2_distance(tr.ag_, tr.subgoal_);
+    delta_sum_ += l2_norm(tr.delta_);
+    ++intervals_;
+    tr.last_x_ = tr.x_;
+    tr.last_delta_ = tr.delta_;
+    last_reward_ = 0.f;
+    done_ = false;
+    have_last_ = true;
+    high_due_ = !collect_only_;
+  }
+
+  void act(int t) override {
+    Trainer& tr = tr_;
+    const auto t0 = Clock::now();
+    tr.low_->act(obs_row(t), tr.subgoal_, /*explore=*/!tr.low_frozen_, tr.explore_rng_, tr.action_);
+    tr.timers_.act += seconds_since(t0);
+    tr.replay_action_ = tr.action_;
+    tr.train_env_->to_replay_action(tr.replay_action_);  // Quirk Q2 (Point)
+    std::copy(tr.replay_action_.begin(), tr.replay_action_.end(),
+              tr.episode_data_.action.begin() + t * tr.act_dim_);
+  }
+
+  void env(int t) override {
+    Trainer& tr = tr_;
+    const auto t0 = Clock::now();
+    const envs::Step step = tr.train_env_->step(tr.action_);
+    tr.timers_.env += seconds_since(t0);
+    tr.step_reward_[t] = step.reward;
+    tr.step_success_[t] = step.success;
+    std::copy(obs().observation.begin(), obs().observation.end(),
+              tr.episode_data_.obs.begin() + (t + 1) * tr.obs_dim_);
+    const int pos_dim = tr.low_replay_.layout().pos_dim;
+    std::copy(obs().achieved_goal.begin(), obs().achieved_goal.end(),
+              tr.episode_data_.pos.begin() + (t + 1) * pos_dim);
+  }
+
+  // Steps 7-12: the previous step's phi update, this interval's high-level update (once, at its
+  // first step), this step's phi batch, the paper's per-step low-level update.
+  void learn(int t, concurrency::Worker* worker) override {
+    Trainer& tr = tr_;
+    ++tr.env_steps_;
+    ++tr.timers_.steps;
+    const bool phi_due = phi_learns_ && !collect_only_ && tr.episode_ > tr.config_.phi.start_episode &&
+                         !tr.phi_frozen() && tr.low_replay_.size() > 0;
+    if (phi_pending_) tr.learn_phi(st_);  // before its triplet buffer is drawn again
+    if (high_due_) tr.update_high(st_, worker);
+    high_due_ = false;
+    if (phi_due) tr.space_->sample(tr.low_replay_, tr.replay_rng_);
+    if (low_learns_per_step_ && tr.low_replay_.size() > 0) tr.update_low(st_, t);
+    phi_pending_ = phi_due;
+  }
+
+  void consume(int t) override {
+    Trainer& tr = tr_;
+    if (tr.step_success_[t]) {
+      done_ = true;
+      st_.train_success = 1;
+    }
+    const auto t0 = Clock::now();
+    tr.space_->encode_one(obs_row(t + 1), tr.ag_next_);
+    tr.timers_.phi_encode += seconds_since(t0);
+    if (!done_) last_reward_ += static_cast<float>(tr.step_reward_[t]);  // to the first success
+    st_.high_reward += tr.step_reward_[t];
+    // Diagnostics (no effect on training): how far each interval asks to go and gets.
+    const double to_subgoal = l2_distance(tr.ag_next_, tr.subgoal_);
+    subgoal_distance_sum_ += to_subgoal;
+    phi_norm_sum_ += l2_norm(tr.ag_);
+    phi_step_sum_ += l2_distance(tr.ag_next_, tr.ag_);
+    if ((t + 1) % tr.config_.high.c == 0 || t + 1 == tr.T_) {  // the interval's last step
+      reach_sum_ += to_subgoal <= tr.config_.eval.reach_distance ? 1 : 0;
+      progress_sum_ += interval_start_distance_ > 0 ? 1 - to_subgoal / interval_start_distance_ : 0;
+    }
+    const int k = tr.k_;
+    std::copy(tr.ag_.begin(), tr.ag_.end(), tr.episode_data_.ag.begin() + t * k);
+    std::copy(tr.subgoal_.begin(), tr.subgoal_.end(), tr.episode_data_.goal.begin() + t * k);
+    std::swap(tr.ag_, tr.ag_next_);
+  }
+
+  // Steps 15-18: the last phi update, the last high-level transition (not terminal), the
+  // episode into the buffer, the statistics, the reference's burst of low-level updates.
+  EpisodeStats finish(Clock::time_point started) {
+    Trainer& tr = tr_;
+    const int T = tr.T_;
+    if (phi_pending_) tr.learn_phi(st_);
+    tr.timers_.stepping += seconds_since(started);
+    std::copy(tr.ag_.begin(), tr.ag_.end(), tr.episode_data_.ag.begin() + T * tr.k_);
+    tr.high_input(obs(), tr.x_);
+    tr.high_->store(tr.last_x_, tr.last_delta_, last_reward_, tr.x_, done_);
+    tr.low_replay_.store(tr.episode_data_);
+    st_.subgoal_distance = subgoal_distance_sum_ / T;
+    st_.subgoal_reach = reach_sum_ / intervals_;
+    st_.subgoal_progress = progress_sum_ / intervals_;
+    st_.delta_norm = delta_sum_ / intervals_;
+    st_.phi_norm = phi_norm_sum_ / T;
+    st_.phi_step = phi_step_sum_ / T;
+    st_.final_distance = goal_distance(obs());
+    if (auto* chain = dynamic_cast<envs::NChain*>(tr.train_env_.get())) st_.coverage = chain->coverage();
+    if (!tr.low_frozen_ && !collect_only_ && !tr.config_.low.update_every_step)
+      for (int n = 0; n < tr.config_.low.updates_per_episode; ++n) tr.update_low(st_, n);
+    return st_;
+  }
+
+ private:
+  const envs::Obs& obs() const { return tr_.train_env_->obs(); }  // refreshed in place each step
+  std::span<const float> obs_row(int t) const {  // s_t as stored in the episode
+    return {tr_.episode_data_.obs.data() + static_cast<size_t>(t) * tr_.obs_dim_,
+            static_cast<size_t>(tr_.obs_dim_)};
+  }
+
+  Trainer& tr_;
+  EpisodeStats st_;
+  const bool collect_only_, phi_learns_, low_learns_per_step_;
+  bool have_last_ = false, done_ = false, high_due_ = false, phi_pending_ = false;
+  float last_reward_ = 0.f;  // the current interval's env rewards, up to its first success
+  double interval_start_distance_ = 0, subgoal_distance_sum_ = 0, reach_sum_ = 0,
+         progress_sum_ = 0, delta_sum_ = 0, phi_norm_sum_ = 0, phi_step_sum_ = 0;
+  int intervals_ = 0;
+};
+
+EpisodeStats Trainer::train_episode(bool collect_only) {
+  EpisodeRun run(*this, collect_only);
+  low_->start_episode(episode_);  // step 1: the low level's learning-rate schedule
+  const auto started = Clock::now();
+  run.reset();
+  const int c = config_.high.c;
+  for (int t0 = 0; t0 < T_; t0 += c) {
+    run.decide();
+    const int t1 = std::min(t0 + c, T_);
+    if (worker_ && !run.low_learns_per_step())
+      run_pipelined(run, t0, t1, *worker_, progress_);
+    else  // serial, or learning beside each env step (the next action may need its update)
+      run_in_step(run, t0, t1, worker_.get());
+  }
+  EpisodeStats st = run.finish(started);
   ++episode_;
   st.env_steps = env_steps_;
   return st;
@@ -388,21 +331,21 @@ bool Trainer::evaluation_due() const {
   return e > 0 && e % config_.eval.interval == 0;
 }
 
+// ---- evaluation ----------------------------------------------------------------------------
+
 bool Trainer::rollout(envs::GoalEnv& env, const std::function<void(const RolloutStep&)>& on_step) {
   const int c = config_.high.c;
   std::vector<float> x(obs_dim_ + goal_dim_), base(k_), delta(k_), goal(k_), action(act_dim_);
   std::vector<float> latent(k_);
-  const double clip = config_.high.subgoal_clip;
   const int limit = env.spec().max_episode_steps;
   const envs::Obs& obs = env.reset();
   for (int t = 0; t < limit; ++t) {
     const bool decision = t % c == 0;
     if (decision) {
       high_input(obs, x);
-      high_->act(x, delta, /*deterministic=*/true, sac_rng_);
+      high_->act_greedy(x, sac_rng_, delta);
       space_->encode_one(obs.observation, base);
-      for (int j = 0; j < k_; ++j)
-        goal[j] = static_cast<float>(std::clamp<double>(base[j] + delta[j], -clip, clip));
+      absolute_subgoal(base, delta, config_.high.subgoal_clip, goal);
     }
     if (on_step) {
       space_->encode_one(obs.observation, latent);
@@ -446,128 +389,67 @@ EvalStats Trainer::evaluate() {
   e.random_final_distance = random.final_distance;
   hard_success_log_.push_back(e.hard_success);
   if (config_.eval.early_stop && !low_frozen_) {
-    const size_t n = std::min<size_t>(5, hard_success_log_.size());
+    const size_t n = std::min<size_t>(config_.eval.early_stop_window, hard_success_log_.size());
     const double recent =
         std::accumulate(hard_success_log_.end() - n, hard_success_log_.end(), 0.0) / n;
     const long e_idx = episode_ - 1;
-    if (recent >= 0.9 || (config_.eval.early_stop_episode > 0 && e_idx > config_.eval.early_stop_episode))
+    if (recent >= config_.eval.early_stop_success ||
+        (config_.eval.early_stop_episode > 0 && e_idx > config_.eval.early_stop_episode))
       low_frozen_ = true;  // phi and the low level stop learning; the low level acts greedily
   }
   return e;
 }
 
 int64_t Trainer::macs_low_update() const { return low_->macs_per_update(); }
-int64_t Trainer::macs_high_update() const {
-  return static_cast<int64_t>(config_.high.batch) * high_->macs_per_update_row();
-}
-int64_t Trainer::macs_phi_update() const {
-  auto* s = dynamic_cast<const subgoal::Slowness*>(space_.get());
-  return s ? s->macs_per_update() : 0;
-}
+int64_t Trainer::macs_high_update() const { return high_->macs_per_update(); }
+int64_t Trainer::macs_phi_update() const { return space_->macs_per_update(); }
 
 // ---- checkpoints ---------------------------------------------------------------------------
 
-void Trainer::save(io::Archive& ar) {
-  const int64_t counters[4] = {episode_, env_steps_, furthest_task_episodes_, low_frozen_ ? 1 : 0};
-  ar.put_i64s("trainer.counters", counters, 4);
-  ar.put_doubles("trainer.hard_success_log", hard_success_log_.data(), hard_success_log_.size());
-  const int64_t dims[5] = {obs_dim_, goal_dim_, act_dim_, k_, T_};
-  ar.put_i64s("trainer.dims", dims, 5);
-  rl::save_rng(ar, "rng.init", init_rng_);
-  rl::save_rng(ar, "rng.explore", explore_rng_);
-  rl::save_rng(ar, "rng.replay", replay_rng_);
-  rl::save_rng(ar, "rng.sac", sac_rng_);
-  rl::save_rng(ar, "rng.train_env", train_env_->rng());
-  rl::save_rng(ar, "rng.test_env", test_env_->rng());
-  if (random_env_) rl::save_rng(ar, "rng.random_env", random_env_->rng());
-  const auto extra = train_env_->extra_state();
-  ar.put_string("train_env.extra", std::string(extra.begin(), extra.end()));
-  if (auto* f = dynamic_cast<subgoal::FixedFeatures*>(space_.get())) {
-    std::vector<int64_t> idx(f->indices().begin(), f->indices().end());
-    ar.put_i64s("phi.indices", idx.data(), idx.size());
-  }
-  space_->save(ar, "phi.");
-  low_->save(ar, "low.");
-  rl::save_params(ar, "high.policy", high_->policy_params());
-  rl::save_params(ar, "high.critic", high_->critic_params());
-  rl::save_params(ar, "high.critic_target", high_->target_params());
-  rl::save_adam(ar, "high.policy_adam", high_->policy_optimizer());
-  rl::save_adam(ar, "high.critic_adam", high_->critic_optimizer());
-
-  // Replay buffers: only the stored part.
-  const auto& l = low_replay_.layout();
-  const int n = low_replay_.size();
-  const int64_t low_counters[2] = {n, low_replay_.position()};
-  ar.put_i64s("low_replay.counters", low_counters, 2);
-  auto& lr = low_replay_;
-  ar.put_floats("low_replay.obs", lr.obs_data().data(), static_cast<size_t>(n) * (l.T + 1) * l.obs_dim);
-  ar.put_floats("low_replay.ag", lr.ag_data().data(), static_cast<size_t>(n) * (l.T + 1) * l.goal_dim);
-  ar.put_floats("low_replay.goal", lr.goal_data().data(), static_cast<size_t>(n) * l.T * l.goal_dim);
-  ar.put_floats("low_replay.action", lr.action_data().data(), static_cast<size_t>(n) * l.T * l.act_dim);
-  ar.put_floats("low_replay.pos", lr.pos_data().data(), static_cast<size_t>(n) * (l.T + 1) * l.pos_dim);
-  const int64_t high_counters[2] = {high_replay_.size(), high_replay_.position()};
-  ar.put_i64s("high_replay.counters", high_counters, 2);
-  ar.put_floats("high_replay.data", high_replay_.data().data(),
-                static_cast<size_t>(high_replay_.size()) * high_replay_.row_width());
-}
-
-void Trainer::load(const io::Archive& ar) {
-  int64_t dims[5];
-  ar.get_i64s("trainer.dims", dims, 5);
-  if (dims[0] != obs_dim_ || dims[1] != goal_dim_ || dims[2] != act_dim_ || dims[3] != k_ || dims[4] != T_)
+void Trainer::state(rl::StateIo& io) {
+  int64_t dims[5] = {obs_dim_, goal_dim_, act_dim_, k_, T_};
+  const int64_t expected[5] = {obs_dim_, goal_dim_, act_dim_, k_, T_};
+  io.i64s("trainer.dims", dims, 5);  // first: a checkpoint of another shape stops here
+  if (!std::equal(dims, dims + 5, expected))
     throw std::runtime_error(fmt::format(
         "checkpoint was made for obs/goal/action/k/T = {}/{}/{}/{}/{}, this run has {}/{}/{}/{}/{}",
         dims[0], dims[1], dims[2], dims[3], dims[4], obs_dim_, goal_dim_, act_dim_, k_, T_));
-  int64_t counters[4];
-  ar.get_i64s("trainer.counters", counters, 4);
-  episode_ = counters[0];
-  env_steps_ = counters[1];
-  furthest_task_episodes_ = counters[2];
-  low_frozen_ = counters[3] != 0;
-  hard_success_log_ = ar.doubles("trainer.hard_success_log");
-  rl::load_rng(ar, "rng.init", init_rng_);
-  rl::load_rng(ar, "rng.explore", explore_rng_);
-  rl::load_rng(ar, "rng.replay", replay_rng_);
-  rl::load_rng(ar, "rng.sac", sac_rng_);
-  rl::load_rng(ar, "rng.train_env", train_env_->rng());
-  rl::load_rng(ar, "rng.test_env", test_env_->rng());
-  if (random_env_) rl::load_rng(ar, "rng.random_env", random_env_->rng());
-  const std::string extra = ar.string("train_env.extra");
-  train_env_->set_extra_state(std::vector<uint8_t>(extra.begin(), extra.end()));
-  if (ar.has("phi.indices")) {
-    const auto idx = ar.i64s("phi.indices");
-    space_ = std::make_unique<subgoal::FixedFeatures>(space_->name(), obs_dim_,
-                                                      std::vector<int>(idx.begin(), idx.end()));
-  }
-  space_->load(ar, "phi.");
-  low_->load(ar, "low.");
-  rl::load_params(ar, "high.policy", high_->policy_params());
-  rl::load_params(ar, "high.critic", high_->critic_params());
-  rl::load_params(ar, "high.critic_target", high_->target_params());
-  rl::load_adam(ar, "high.policy_adam", high_->policy_optimizer());
-  rl::load_adam(ar, "high.critic_adam", high_->critic_optimizer());
+  io.counters("trainer.counters", episode_, env_steps_, furthest_task_episodes_, low_frozen_);
+  io.doubles("trainer.hard_success_log", hard_success_log_);
+  io.rng("rng.init", init_rng_);
+  io.rng("rng.explore", explore_rng_);
+  io.rng("rng.replay", replay_rng_);
+  io.rng("rng.sac", sac_rng_);
+  io.rng("rng.train_env", train_env_->rng());
+  io.rng("rng.test_env", test_env_->rng());
+  if (random_env_) io.rng("rng.random_env", random_env_->rng());
+  std::vector<uint8_t> extra = train_env_->extra_state();
+  io.bytes("train_env.extra", extra);
+  if (io.loading()) train_env_->set_extra_state(extra);
+  rl::StateIo phi = io.scope("phi");
+  space_->state(phi);
+  rl::StateIo low = io.scope("low");
+  low_->state(low);
+  high_->state(io);  // high.* and high_replay.*
+  rl::StateIo replay = io.scope("low_replay");
+  low_replay_.state(replay);
+}
 
-  int64_t lc[2];
-  ar.get_i64s("low_replay.counters", lc, 2);
-  const auto& l = low_replay_.layout();
-  const int n = static_cast<int>(lc[0]);
-  low_replay_.reserve_episodes(n);
-  low_replay_.restore_counters(n, static_cast<int>(lc[1]));
-  ar.get_floats("low_replay.obs", low_replay_.obs_data().data(), static_cast<size_t>(n) * (l.T + 1) * l.obs_dim);
-  ar.get_floats("low_replay.ag", low_replay_.ag_data().data(), static_cast<size_t>(n) * (l.T + 1) * l.goal_dim);
-  ar.get_floats("low_replay.goal", low_replay_.goal_data().data(), static_cast<size_t>(n) * l.T * l.goal_dim);
-  ar.get_floats("low_replay.action", low_replay_.action_data().data(), static_cast<size_t>(n) * l.T * l.act_dim);
-  ar.get_floats("low_replay.pos", low_replay_.pos_data().data(), static_cast<size_t>(n) * (l.T + 1) * l.pos_dim);
-  int64_t hc[2];
-  ar.get_i64s("high_replay.counters", hc, 2);
-  high_replay_.restore_counters(static_cast<int>(hc[0]), static_cast<int>(hc[1]));
-  ar.get_floats("high_replay.data", high_replay_.data().data(),
-                static_cast<size_t>(hc[0]) * high_replay_.row_width());
+void Trainer::save(io::Archive& ar) {
+  rl::StateIo io = rl::StateIo::saving(ar);
+  state(io);
+}
+
+void Trainer::load(const io::Archive& ar) {
+  rl::StateIo io = rl::StateIo::loading(ar);
+  state(io);
 }
 
 void Trainer::load_transfer(const io::Archive& ar, bool with_low_critic) {
-  space_->load(ar, "phi.");
-  low_->load_transfer(ar, "low.", with_low_critic);
+  rl::StateIo phi = rl::StateIo::loading(ar).scope("phi");
+  space_->state(phi);
+  rl::StateIo low = rl::StateIo::loading(ar).scope("low");
+  low_->load_transfer(low, with_low_critic);
 }
 
 }  // namespace lesson::hrl

@@ -1,6 +1,6 @@
 // The hierarchical training loop of the reference implementation (spec algorithm.md 2.4),
-// its evaluation (2.8) and early stopping (2.9). One Trainer = one run's whole state; save()
-// and load() capture all of it, so a resumed run continues exactly.
+// its evaluation (2.8) and early stopping (2.9). One Trainer = one run's whole state; state()
+// lists all of it, so a resumed run continues exactly.
 #pragma once
 
 #include <functional>
@@ -11,9 +11,10 @@
 
 #include "lesson/envs/goal_env.h"
 #include "lesson/hrl/config.h"
+#include "lesson/hrl/high_level.h"
 #include "lesson/hrl/low_level.h"
 #include "lesson/rl/replay.h"
-#include "lesson/rl/sac.h"
+#include "lesson/rl/state.h"
 #include "lesson/subgoal/space.h"
 
 namespace lesson::io {
@@ -58,6 +59,9 @@ struct LoopTimers {
   long phi_updates = 0, high_updates = 0, low_updates = 0, steps = 0;
 };
 
+// One run's whole state: the envs, the three parts (the subgoal space, the low level, the high
+// level), the episode buffer, the RNG streams and the counters. train_episode is the algorithm;
+// schedule.h spreads each interval's steps over the threads.
 class Trainer {
  public:
   explicit Trainer(TrainConfig config);
@@ -69,7 +73,7 @@ class Trainer {
   // Whether an evaluation is due after the episode just trained (spec 2.4 step 19).
   bool evaluation_due() const;
   // Hard-goal and random-goal success (10 deterministic rollouts each by default), then the
-  // early-stopping rule.
+  // early-stopping rule (spec 2.9).
   EvalStats evaluate();
   struct Evaluation {
     double success = 0;                 // fraction of rollouts that succeeded
@@ -100,23 +104,29 @@ class Trainer {
   envs::GoalEnv& test_env() { return *test_env_; }
   subgoal::Space& space() { return *space_; }
   LowLevel& low() { return *low_; }
-  rl::Sac& high() { return *high_; }
+  HighLevel& high() { return *high_; }
   const rl::EpisodeReplay& low_replay() const { return low_replay_; }
+  // The second thread, where run.learner_threads = 2 and the machine has a second core.
+  bool has_worker() const { return worker_ != nullptr; }
   LoopTimers& timers() { return timers_; }
   // Multiply-adds per update, for GFLOP/s accounting.
   int64_t macs_low_update() const;
   int64_t macs_high_update() const;
   int64_t macs_phi_update() const;
 
+  // The whole run, one list for both directions (rl/state.h); the parts name their own entries.
+  void state(rl::StateIo& io);
   void save(io::Archive& ar);
   void load(const io::Archive& ar);
   // Transfer (Fig. 6): phi and the low level from another run; high level stays fresh.
   void load_transfer(const io::Archive& ar, bool with_low_critic = true);
 
  private:
+  class EpisodeRun;  // one training episode's parts (trainer.cc)
+
   void high_input(const envs::Obs& obs, std::vector<float>& x) const;
-  void choose_subgoal(const std::vector<float>& x, std::span<const float> base);
-  void maybe_update_high(EpisodeStats& stats, concurrency::Worker* worker);
+  void update_high(EpisodeStats& stats, concurrency::Worker* worker);
+  void update_low(EpisodeStats& stats, int index);
   void learn_phi(EpisodeStats& stats);
 
   TrainConfig config_;
@@ -127,11 +137,9 @@ class Trainer {
   std::unique_ptr<subgoal::Space> space_;
   int k_;  // subgoal dimension, from the space
   std::unique_ptr<LowLevel> low_;
-  std::unique_ptr<rl::Sac> high_;
+  std::unique_ptr<HighLevel> high_;
   std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2
   rl::EpisodeReplay low_replay_;
-  rl::TransitionReplay high_replay_;
-  rl::TransitionReplay::Batch high_sampled_;
 
   long episode_ = 0, env_steps_ = 0;
   long furthest_task_episodes_ = 0;  // Quirk 6 logging: training goals with y >= 8
@@ -144,11 +152,8 @@ class Trainer {
       replay_action_;
   std::vector<double> step_reward_;   // per step of the episode, from the env part
   std::vector<uint8_t> step_success_;
-  concurrency::Progress progress_;             // env parts published in the pipelined interval
+  concurrency::Progress progress_;    // env parts published in the pipelined interval
   LoopTimers timers_;
 };
-
-// Builds the subgoal space named by config.phi.method.
-std::unique_ptr<subgoal::Space> make_space(const TrainConfig& config, int obs_dim, Rng& init_rng);
 
 }  // namespace lesson::hrl

@@ -108,6 +108,22 @@ void EpisodeReplay::restore_counters(int size, int position) {
   position_ = position;
 }
 
+void EpisodeReplay::state(StateIo& io) {
+  int64_t size = size_, position = position_;
+  io.counters("counters", size, position);
+  if (io.loading()) {
+    reserve_episodes(static_cast<int>(size));
+    restore_counters(static_cast<int>(size), static_cast<int>(position));
+  }
+  const auto& l = layout_;
+  const size_t n = static_cast<size_t>(size_);
+  io.floats("obs", obs_.data(), n * (l.T + 1) * l.obs_dim);
+  io.floats("ag", ag_.data(), n * (l.T + 1) * l.goal_dim);
+  io.floats("goal", goal_.data(), n * l.T * l.goal_dim);
+  io.floats("action", action_.data(), n * l.T * l.act_dim);
+  io.floats("pos", pos_.data(), n * (l.T + 1) * l.pos_dim);
+}
+
 TransitionReplay::TransitionReplay(int capacity, int obs_dim, int act_dim)
     : capacity_(capacity), obs_dim_(obs_dim), act_dim_(act_dim), width_(2 * obs_dim + act_dim + 2) {}
 
@@ -160,6 +176,13 @@ void TransitionReplay::restore_counters(int size, int position) {
   size_ = size;
   position_ = position;
   data_.resize(static_cast<size_t>(size) * width_);
+}
+
+void TransitionReplay::state(StateIo& io) {
+  int64_t size = size_, position = position_;
+  io.counters("counters", size, position);
+  if (io.loading()) restore_counters(static_cast<int>(size), static_cast<int>(position));
+  io.floats("data", data_.data(), static_cast<size_t>(size_) * width_);
 }
 
 }  // namespace lesson::rl

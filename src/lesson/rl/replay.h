@@ -8,6 +8,7 @@
 #include <span>
 #include <vector>
 
+#include "lesson/rl/state.h"
 #include "lesson/util/rng.h"
 
 namespace lesson::rl {
@@ -55,17 +56,14 @@ class EpisodeReplay {
   const float* action(int slot, int t) const;
   const float* pos(int slot, int t) const;
 
-  // Raw storage, for checkpoints: only the first size() episodes are meaningful.
-  std::vector<float>& obs_data() { return obs_; }
-  std::vector<float>& ag_data() { return ag_; }
-  std::vector<float>& goal_data() { return goal_; }
-  std::vector<float>& action_data() { return action_; }
-  std::vector<float>& pos_data() { return pos_; }
+  // Checkpoint (state.h): the counters and the stored episodes only.
+  void state(StateIo& io);
+
+ private:
   void restore_counters(int size, int position);
   // Makes room for n stored episodes (storage grows with the buffer, up to capacity).
   void reserve_episodes(int n);
 
- private:
   int capacity_;
   EpisodeLayout layout_;
   int size_ = 0, position_ = 0;
@@ -87,11 +85,12 @@ class TransitionReplay {
   // `batch` distinct transitions, uniformly (as Python's random.sample).
   void sample(int batch, Rng& rng, Batch& out) const;
 
-  std::vector<float>& data() { return data_; }
-  void restore_counters(int size, int position);
-  int row_width() const { return width_; }
+  // Checkpoint (state.h): the counters and the stored rows only.
+  void state(StateIo& io);
 
  private:
+  void restore_counters(int size, int position);
+
   int capacity_, obs_dim_, act_dim_, width_;
   int size_ = 0, position_ = 0;
   std::vector<float> data_;  // rows of [obs, action, reward, next_obs, mask], grown on demand

@@ -20,4 +20,14 @@ void FixedFeatures::encode(const float* obs, int n, float* out) const {
     for (int j = 0; j < k; ++j) out[r * k + j] = obs[r * obs_dim_ + indices_[j]];
 }
 
+void FixedFeatures::state(rl::StateIo& io) {
+  std::vector<int64_t> idx(indices_.begin(), indices_.end());
+  io.i64s("indices", idx.data(), idx.size());
+  for (int i : idx)
+    if (i < 0 || i >= obs_dim_)
+      throw std::runtime_error(fmt::format("{}: checkpointed feature index {} outside the "
+                                           "observation's {} entries", name_, i, obs_dim_));
+  indices_.assign(idx.begin(), idx.end());
+}
+
 }  // namespace lesson::subgoal

@@ -16,6 +16,8 @@ class FixedFeatures final : public Space {
   int dim() const override { return static_cast<int>(indices_.size()); }
   void encode(const float* obs, int n, float* out) const override;
   const std::vector<int>& indices() const { return indices_; }
+  // The indices: a random bit's draw is part of the run.
+  void state(rl::StateIo& io) override;
 
  private:
   std::string name_;

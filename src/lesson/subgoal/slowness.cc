@@ -2,7 +2,6 @@
 
 #include <c10/core/InferenceMode.h>
 
-#include "lesson/rl/serialize.h"
 
 namespace lesson::subgoal {
 
@@ -74,14 +73,9 @@ UpdateStats Slowness::learn() {
   return s;
 }
 
-void Slowness::save(io::Archive& ar, const std::string& prefix) const {
-  rl::save_params(ar, prefix + "params", params_);
-  rl::save_adam(ar, prefix + "adam", const_cast<rl::FlatAdam&>(adam_));
-}
-
-void Slowness::load(const io::Archive& ar, const std::string& prefix) {
-  rl::load_params(ar, prefix + "params", params_);
-  rl::load_adam(ar, prefix + "adam", adam_);
+void Slowness::state(rl::StateIo& io) {
+  io.params("params", params_);
+  io.adam("adam", adam_);
 }
 
 }  // namespace lesson::subgoal

@@ -41,8 +41,7 @@ class Slowness final : public Space {
   bool learnable() const override { return true; }
   void sample(const rl::EpisodeReplay& replay, Rng& rng) override;
   UpdateStats learn() override;
-  void save(io::Archive& archive, const std::string& prefix) const override;
-  void load(const io::Archive& archive, const std::string& prefix) override;
+  void state(rl::StateIo& io) override;
 
   torch::Tensor forward(const torch::Tensor& obs) const { return net_.forward(obs); }
   rl::ParamBuffer& params() { return params_; }
@@ -50,7 +49,7 @@ class Slowness final : public Space {
   void use_onednn(bool on) { params_.set_onednn(on); }
   // Hand-written passes (raw_mlp.h) for encode and learn instead of LibTorch autograd.
   void use_raw(bool on) { raw_ = on; }
-  int64_t macs_per_update() const { return 3 * 3 * net_.macs() * config_.batch; }
+  int64_t macs_per_update() const override { return 3 * 3 * net_.macs() * config_.batch; }
 
  private:
   SlownessConfig config_;

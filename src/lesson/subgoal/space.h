@@ -9,11 +9,8 @@
 #include <vector>
 
 #include "lesson/rl/replay.h"
+#include "lesson/rl/state.h"
 #include "lesson/util/rng.h"
-
-namespace lesson::io {
-class Archive;
-}
 
 namespace lesson::subgoal {
 
@@ -42,8 +39,10 @@ class Space {
     sample(replay, rng);
     return learn();
   }
-  virtual void save(io::Archive& archive, const std::string& prefix) const {}
-  virtual void load(const io::Archive& archive, const std::string& prefix) {}
+  // Multiply-adds of one update (0 for fixed spaces), for GFLOP/s accounting.
+  virtual int64_t macs_per_update() const { return 0; }
+  // Its checkpointed state, one list for both directions (rl/state.h).
+  virtual void state(rl::StateIo& io) {}
 };
 
 }  // namespace lesson::subgoal

@@ -97,7 +97,8 @@ class Ant final : public Robot {
   std::vector<double> action_low() const override { return std::vector<double>(8, -16.0); }
   std::vector<double> action_high() const override { return std::vector<double>(8, 16.0); }
   double action_max() const override { return 16.0; }
-  int frame_skip() const override { return 10; }
+  static constexpr int kFrameSkip = 10;  // MuJoCo steps per env step
+  int frame_skip() const override { return kFrameSkip; }
 
   void bind(const mjModel* m) override {}
 
@@ -116,7 +117,7 @@ class Ant final : public Robot {
             const Layout& layout) const override {
     const double x0 = d->qpos[0], y0 = d->qpos[1];
     for (int i = 0; i < 8; ++i) d->ctrl[i] = action[i];
-    for (int k = 0; k < 10; ++k) mj_step(m, d);
+    for (int k = 0; k < kFrameSkip; ++k) mj_step(m, d);
     // Quirk Q1: the reference's revert writes back the current position (a no-op); walls stop
     // the Ant only by contact. The option makes the revert real.
     if (options_.ant_collision_revert && layout.in_wall(d->qpos[0], d->qpos[1])) {

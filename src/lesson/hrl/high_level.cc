@@ -1,0 +1,70 @@
+#include "lesson/hrl/high_level.h"
+
+#include <algorithm>
+
+namespace lesson::hrl {
+namespace {
+
+rl::SacConfig sac_config(const HighSection& c, int T) {
+  rl::SacConfig s = c.sac;
+  if (c.clamp_target) {  // Quirk 8: targets within [-T, 0]
+    s.target_low = -T;
+    s.target_high = 0.0;
+  }
+  return s;
+}
+
+}  // namespace
+
+void absolute_subgoal(std::span<const float> base, std::span<const float> delta, double clip,
+                      std::span<float> subgoal) {
+  for (size_t j = 0; j < subgoal.size(); ++j)
+    subgoal[j] = static_cast<float>(std::clamp<double>(base[j] + delta[j], -clip, clip));
+}
+
+HighLevel::HighLevel(int input_dim, int k, int T, const HighSection& config, Rng& init_rng)
+    : config_(config),
+      input_dim_(input_dim),
+      k_(k),
+      sac_(input_dim, k, config.abs_range, sac_config(config, T), init_rng),
+      replay_(config.buffer_size, input_dim, k) {}
+
+void HighLevel::choose(std::span<const float> x, long episode, Rng& explore_rng, Rng& sac_rng,
+                       std::span<float> delta) {
+  if (episode < config_.random_episodes) {
+    for (auto& d : delta)
+      d = static_cast<float>(explore_rng.uniform(-config_.abs_range, config_.abs_range));
+    return;
+  }
+  sac_.act(x, delta, /*deterministic=*/false, sac_rng);
+}
+
+std::optional<rl::SacLosses> HighLevel::update(Rng& replay_rng, Rng& sac_rng,
+                                               concurrency::Worker* worker) {
+  const int b = config_.batch;
+  if (replay_.size() <= b) return std::nullopt;
+  replay_.sample(b, replay_rng, sampled_);
+  if (raw_)
+    return sac_.update_raw({sampled_.obs.data(), sampled_.action.data(), sampled_.reward.data(),
+                            sampled_.next_obs.data(), sampled_.mask.data(), b},
+                           sac_rng, worker);
+  auto t = [b](std::vector<float>& v, int64_t w) {
+    return torch::from_blob(v.data(), {b, w}, torch::kFloat32);
+  };
+  return sac_.update({t(sampled_.obs, input_dim_), t(sampled_.action, k_), t(sampled_.reward, 1),
+                      t(sampled_.next_obs, input_dim_), t(sampled_.mask, 1)},
+                     sac_rng);
+}
+
+void HighLevel::state(rl::StateIo& io) {
+  rl::StateIo own = io.scope("high");
+  own.params("policy", sac_.policy_params());
+  own.params("critic", sac_.critic_params());
+  own.params("critic_target", sac_.target_params());
+  own.adam("policy_adam", sac_.policy_optimizer());
+  own.adam("critic_adam", sac_.critic_optimizer());
+  rl::StateIo buffer = io.scope("high_replay");
+  replay_.state(buffer);
+}
+
+}  // namespace lesson::hrl

@@ -1,0 +1,31 @@
+// The subgoal methods of `lesson train --method` and `phi.method`, in one list: each method's
+// name, a line of help and how its subgoal space is made. A new subgoal method is a Space in
+// its own file plus one line in methods.cc; the CLI, the config checks and sweeps read the list.
+#pragma once
+
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "lesson/hrl/config.h"
+#include "lesson/subgoal/space.h"
+
+namespace lesson::hrl {
+
+struct Method {
+  std::string_view name;
+  std::string_view summary;
+  // The space for a run of `config` whose observations have obs_dim entries; draws what it
+  // needs from the run's init stream.
+  std::unique_ptr<subgoal::Space> (*make_space)(const TrainConfig& config, int obs_dim,
+                                                Rng& init_rng);
+};
+
+std::span<const Method> methods();
+std::vector<std::string> method_names();
+// The method called `name`; a ConfigError that lists the known ones otherwise.
+const Method& find_method(std::string_view name);
+
+}  // namespace lesson::hrl

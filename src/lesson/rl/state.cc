@@ -1,0 +1,73 @@
+#include "lesson/rl/state.h"
+
+#include <bit>
+
+#include "lesson/io/archive.h"
+
+namespace lesson::rl {
+
+bool StateIo::has(const std::string& name) const {
+  return in_ ? in_->has(key(name)) : out_->has(key(name));
+}
+
+void StateIo::params(const std::string& name, ParamBuffer& p) {
+  if (!loading()) return out_->put_floats(key(name), p.data(), p.numel());
+  in_->get_floats(key(name), p.data(), p.numel());
+  p.refresh_transposed();
+}
+
+void StateIo::adam(const std::string& name, FlatAdam& adam) {
+  const std::string k = key(name);
+  if (!loading()) {
+    out_->put_floats(k + ".m", adam.exp_avg().data(), adam.exp_avg().size());
+    out_->put_floats(k + ".v", adam.exp_avg_sq().data(), adam.exp_avg_sq().size());
+    out_->put_scalar<int64_t>(k + ".steps", adam.steps());
+    out_->put_scalar<double>(k + ".lr", adam.lr());
+    return;
+  }
+  in_->get_floats(k + ".m", adam.exp_avg().data(), adam.exp_avg().size());
+  in_->get_floats(k + ".v", adam.exp_avg_sq().data(), adam.exp_avg_sq().size());
+  adam.set_steps(in_->scalar<int64_t>(k + ".steps"));
+  adam.set_lr(in_->scalar<double>(k + ".lr"));
+}
+
+void StateIo::rng(const std::string& name, Rng& rng) {
+  if (!loading()) {
+    const Rng::State s = rng.state();
+    const uint64_t w[6] = {s.words[0], s.words[1], s.words[2], s.words[3],
+                           s.has_spare_normal ? 1u : 0u, std::bit_cast<uint64_t>(s.spare_normal)};
+    return out_->put_u64s(key(name), w, 6);
+  }
+  uint64_t w[6];
+  in_->get_u64s(key(name), w, 6);
+  rng.set_state({{w[0], w[1], w[2], w[3]}, w[4] != 0, std::bit_cast<double>(w[5])});
+}
+
+void StateIo::floats(const std::string& name, float* data, size_t n) {
+  if (loading())
+    in_->get_floats(key(name), data, n);
+  else
+    out_->put_floats(key(name), data, n);
+}
+
+void StateIo::doubles(const std::string& name, std::vector<double>& v) {
+  if (loading())
+    v = in_->doubles(key(name));
+  else
+    out_->put_doubles(key(name), v.data(), v.size());
+}
+
+void StateIo::bytes(const std::string& name, std::vector<uint8_t>& v) {
+  if (!loading()) return out_->put_string(key(name), std::string(v.begin(), v.end()));
+  const std::string s = in_->string(key(name));
+  v.assign(s.begin(), s.end());
+}
+
+void StateIo::i64s(const std::string& name, int64_t* data, size_t n) {
+  if (loading())
+    in_->get_i64s(key(name), data, n);
+  else
+    out_->put_i64s(key(name), data, n);
+}
+
+}  // namespace lesson::rl

@@ -1,0 +1,63 @@
+// A component's checkpointed state as one list of named entries, walked in either direction:
+// each part writes `void state(rl::StateIo& io)` once, naming its entries in order, and the same
+// function saves it (StateIo over an Archive being written) and loads it (over one being read),
+// so the two directions cannot drift apart (as Stable-Baselines3's _get_torch_save_params).
+// Entries are raw arrays in an io::Archive; their keys are the archive's keys, under a prefix.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "lesson/rl/adam.h"
+#include "lesson/rl/params.h"
+#include "lesson/util/rng.h"
+
+namespace lesson::io {
+class Archive;
+}
+
+namespace lesson::rl {
+
+class StateIo {
+ public:
+  static StateIo saving(io::Archive& ar) { return StateIo(&ar, nullptr, ""); }
+  static StateIo loading(const io::Archive& ar) { return StateIo(nullptr, &ar, ""); }
+
+  bool loading() const { return in_ != nullptr; }
+  // The same walk with keys under prefix + "." (a component's own names stay short).
+  StateIo scope(const std::string& prefix) const {
+    return StateIo(out_, in_, key(prefix) + ".");
+  }
+  bool has(const std::string& name) const;
+
+  void params(const std::string& name, ParamBuffer& p);  // loading refreshes its transposes
+  void adam(const std::string& name, FlatAdam& adam);     // moments, step count, lr
+  void rng(const std::string& name, Rng& rng);
+  void floats(const std::string& name, float* data, size_t n);  // n known before the walk
+  void doubles(const std::string& name, std::vector<double>& v);  // any length
+  void bytes(const std::string& name, std::vector<uint8_t>& v);   // any length
+  // Integers packed into one i64 entry, in order: counters(key, episode, steps, frozen).
+  template <class... T>
+  void counters(const std::string& name, T&... values) {
+    int64_t packed[] = {static_cast<int64_t>(values)...};
+    i64s(name, packed, sizeof...(T));
+    if (loading()) {
+      size_t i = 0;
+      ((values = static_cast<T>(packed[i++])), ...);
+    }
+  }
+  void i64s(const std::string& name, int64_t* data, size_t n);
+
+ private:
+  StateIo(io::Archive* out, const io::Archive* in, std::string prefix)
+      : out_(out), in_(in), prefix_(std::move(prefix)) {}
+  std::string key(const std::string& name) const { return prefix_ + name; }
+
+  io::Archive* out_;
+  const io::Archive* in_;
+  std::string prefix_;
+};
+
+}  // namespace lesson::rl
