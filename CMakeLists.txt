@@ -125,19 +125,23 @@ add_executable(lesson_tests
 )
 target_link_libraries(lesson_tests PRIVATE lesson_envs GTest::gtest_main)
 include(GoogleTest)
-gtest_discover_tests(lesson_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(lesson_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast TIMEOUT 60)
 add_executable(lesson_concurrency_tests tests/concurrency_test.cc)
 target_link_libraries(lesson_concurrency_tests PRIVATE lesson_concurrency GTest::gtest_main)
-gtest_discover_tests(lesson_concurrency_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(lesson_concurrency_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast TIMEOUT 60)
 add_executable(lesson_io_tests tests/io_test.cc)
 target_link_libraries(lesson_io_tests PRIVATE lesson_io GTest::gtest_main)
-gtest_discover_tests(lesson_io_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(lesson_io_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast TIMEOUT 60)
 add_executable(lesson_agent_tests tests/learners_test.cc tests/fast_path_test.cc tests/replay_test.cc tests/trainer_test.cc
   tests/experiment_test.cc)
 target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
-gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS agent TIMEOUT 300)
 add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)
 add_test(NAME layer_order COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.py ${CMAKE_SOURCE_DIR}/src)
+# Labels: fast (no LibTorch, seconds in all: `ctest -L fast`), agent (learners and trainer; each
+# test process loads LibTorch), cli (the tool end to end). Timeouts per test.
+set_tests_properties(layer_order PROPERTIES LABELS fast TIMEOUT 30)
+set_tests_properties(cli_smoke PROPERTIES LABELS cli TIMEOUT 600)
 
 # ---- benchmarks -------------------------------------------------------------------------------
 add_executable(lesson_bench bench/env_bench.cc)

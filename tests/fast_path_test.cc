@@ -153,7 +153,10 @@ TEST_F(FastPath, DdpgTwoThreadsSameBitsAsOne) {
   for (int it = 0; it < 4; ++it) {
     const Batch b = random_batch(128, 9, 2, 4, 1.0);
     const LowLosses l1 = one.update_raw(b.raw(), nullptr, it % 2 == 0);
+    const uint64_t jobs = worker.jobs_finished();
     const LowLosses l2 = two.update_raw(b.raw(), &worker, it % 2 == 0);
+    worker.wait();
+    EXPECT_GT(worker.jobs_finished(), jobs) << "the two-thread update left its worker idle";
     EXPECT_EQ(l1.actor, l2.actor);
     EXPECT_EQ(l1.critic, l2.critic);
   }
@@ -259,12 +262,16 @@ TEST_F(FastPath, SacTwoThreadsSameBitsAsOne) {
     const SacBatchData d = random_sac_batch(128, 11, 3, 1.0, 1.0, /*some_terminal=*/false);
     const RawSacBatch b = d.raw();
     int busy = 0;
+    const uint64_t jobs = worker.jobs_finished();
     worker.submit([&, it] {
       busy = 1;
       std::this_thread::sleep_for(std::chrono::microseconds(100 * (it % 4)));
     });
     const SacLosses a = one.update_raw(b, r1), c = two.update_raw(b, r2, &worker);
+    worker.wait();
     EXPECT_EQ(busy, 1);
+    // The test's own job and at least one of the update's.
+    EXPECT_GT(worker.jobs_finished(), jobs + 1) << "the two-thread update left its worker idle";
     EXPECT_EQ(a.critic, c.critic);
     EXPECT_EQ(a.policy, c.policy);
   }

@@ -9,6 +9,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "lesson/io/archive.h"
 #include "lesson/io/csv.h"
@@ -366,6 +367,10 @@ TEST(Trainer, LearnerThreadsDoNotChangeTheRun) {
       return exp::resolve_config(r);
     };
     hrl::Trainer one(config(1)), two(config(2));
+    if (std::thread::hardware_concurrency() < 2)
+      GTEST_SKIP() << "one core: the trainer runs without its second thread, nothing to compare";
+    ASSERT_FALSE(one.has_worker());
+    ASSERT_TRUE(two.has_worker());
     for (int i = 0; i < 5; ++i) {
       const auto a = one.train_episode(), b = two.train_episode();
       auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
@@ -404,14 +409,28 @@ TEST(Trainer, TransferLoadsPhiAndTheLowLevel) {
   o.progress = false;
   o.init_from = src;
   auto target_config = small("point-maze", 200, {"env.max_episode_steps=200"}, 5);
-  // Compare the loaded weights with the source checkpoint.
-  hrl::Trainer t(target_config);
+  // Compare the loaded weights with the source checkpoint, and the rest with a fresh run.
+  hrl::Trainer t(target_config), fresh(target_config);
   const auto ar = io::Archive::load(src / "checkpoints" / "latest.ckpt");
   t.load_transfer(ar);
-  EXPECT_EQ(ar.floats("low.actor"), std::vector<float>(dynamic_cast<hrl::DdpgLowLevel&>(t.low()).ddpg().actor_params().data(),
-                                                       dynamic_cast<hrl::DdpgLowLevel&>(t.low()).ddpg().actor_params().data() +
-                                                           dynamic_cast<hrl::DdpgLowLevel&>(t.low()).ddpg().actor_params().numel()));
-  EXPECT_EQ(t.episode(), 0);  // a fresh run otherwise
+  io::Archive got, untouched;
+  t.save(got);
+  fresh.save(untouched);
+  // Loaded: phi's weights, the low actor and critic (targets synced to them).
+  for (const char* key : {"phi.params", "low.actor", "low.critic"})
+    EXPECT_EQ(got.raw(key), ar.raw(key)) << key;
+  EXPECT_EQ(got.raw("low.actor_target"), ar.raw("low.actor"));
+  EXPECT_EQ(got.raw("low.critic_target"), ar.raw("low.critic"));
+  EXPECT_NE(got.raw("phi.params"), untouched.raw("phi.params"));  // the comparison has teeth
+  // Fresh: the high level, every optimizer (phi's included), the buffers and the counters.
+  for (const auto& key : got.keys()) {
+    const bool loaded = key == "phi.params" || key.starts_with("low.actor") ||
+                        key.starts_with("low.critic");
+    const bool optimizer = key.find("adam") != std::string::npos;
+    if (loaded && !optimizer) continue;
+    EXPECT_EQ(got.raw(key), untouched.raw(key)) << key << " should start fresh";
+  }
+  EXPECT_EQ(t.episode(), 0);
   exp::train_run(target_config, o);
   fs::remove_all(src);
   fs::remove_all(o.out);

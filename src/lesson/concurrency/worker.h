@@ -29,6 +29,8 @@ class Worker {
   void submit(std::function<void()> job);
   // Waits until every submitted job has finished; rethrows the first exception one threw.
   void wait();
+  // Jobs finished so far (tests check that a two-thread path really used its worker).
+  uint64_t jobs_finished() const { return finished_.load(std::memory_order_acquire); }
 
  private:
   void loop();

@@ -447,7 +447,7 @@ void Trainer::load(const io::Archive& ar) {
 
 void Trainer::load_transfer(const io::Archive& ar, bool with_low_critic) {
   rl::StateIo phi = rl::StateIo::loading(ar).scope("phi");
-  space_->state(phi);
+  space_->load_transfer(phi);
   rl::StateIo low = rl::StateIo::loading(ar).scope("low");
   low_->load_transfer(low, with_low_critic);
 }

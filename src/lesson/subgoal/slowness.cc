@@ -78,4 +78,6 @@ void Slowness::state(rl::StateIo& io) {
   io.adam("adam", adam_);
 }
 
+void Slowness::load_transfer(rl::StateIo& io) { io.params("params", params_); }
+
 }  // namespace lesson::subgoal

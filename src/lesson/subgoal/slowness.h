@@ -42,6 +42,7 @@ class Slowness final : public Space {
   void sample(const rl::EpisodeReplay& replay, Rng& rng) override;
   UpdateStats learn() override;
   void state(rl::StateIo& io) override;
+  void load_transfer(rl::StateIo& io) override;  // the weights; Adam starts fresh
 
   torch::Tensor forward(const torch::Tensor& obs) const { return net_.forward(obs); }
   rl::ParamBuffer& params() { return params_; }
