@@ -169,7 +169,7 @@ TEST_F(FastPath, DdpgTwoThreadsSameBitsAsOne) {
 // parameters (policy, both critics, the target) after several steps, with the target clamp.
 TEST_F(FastPath, SacRawUpdateMatchesAutograd) {
   for (double low : {-std::numeric_limits<double>::infinity(), -2.0}) {
-    // The clamp, and the reference's two critic steps (Quirk 4) where it is on.
+    // The clamp, and the reference's two critic steps (Quirk A4) where it is on.
     const bool separate = low > -10;
     SacConfig config{.hidden = {64, 64}, .lr = 1e-3, .target_low = low, .target_high = 0.0,
                      .separate_critic_steps = separate};

@@ -48,7 +48,7 @@ TEST(Layout, CellLookupIsHalfOpen) {
 
 TEST(Layout, PushUsesClosedSquares) {
   const Layout l = Layout::named("push");
-  // Wall (1, 3) is centred at (4, 0): its closed square includes the face x = 2 (Q10).
+  // Wall (1, 3) is centred at (4, 0): its closed square includes the face x = 2 (E10).
   EXPECT_TRUE(l.in_wall(2.0, 0.0));
   EXPECT_FALSE(l.in_wall(1.999, 0.0));
   EXPECT_TRUE(l.valid_goal(0.0, 4.0));  // the movable block's cell is a valid goal

@@ -65,7 +65,7 @@ TEST_F(Learners, SoftUpdateAndCopy) {
   EXPECT_TRUE(torch::equal(a.flat(), b.flat()));
 }
 
-// Quirk 4's double step by hand: one buffer holding two "networks" (one value each), two
+// Quirk A4's double step by hand: one buffer holding two "networks" (one value each), two
 // updates of begin_step(2) with the first's real gradient at sub-step 0 and the second's at
 // sub-step 1, zero-gradient (momentum-only) steps at the others. lr 0.1, betas 0.9/0.999:
 //   p0: g = 0.5, 0 | 0.25, 0   m = 0.05, 0.045, 0.0655, 0.05895     p = 0.9, 0.832994, 0.758084, 0.696723
@@ -102,7 +102,7 @@ TEST_F(Learners, AdamSubStepsByHand) {
 
 // The same double step against LibTorch's own Adam run as the reference's SAC runs its critic
 // optimizer under PyTorch 1.4: zero the gradients (to zeros, not undefined), backpropagate L1,
-// step; zero, backpropagate L2, step (spec algorithm.md Quirk 4).
+// step; zero, backpropagate L2, step (spec algorithm.md Quirk A4).
 TEST_F(Learners, AdamSubStepsMatchTwoTorchStepsWithZeroedGradients) {
   Rng rng(3);
   ParamBuffer params;

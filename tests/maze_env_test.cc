@@ -155,7 +155,7 @@ TEST(MazeEnv, PointReplayActionQuirk) {
   auto env = make_env("point-maze");
   std::vector<float> a{1.f, 0.5f};
   env->to_replay_action(a);
-  EXPECT_FLOAT_EQ(a[0], 0.2f);  // Quirk Q2
+  EXPECT_FLOAT_EQ(a[0], 0.2f);  // Quirk E2
   EXPECT_FLOAT_EQ(a[1], 0.5f);
   EnvOptions o;
   o.point_scale_stored_action = false;
@@ -167,7 +167,7 @@ TEST(MazeEnv, PointReplayActionQuirk) {
   EXPECT_EQ(c, std::vector<float>(8, 1.f));
 }
 
-// Q4 variant: the same Point motion, its heading observed as (cos, sin). After turning 1 rad
+// E4 variant: the same Point motion, its heading observed as (cos, sin). After turning 1 rad
 // per step for 10 steps the raw heading has left [-pi, pi]; the wrapped pair stays on the unit
 // circle and agrees with it.
 TEST(MazeEnv, PointHeadingAsCosSin) {
@@ -205,7 +205,7 @@ TEST(MazeEnv, GeneratedMjcfIsSelfContained) {
   const std::string& x = env->mjcf();
   EXPECT_EQ(x.find("include"), std::string::npos);
   EXPECT_NE(x.find("<body name=\"torso\" pos=\"0 0 2.75\">"), std::string::npos);
-  EXPECT_NE(x.find("solimp=\"0.995 0.995 0.01\""), std::string::npos);  // Q8
+  EXPECT_NE(x.find("solimp=\"0.995 0.995 0.01\""), std::string::npos);  // E8
   EXPECT_EQ(make_maze("ant-maze")->mjcf().find("0.995"), std::string::npos);
   // The text compiles on its own.
   mjModel* m = maze::compile_mjcf(x, "copy");

@@ -11,7 +11,7 @@ TEST(NChain, DimensionsAndEncoding) {
   NChain env;
   EXPECT_EQ(env.spec().observation.dim(), 6u);
   EXPECT_EQ(env.spec().achieved_goal.dim(), 6u);
-  EXPECT_EQ(env.spec().desired_goal.dim(), 64u);  // Quirk Q7
+  EXPECT_EQ(env.spec().desired_goal.dim(), 64u);  // Quirk E7
   EXPECT_EQ(env.spec().max_episode_steps, 74);
   const auto& obs = env.reset(0);
   EXPECT_EQ(obs.observation, std::vector<float>(6, 0.f));

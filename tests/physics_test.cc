@@ -1,4 +1,4 @@
-// Physics outcomes of the generated MJCF: compiled sizes, masses, resting heights (Q8), walls,
+// Physics outcomes of the generated MJCF: compiled sizes, masses, resting heights (E8), walls,
 // the Push block and the Fall bridge.
 #include <gtest/gtest.h>
 
@@ -62,7 +62,7 @@ TEST(CompiledModel, PointMass) {
   EXPECT_NEAR(env->model()->body_mass[torso], 56.36, 0.01);
 }
 
-// Quirk Q8: zero control, no reset noise; the torso comes to rest at a layout-specific height.
+// Quirk E8: zero control, no reset noise; the torso comes to rest at a layout-specific height.
 double resting_height(const char* name) {
   EnvOptions o;
   o.reset_noise_scale = 0;

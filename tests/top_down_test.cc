@@ -43,7 +43,7 @@ TEST(TopDownView, FractionalOverlapAtOneOne) {
 TEST(TopDownView, FarWallsFoldIntoRowZero) {
   const Layout l = Layout::named("maze1");
   const auto folded = view_at(l, 8, 8);
-  const float row0[5] = {3, 1, 1, 2, 0};  // Quirk Q6
+  const float row0[5] = {3, 1, 1, 2, 0};  // Quirk E6
   for (int c = 0; c < 5; ++c) EXPECT_FLOAT_EQ(at(folded, 0, c, 0), row0[c]) << c;
   // Without the quirk, objects more than 2.5 cells away are simply not drawn.
   const auto plain = view_at(l, 8, 8, {}, false);

@@ -67,7 +67,7 @@ class GoalEnv {
   const Obs& obs() const { return obs_; }
   Rng& rng() { return rng_; }
 
-  // The action as the reference stores it in replay after the step (Quirk Q2: the Point env
+  // The action as the reference stores it in replay after the step (Quirk E2: the Point env
   // scales the caller's array in place). Identity for every other env.
   virtual void to_replay_action(std::span<float> action) const {}
 

@@ -21,7 +21,7 @@ NChain::NChain(const NChainOptions& options) : options_(options), visited_(optio
                                                            : options_.n + 10;
   obs_.observation.assign(bits_, 0.f);
   obs_.achieved_goal.assign(bits_, 0.f);
-  // One-hot at the last state, 64-dim while observations are 6-dim (Quirk Q7).
+  // One-hot at the last state, 64-dim while observations are 6-dim (Quirk E7).
   obs_.desired_goal.assign(options_.n, 0.f);
   obs_.desired_goal[options_.n - 1] = 1.f;
 }

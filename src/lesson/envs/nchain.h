@@ -19,7 +19,7 @@ class NChain final : public GoalEnv {
 
   int state() const { return state_; }
   double slip() const { return options_.slip; }
-  // Fraction of the n states visited since construction (never cleared: Quirk Q7).
+  // Fraction of the n states visited since construction (never cleared: Quirk E7).
   double coverage() const { return static_cast<double>(visited_count_) / options_.n; }
   int visited_count() const { return visited_count_; }
 

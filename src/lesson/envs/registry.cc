@@ -20,22 +20,22 @@ void EnvOptions::bind(OptionBinder& b) {
   b.add("reset_noise_scale", &reset_noise_scale,
         "reset noise: qpos += U(-s, s), qvel = s * N(0, 1)", 0.0, 10.0);
   b.add("ant_collision_revert", &ant_collision_revert,
-        "Q1: revert the Ant's xy when it ends a step in a wall cell (the reference's revert is a "
+        "E1: revert the Ant's xy when it ends a step in a wall cell (the reference's revert is a "
         "no-op for the Ant)");
   b.add("point_scale_stored_action", &point_scale_stored_action,
-        "Q2: the Point's replayed action has its first entry scaled by 0.2, as the reference "
+        "E2: the Point's replayed action has its first entry scaled by 0.2, as the reference "
         "stores it");
   b.add("point_clip_turn", &point_clip_turn,
-        "Q3: clip the Point's turn to its nominal +-0.25 (the reference allows +-1)");
+        "E3: clip the Point's turn to its nominal +-0.25 (the reference allows +-1)");
   b.add("point_heading_sincos", &point_heading_sincos,
-        "Q4: the Point observes its heading as (cos, sin), 7 dims (the reference observes the raw, "
+        "E4: the Point observes its heading as (cos, sin), 7 dims (the reference observes the raw, "
         "unbounded angle, which a learned phi can follow instead of the position)");
   b.add("ant_standing_init", &ant_standing_init,
-        "Q5: start the Ant from ant.xml's standing init_qpos (the reference uses qpos0)");
+        "E5: start the Ant from ant.xml's standing init_qpos (the reference uses qpos0)");
   b.add("top_down_fold", &top_down_fold,
-        "Q6: the reference's top-down indexing, which folds far objects into row/column 0");
+        "E6: the reference's top-down indexing, which folds far objects into row/column 0");
   b.add("block_solimp_all_geoms", &block_solimp_all_geoms,
-        "Q8: in block layouts the stiffer solimp applies to every geom (false: blocks only)");
+        "E8: in block layouts the stiffer solimp applies to every geom (false: blocks only)");
   b.add("nchain_n", &nchain_n, "NChain length", 2, 1 << 20);
   b.add("nchain_slip", &nchain_slip, "NChain probability that an action is negated", 0.0, 1.0);
 }

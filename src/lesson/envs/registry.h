@@ -17,13 +17,13 @@ struct EnvOptions {
   double maze_scaling = 0.0;        // 0: the task's own (4; 2 for ant-fourrooms)
   int max_episode_steps = 0;        // 0: the task's own (500; 1000 four rooms; n + 10 NChain)
   double reset_noise_scale = 0.1;
-  bool ant_collision_revert = false;      // Q1
-  bool point_scale_stored_action = true;  // Q2
-  bool point_clip_turn = false;           // Q3
-  bool point_heading_sincos = false;      // Q4: the reference observes the raw, unbounded heading
-  bool ant_standing_init = false;         // Q5
-  bool top_down_fold = true;              // Q6
-  bool block_solimp_all_geoms = true;     // Q8
+  bool ant_collision_revert = false;      // E1
+  bool point_scale_stored_action = true;  // E2
+  bool point_clip_turn = false;           // E3
+  bool point_heading_sincos = false;      // E4: the reference observes the raw, unbounded heading
+  bool ant_standing_init = false;         // E5
+  bool top_down_fold = true;              // E6
+  bool block_solimp_all_geoms = true;     // E8
   int nchain_n = 64;
   double nchain_slip = 0.1;
 

@@ -34,7 +34,7 @@ void TrainConfig::bind(OptionBinder& b) {
   b.add("subgoal_clip", &high.subgoal_clip, "absolute subgoal clip", 0.0, kBig);
   b.add("batch", &high.batch, "SAC batch size", 1, 1 << 20);
   b.add("buffer_size", &high.buffer_size, "high-level replay capacity (transitions)", 1, 1 << 30);
-  b.add("clamp_target", &high.clamp_target, "clamp SAC targets to [-T, 0] (Quirk 8)");
+  b.add("clamp_target", &high.clamp_target, "clamp SAC targets to [-T, 0] (Quirk A8)");
   b.add("hidden", &high.sac.hidden, "hidden layer widths", 1, 1 << 16);
   b.add("lr", &high.sac.lr, "Adam learning rate (policy and critic)", 0.0, 1.0);
   b.add("gamma", &high.sac.gamma, "discount", 0.0, 1.0);
@@ -42,7 +42,7 @@ void TrainConfig::bind(OptionBinder& b) {
   b.add("alpha", &high.sac.alpha, "fixed entropy coefficient", 0.0, kBig);
   b.add("separate_critic_steps", &high.sac.separate_critic_steps,
         "L1 and L2 each take a step of the one critic Adam, so each Q network also gets a "
-        "zero-gradient momentum step per update, as the reference ran on PyTorch 1.4 (Quirk 4); "
+        "zero-gradient momentum step per update, as the reference ran on PyTorch 1.4 (Quirk A4); "
         "false: one joint step on L1 + L2");
 
   b.set_prefix("low.");
@@ -56,7 +56,7 @@ void TrainConfig::bind(OptionBinder& b) {
   b.add("grad_clip", &low.ddpg.grad_clip, "ddpg gradient-norm clip", 0.0, kBig);
   b.add("action_l2", &low.ddpg.action_l2, "ddpg action penalty", 0.0, kBig);
   b.add("distance_transform", &low.ddpg.distance_transform,
-        "ddpg critic output read as a distance: Q = -(1 - gamma^d)/(1 - gamma) (Quirk 15)");
+        "ddpg critic output read as a distance: Q = -(1 - gamma^d)/(1 - gamma) (Quirk A15)");
   b.add("gamma", &low.ddpg.gamma, "discount (ddpg)", 0.0, 1.0);
   b.add("sac_hidden", &low.sac.hidden, "sac hidden widths", 1, 1 << 16);
   b.add("sac_lr", &low.sac.lr, "sac learning rate", 0.0, 1.0);
@@ -95,7 +95,7 @@ void TrainConfig::bind(OptionBinder& b) {
   b.add("interval", &eval.interval, "episodes between evaluations", 1, 1 << 30);
   b.add("episodes", &eval.episodes, "rollouts per evaluation", 1, 1 << 20);
   b.add("random_on_train_env", &eval.random_on_train_env,
-        "random-goal evaluation on the training env (Quirk 25)");
+        "random-goal evaluation on the training env (Quirk A25)");
   b.add("early_stop", &eval.early_stop,
         "freeze phi and the low level once the last early_stop_window hard-goal rates average "
         ">= early_stop_success");

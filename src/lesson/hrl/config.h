@@ -32,9 +32,9 @@ struct HighSection {
   double subgoal_clip = 200.0;  // absolute subgoal clip (SUBGOAL_RANGE)
   int batch = 128;
   int buffer_size = 1'000'000;
-  // Quirk 8: clamp the target to [-T, 0] (the reference does so for "sparse" envs: NChain).
+  // Quirk A8: clamp the target to [-T, 0] (the reference does so for "sparse" envs: NChain).
   bool clamp_target = false;
-  // The presets turn on the reference's two critic steps (high.separate_critic_steps, Quirk 4);
+  // The presets turn on the reference's two critic steps (high.separate_critic_steps, Quirk A4);
   // the struct keeps the joint step so that a run whose config.toml predates the key resumes
   // as it ran.
   rl::SacConfig sac;
@@ -66,7 +66,7 @@ struct PhiSection {
 struct EvalSection {
   int interval = 50;  // episodes
   int episodes = 10;
-  bool random_on_train_env = true;  // Quirk 25: the random-goal evaluation uses the training env
+  bool random_on_train_env = true;  // Quirk A25: the random-goal evaluation uses the training env
   bool early_stop = false;
   int early_stop_window = 5;         // the last n hard-goal evaluations ...
   double early_stop_success = 0.9;   // ... average at least this: freeze (spec 2.9)

@@ -7,7 +7,7 @@ namespace {
 
 rl::SacConfig sac_config(const HighSection& c, int T) {
   rl::SacConfig s = c.sac;
-  if (c.clamp_target) {  // Quirk 8: targets within [-T, 0]
+  if (c.clamp_target) {  // Quirk A8: targets within [-T, 0]
     s.target_low = -T;
     s.target_high = 0.0;
   }

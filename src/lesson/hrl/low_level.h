@@ -19,7 +19,7 @@ namespace lesson::hrl {
 double decayed_lr(double base, long episode, int every);
 
 // The low level's reward and terminal flag for one stored transition (spec 2.6): with
-// d = ||ag_{t+1} - g_t|| (both as stored at collection time, Quirk 1), r = -coeff * d, and the
+// d = ||ag_{t+1} - g_t|| (both as stored at collection time, Quirk A1), r = -coeff * d, and the
 // transition is terminal (not_done = 0) when d <= done_distance.
 struct LowReward {
   float reward, not_done;
@@ -28,7 +28,7 @@ LowReward low_reward(std::span<const float> next_ag, std::span<const float> goal
                      double done_distance);
 
 // The interface the trainer sees. Batch building is shared: the reward and terminal flag are
-// recomputed at sample time from the stored (stale) phi values (Quirk 1), then each learner
+// recomputed at sample time from the stored (stale) phi values (Quirk A1), then each learner
 // takes its own step on the batch.
 class LowLevel {
  public:

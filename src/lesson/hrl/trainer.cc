@@ -168,7 +168,7 @@ class Trainer::EpisodeRun final : public StepParts {
     auto t0 = Clock::now();
     const envs::Obs& first = tr_.train_env_->reset();
     tr_.timers_.env += seconds_since(t0);
-    if (tr_.goal_dim_ >= 2 && first.desired_goal[1] >= 8) ++tr_.furthest_task_episodes_;  // Quirk 6
+    if (tr_.goal_dim_ >= 2 && first.desired_goal[1] >= 8) ++tr_.furthest_task_episodes_;  // Quirk A6
     t0 = Clock::now();
     tr_.space_->encode_one(first.observation, tr_.ag_);
     tr_.timers_.phi_encode += seconds_since(t0);
@@ -178,7 +178,7 @@ class Trainer::EpisodeRun final : public StepParts {
 
   // A high-level decision at step t0 (steps 3-4): the previous interval's transition is
   // stored now that its next state is known; the new subgoal is phi(s_t0) + delta, with phi
-  // as encoded at the previous step (Quirk 1b).
+  // as encoded at the previous step (Quirk A1b).
   void decide() {
     Trainer& tr = tr_;
     tr.high_input(obs(), tr.x_);
@@ -204,7 +204,7 @@ class Trainer::EpisodeRun final : public StepParts {
     tr.low_->act(obs_row(t), tr.subgoal_, /*explore=*/!tr.low_frozen_, tr.explore_rng_, tr.action_);
     tr.timers_.act += seconds_since(t0);
     tr.replay_action_ = tr.action_;
-    tr.train_env_->to_replay_action(tr.replay_action_);  // Quirk Q2 (Point)
+    tr.train_env_->to_replay_action(tr.replay_action_);  // Quirk E2 (Point)
     std::copy(tr.replay_action_.begin(), tr.replay_action_.end(),
               tr.episode_data_.action.begin() + t * tr.act_dim_);
   }

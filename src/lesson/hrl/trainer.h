@@ -142,7 +142,7 @@ class Trainer {
   rl::EpisodeReplay low_replay_;
 
   long episode_ = 0, env_steps_ = 0;
-  long furthest_task_episodes_ = 0;  // Quirk 6 logging: training goals with y >= 8
+  long furthest_task_episodes_ = 0;  // Quirk A6 logging: training goals with y >= 8
   bool low_frozen_ = false;
   std::vector<double> hard_success_log_;
 

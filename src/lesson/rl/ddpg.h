@@ -26,7 +26,7 @@ struct DdpgConfig {
   double polyak = 0.99;  // target = polyak * target + (1 - polyak) * online
   double grad_clip = 1.0;
   double action_l2 = 0.0;
-  bool distance_transform = true;  // Quirk 15; false: the critic's output is Q itself
+  bool distance_transform = true;  // Quirk A15; false: the critic's output is Q itself
 };
 
 struct LowBatch {

@@ -16,7 +16,7 @@ namespace lesson::rl {
 struct EpisodeLayout {
   int T = 0;  // steps per episode
   int obs_dim = 0, goal_dim = 0, act_dim = 0;
-  int pos_dim = 0;  // true robot position, stored for analyses only (Quirk 12)
+  int pos_dim = 0;  // true robot position, stored for analyses only (Quirk A12)
 };
 
 // One episode as collected: obs and ag have T + 1 rows, goal and action T rows.

@@ -47,7 +47,7 @@ std::pair<torch::Tensor, torch::Tensor> Sac::sample(const torch::Tensor& obs,
   const torch::Tensor u = mean + log_std.exp() * eps;
   const torch::Tensor t = torch::tanh(u);
   // Gaussian log-density of u, minus the tanh-and-scale Jacobian (which includes
-  // log(scale): Quirk 21).
+  // log(scale): Quirk A21).
   torch::Tensor log_prob = (-0.5 * eps.pow(2) - log_std - kHalfLog2Pi) -
                            torch::log(scale_ * (1 - t.pow(2)) + 1e-6);
   return {t * scale_, log_prob.sum(1, /*keepdim=*/true)};

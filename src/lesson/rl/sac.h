@@ -22,10 +22,10 @@ struct SacConfig {
   double gamma = 0.99;
   double tau = 0.005;
   double alpha = 0.2;
-  // Target clamp (Quirk 8: the reference clamps to [-T, 0] when the env's reward is "sparse").
+  // Target clamp (Quirk A8: the reference clamps to [-T, 0] when the env's reward is "sparse").
   double target_low = -std::numeric_limits<double>::infinity();
   double target_high = std::numeric_limits<double>::infinity();
-  // Quirk 4, as the reference ran it (PyTorch 1.4): L1 and L2 each take their own step() of the
+  // Quirk A4, as the reference ran it (PyTorch 1.4): L1 and L2 each take their own step() of the
   // one critic Adam, so per update each Q network gets its real step and a zero-gradient
   // (momentum-only) step, and the step count rises by 2. false: one joint step on L1 + L2.
   bool separate_critic_steps = false;
@@ -53,8 +53,8 @@ class Sac {
   void act(std::span<const float> obs, std::span<float> action, bool deterministic, Rng& rng) const;
 
   // One update: twin-Q regression to the soft target, then the policy step, then the target
-  // critic's soft update. The policy loss uses the critic after its step (Quirk 5); the Q losses
-  // share one Adam step, or take one each (config.separate_critic_steps, Quirk 4).
+  // critic's soft update. The policy loss uses the critic after its step (Quirk A5); the Q losses
+  // share one Adam step, or take one each (config.separate_critic_steps, Quirk A4).
   SacLosses update(const SacBatch& batch, Rng& rng);
   // The same update by hand-written passes (raw_mlp.h): the same draws from rng, the same
   // mathematics within float rounding. With a worker, Q2's share (its target pass, critic

@@ -27,7 +27,7 @@ constexpr Leg kLegs[4] = {
     {"right_back_leg", +1, -1, "rightback_leg_geom", "fourth_ankle_geom", "1 1 0", "30 70"},
 };
 
-// The standing pose of ant.xml's custom init_qpos (used only with ant_standing_init, Q5).
+// The standing pose of ant.xml's custom init_qpos (used only with ant_standing_init, E5).
 constexpr double kStandingInit[15] = {0, 0, 0.55, 1, 0, 0, 0, 0, 1, 0, -1, 0, -1, 0, 1};
 
 class Ant final : public Robot {
@@ -118,7 +118,7 @@ class Ant final : public Robot {
     const double x0 = d->qpos[0], y0 = d->qpos[1];
     for (int i = 0; i < 8; ++i) d->ctrl[i] = action[i];
     for (int k = 0; k < kFrameSkip; ++k) mj_step(m, d);
-    // Quirk Q1: the reference's revert writes back the current position (a no-op); walls stop
+    // Quirk E1: the reference's revert writes back the current position (a no-op); walls stop
     // the Ant only by contact. The option makes the revert real.
     if (options_.ant_collision_revert && layout.in_wall(d->qpos[0], d->qpos[1])) {
       d->qpos[0] = x0;

@@ -58,7 +58,7 @@ class Layout {
   double x_low() const, x_high() const, y_low() const, y_high() const;
 
   bool elevated() const;     // any chasm: the floor is raised on platforms
-  bool has_movable() const;  // any movable block (changes contact softness, Q8)
+  bool has_movable() const;  // any movable block (changes contact softness, E8)
   double height_offset() const { return elevated() ? 0.5 * scaling_ : 0.0; }
   // Goal dimension: 3 (x, y, z) for elevated mazes, else 2.
   int goal_dim() const { return elevated() ? 3 : 2; }
@@ -68,7 +68,7 @@ class Layout {
   // The reference's ceil-based cell lookup (half-open cells, spec 3.4).
   CellIndex lookup(double x, double y) const;
   // Is (x, y) inside a cell of a kind that `pred` accepts? Closed-square test for Push
-  // (Q10), cell lookup otherwise.
+  // (E10), cell lookup otherwise.
   template <class Pred>
   bool in_cell_where(double x, double y, Pred pred) const;
 

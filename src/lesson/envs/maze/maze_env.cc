@@ -155,7 +155,7 @@ void MazeEnv::write_obs() {
       blocks_xy_[2 * b] = data_->xpos[3 * blocks_[b].body];
       blocks_xy_[2 * b + 1] = data_->xpos[3 * blocks_[b].body + 1];
     }
-    // The torso frame as left by the last physics step (Q15), not re-derived from qpos.
+    // The torso frame as left by the last physics step (E15), not re-derived from qpos.
     const double* torso = data_->xpos + 3 * torso_body_;
     view_.compute(torso[0], torso[1], blocks_xy_, out + robot_->obs_dim());
     out[0] = out[1] = 0.f;  // the Images mask hides x, y

@@ -27,7 +27,7 @@ struct MazeEnvConfig {
   int max_episode_steps = 500;
   double success_distance = 1.5;
   double reward_scale = 0.1;  // reward = -reward_scale * distance ("dense")
-  bool top_down_fold = true;  // Quirk Q6
+  bool top_down_fold = true;  // Quirk E6
   RobotOptions robot_options;
   MjcfOptions mjcf_options;
 };

@@ -9,7 +9,7 @@ class Layout;
 class Robot;
 
 struct MjcfOptions {
-  // Quirk Q8: block layouts stiffen the default geom class (robot, floor and walls alike).
+  // Quirk E8: block layouts stiffen the default geom class (robot, floor and walls alike).
   // false: keep the robot's softness everywhere and stiffen only the movable blocks.
   bool block_solimp_all_geoms = true;
 };

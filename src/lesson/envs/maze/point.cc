@@ -62,7 +62,7 @@ class Point final : public Robot {
   std::vector<double> action_low() const override {
     return {-1.0, options_.point_clip_turn ? -kNominalTurn : -1.0};
   }
-  // Quirk Q3: the agent bounds both dims by action_max = 1 and the env never clips the turn.
+  // Quirk E3: the agent bounds both dims by action_max = 1 and the env never clips the turn.
   std::vector<double> action_high() const override {
     return {1.0, options_.point_clip_turn ? kNominalTurn : 1.0};
   }
@@ -80,7 +80,7 @@ class Point final : public Robot {
     const double x0 = d->qpos[0], y0 = d->qpos[1];
     double turn = action[1];
     if (options_.point_clip_turn) turn = std::clamp(turn, -kNominalTurn, kNominalTurn);
-    const double heading = d->qpos[2] + turn;  // no wrapping (Q4)
+    const double heading = d->qpos[2] + turn;  // no wrapping (E4)
     const double forward = 0.2 * action[0];
     d->qpos[0] = std::clamp(x0 + forward * std::cos(heading), -100.0, 100.0);
     d->qpos[1] = std::clamp(y0 + forward * std::sin(heading), -100.0, 100.0);
@@ -108,7 +108,7 @@ class Point final : public Robot {
   }
 
   void to_replay_action(std::span<float> action) const override {
-    if (options_.point_scale_stored_action) action[0] *= 0.2f;  // Quirk Q2
+    if (options_.point_scale_stored_action) action[0] *= 0.2f;  // Quirk E2
   }
 
  private:

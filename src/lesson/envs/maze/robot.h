@@ -17,11 +17,11 @@ class Layout;
 
 struct RobotOptions {
   double reset_noise_scale = 0.1;     // qpos += U(-scale, scale), qvel = scale * N(0, 1)
-  bool ant_collision_revert = false;  // Quirk Q1: the reference's Ant revert is a no-op
-  bool ant_standing_init = false;     // Quirk Q5: the reference starts from qpos0, not init_qpos
-  bool point_clip_turn = false;       // Quirk Q3: the reference never clips the Point's turn
-  bool point_heading_sincos = false;  // Quirk Q4: the reference observes the raw heading
-  bool point_scale_stored_action = true;  // Quirk Q2: replay stores 0.2 * a0 for the Point
+  bool ant_collision_revert = false;  // Quirk E1: the reference's Ant revert is a no-op
+  bool ant_standing_init = false;     // Quirk E5: the reference starts from qpos0, not init_qpos
+  bool point_clip_turn = false;       // Quirk E3: the reference never clips the Point's turn
+  bool point_heading_sincos = false;  // Quirk E4: the reference observes the raw heading
+  bool point_scale_stored_action = true;  // Quirk E2: replay stores 0.2 * a0 for the Point
 };
 
 class Robot {
@@ -29,7 +29,7 @@ class Robot {
   virtual ~Robot() = default;
   virtual std::string name() const = 0;
 
-  // MJCF pieces. `stiff_contacts`: the default-class solimp of block layouts (Quirk Q8).
+  // MJCF pieces. `stiff_contacts`: the default-class solimp of block layouts (Quirk E8).
   virtual std::string mjcf_compiler_option_default(bool stiff_contacts) const = 0;
   virtual std::string mjcf_floor() const = 0;
   virtual std::string mjcf_torso(double torso_z) const = 0;

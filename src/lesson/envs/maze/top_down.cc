@@ -32,7 +32,7 @@ void TopDownView::splat(double ox, double oy, double rx, double ry, int channel,
   const double s = scaling_;
   const double row_pos = 2 + (oy - ry + s / 2) / s;
   const double col_pos = 2 + (ox - rx + s / 2) / s;
-  // Quirk Q6: the index truncates toward zero while the fraction is floor-based.
+  // Quirk E6: the index truncates toward zero while the fraction is floor-based.
   const int row = fold_ ? static_cast<int>(row_pos) : static_cast<int>(std::floor(row_pos));
   const int col = fold_ ? static_cast<int>(col_pos) : static_cast<int>(std::floor(col_pos));
   const double fr = row_pos - std::floor(row_pos);

@@ -14,7 +14,7 @@ class TopDownView {
  public:
   static constexpr int kSize = 5, kChannels = 3, kValues = kSize * kSize * kChannels;  // 75
 
-  // fold: Quirk Q6 (truncation toward zero for the index, floor for the fraction), as the
+  // fold: Quirk E6 (truncation toward zero for the index, floor for the fraction), as the
   // reference computes it; false uses floor for both.
   TopDownView(const Layout& layout, bool fold = true);
 

@@ -32,7 +32,7 @@ void Sac::forward_policy(PolicyPass& p, const float* obs, int n, const float* ep
     p.t[i] = std::tanh(u);
     p.action[i] = p.t[i] * scale;
     if (eps) {
-      // Gaussian log-density of u minus the tanh-and-scale Jacobian (Quirk 21), as sample().
+      // Gaussian log-density of u minus the tanh-and-scale Jacobian (Quirk A21), as sample().
       const float lp = (-0.5f * eps[i] * eps[i] - p.log_std_clamped[i] -
                         static_cast<float>(kHalfLog2Pi)) -
                        std::log(scale * (1.f - p.t[i] * p.t[i]) + 1e-6f);
