@@ -71,6 +71,7 @@ add_library(lesson_agent STATIC
   src/lesson/rl/params.cc
   src/lesson/rl/adam.cc
   src/lesson/rl/mlp.cc
+  src/lesson/rl/fast/kernels.cc
   src/lesson/rl/fast/onednn_linear.cc
   src/lesson/rl/fast/raw_mlp.cc
   src/lesson/rl/fast/sac_raw.cc
@@ -93,7 +94,8 @@ add_library(lesson_agent STATIC
 target_include_directories(lesson_agent PUBLIC src)
 # The learners' hot loops: vectorise (sqrt without errno), IEEE arithmetic otherwise.
 set_source_files_properties(src/lesson/rl/adam.cc src/lesson/rl/params.cc
-  src/lesson/rl/fast/onednn_linear.cc src/lesson/rl/fast/raw_mlp.cc PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
+  src/lesson/rl/fast/kernels.cc src/lesson/rl/fast/onednn_linear.cc src/lesson/rl/fast/raw_mlp.cc
+  PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
 target_link_libraries(lesson_agent PUBLIC lesson_envs lesson_io lesson_concurrency ${TORCH_LIBRARIES} ${DNNL_LIBRARY})
 
 # ---- TensorBoard event files (protobuf) ---------------------------------------------------------

@@ -5,7 +5,7 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "lesson/rl/fast/raw_mlp.h"
+#include "lesson/rl/fast/kernels.h"
 
 namespace lesson::rl {
 namespace {
