@@ -105,7 +105,7 @@ target_include_directories(lesson_tensorboard PUBLIC src PRIVATE ${CMAKE_CURRENT
 target_link_libraries(lesson_tensorboard PUBLIC lesson_io protobuf::libprotobuf)
 
 # ---- a run on disk: presets, run directory, resume ------------------------------------------------
-add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc
+add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/guard.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc
   src/lesson/exp/analysis.cc)
 target_link_libraries(lesson_run PUBLIC lesson_agent lesson_tensorboard nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_compile_definitions(lesson_run PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
@@ -143,7 +143,8 @@ add_test(NAME layer_order COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.
 # Labels: fast (no LibTorch, seconds in all: `ctest -L fast`), agent (learners and trainer; each
 # test process loads LibTorch), cli (the tool end to end). Timeouts per test.
 set_tests_properties(layer_order PROPERTIES LABELS fast TIMEOUT 30)
-set_tests_properties(cli_smoke PROPERTIES LABELS cli TIMEOUT 600)
+add_test(NAME stop_resume COMMAND ${CMAKE_SOURCE_DIR}/tests/stop_resume.sh $<TARGET_FILE:lesson>)
+set_tests_properties(cli_smoke stop_resume PROPERTIES LABELS cli TIMEOUT 600)
 
 # ---- benchmarks -------------------------------------------------------------------------------
 add_executable(lesson_bench bench/env_bench.cc)

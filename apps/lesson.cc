@@ -4,6 +4,7 @@
 #include <exception>
 
 #include "commands.h"
+#include "lesson/exp/guard.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"lesson: goal-conditioned hierarchical RL with slow-feature subgoals (LESSON)"};
@@ -17,6 +18,9 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const lesson::exp::StoppedBySignal& e) {
+    fmt::print(stderr, "{}\n", e.what());
+    return lesson::exp::kExitStopped;
   } catch (const std::exception& e) {
     fmt::print(stderr, "error: {}\n", e.what());
     return 1;

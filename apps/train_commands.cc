@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "commands.h"
+#include "lesson/exp/guard.h"
 #include "lesson/exp/run.h"
 #include "lesson/hrl/methods.h"
 
@@ -26,6 +27,12 @@ void print_result(const exp::TrainResult& r, const std::string& out) {
   fmt::print("{}: {} episodes, {} env steps in {:.0f} s{}; last hard-goal success {}\n", out,
              r.episodes, r.env_steps, r.wall_seconds, r.finished ? "" : " (stopped early)",
              std::isnan(r.last_hard_success) ? std::string("none yet") : fmt::format("{:.2f}", r.last_hard_success));
+  if (r.stopped_by != 0)
+    throw exp::StoppedBySignal(
+        r.stopped_by,
+        fmt::format("stopped by {} after episode {} (env step {}), checkpoint written; continue "
+                    "with: lesson train --resume {}",
+                    exp::signal_name(r.stopped_by), r.episodes, r.env_steps, out));
 }
 
 }  // namespace

@@ -1,10 +1,18 @@
 // Experiment tools: confidence bands, seed lists, and a real PNG from gnuplot.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
+#include "error_of.h"
 #include "lesson/exp/analysis.h"
+#include "lesson/exp/guard.h"
+#include "lesson/io/archive.h"
 #include "lesson/io/event_writer.h"
 #include "lesson/exp/plot.h"
 #include "lesson/exp/run.h"
@@ -158,6 +166,60 @@ TEST(Slowness, PhiDependenceAndRelativeSlownessOnTheOracle) {
   ASSERT_EQ(table.back().representation, "oracle (x, y)");
   EXPECT_NEAR(table.front().relative, table.back().relative, 1e-4);
   EXPECT_GT(table.front().relative, 0.0);
+}
+
+// One writer per run directory: a second lock on the same directory is refused, naming the
+// process that holds it; the lock goes with its holder.
+TEST(Guard, RunLockRefusesASecondWriterNamingTheHolder) {
+  const fs::path dir = fs::temp_directory_path() / "lesson_lock_test";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  {
+    RunLock first(RunFiles{dir}.lock());
+    const std::string e = test::error_of([&] { RunLock second(RunFiles{dir}.lock()); });
+    EXPECT_NE(e.find("in use: process " + std::to_string(getpid())), std::string::npos) << e;
+    EXPECT_NE(e.find("train.lock"), std::string::npos) << e;
+  }
+  EXPECT_EQ(test::error_of([&] { RunLock again(RunFiles{dir}.lock()); }), "");
+  fs::remove_all(dir);
+}
+
+// A non-finite loss stops the run naming the network; NaN where no update ran is no error.
+TEST(Guard, NonFiniteLossNamesTheNetwork) {
+  hrl::EpisodeStats s;
+  s.episode = 7;
+  s.env_steps = 4000;
+  EXPECT_EQ(test::error_of([&] { check_finite(s); }), "");  // no updates: NaN means "none"
+  s.low_updates = 200;
+  s.low_actor_loss = 1.5;
+  s.low_critic_loss = std::numeric_limits<double>::infinity();
+  const std::string e = test::error_of([&] { check_finite(s); });
+  EXPECT_NE(e.find("low-level critic loss became inf in episode 7 (env step 4000"), std::string::npos) << e;
+}
+
+// A checkpoint never holds NaN: saving refuses it and names the entry, and the archive being
+// written is left without it.
+TEST(Guard, SavingRefusesNonFiniteStateNamingTheEntry) {
+  io::Archive ar;
+  rl::StateIo io = rl::StateIo::saving(ar).scope("low");
+  std::vector<float> good{1.f, 2.f}, bad{1.f, std::nanf(""), 3.f, std::nanf("")};
+  io.floats("fine", good.data(), good.size());
+  const std::string e = test::error_of([&] { io.floats("critic", bad.data(), bad.size()); });
+  EXPECT_NE(e.find("2 of the 4 values of 'low.critic' are not finite"), std::string::npos) << e;
+  EXPECT_TRUE(ar.has("low.fine"));
+  EXPECT_FALSE(ar.has("low.critic"));
+}
+
+// A stop signal is noted, not acted on at once: the run checks it at its next episode end.
+TEST(Guard, FirstSignalIsRecordedForAGracefulStop) {
+  {
+    StopSignals signals;
+    EXPECT_EQ(StopSignals::received(), 0);
+    std::raise(SIGUSR1);
+    EXPECT_EQ(StopSignals::received(), SIGUSR1);
+    EXPECT_EQ(signal_name(SIGUSR1), "SIGUSR1");
+  }
+  StopSignals::clear();
 }
 
 }  // namespace

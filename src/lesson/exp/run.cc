@@ -10,8 +10,10 @@
 #include <cmath>
 #include <cstdlib>
 #include <future>
+#include <optional>
 #include <nlohmann/json.hpp>
 
+#include "lesson/exp/guard.h"
 #include "lesson/io/archive.h"
 #include "lesson/io/atomic_file.h"
 #include "lesson/io/csv.h"
@@ -218,7 +220,14 @@ class CheckpointWriter {
   void write(hrl::Trainer& trainer, const RunFiles& files, bool keep_copy) {
     wait();
     auto ar = std::make_shared<io::Archive>();
-    trainer.save(*ar);
+    try {
+      trainer.save(*ar);
+    } catch (const rl::NonFiniteState& e) {
+      throw std::runtime_error(fmt::format(
+          "the run's state went bad after episode {} (env step {}): {}; stopped without writing "
+          "it, {} keeps the last good checkpoint",
+          trainer.episode() - 1, trainer.env_steps(), e.what(), files.latest().string()));
+    }
     fs::create_directories(files.checkpoints());
     const fs::path latest = files.latest();
     const fs::path copy =
@@ -269,9 +278,14 @@ std::unique_ptr<hrl::Trainer> load_run(const fs::path& dir) {
 TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
   const RunFiles files{o.out};
   configure_threads(config.run.threads);
+  const StopSignals stop_signals;  // from here a signal stops the run at an episode boundary
   std::unique_ptr<hrl::Trainer> trainer;
+  std::optional<RunLock> lock;
   TrainResult result;
   if (o.resume) {
+    if (!fs::exists(files.config()))
+      throw std::runtime_error(fmt::format("{} is not a run directory (no config.toml)", o.out.string()));
+    lock.emplace(files.lock());
     config = config_from_toml_file(files.config());
     if (o.total_steps) config.run.total_steps = *o.total_steps;
     trainer = std::make_unique<hrl::Trainer>(config);
@@ -298,6 +312,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
           "{} already holds a run; use --resume {} to continue it, or another --out",
           o.out.string(), o.out.string()));
     fs::create_directories(o.out);
+    lock.emplace(files.lock());
     trainer = std::make_unique<hrl::Trainer>(config);
     if (o.init_from) trainer->load_transfer(io::Archive::load(RunFiles{*o.init_from}.latest()));
     io::write_file_atomic(files.config(), config_to_toml(config));
@@ -315,6 +330,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
   auto wall = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
   while (!trainer->finished()) {
     const hrl::EpisodeStats s = trainer->train_episode();
+    check_finite(s);
     const double w = wall();
     const double rate = (trainer->env_steps() - steps_at_start) / std::max(w, 1e-9);
     const std::vector<double> values = column_values(progress_table(), s, {w, rate});
@@ -322,6 +338,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     log_scalars(events, "train", progress_columns(), values, s.env_steps);
     // Evaluate every eval.interval episodes and once more at the end, so a run's last eval.csv
     // row is its final result (spec 2.8 evaluates only on the interval).
+    bool checkpointed = false;
     if (trainer->evaluation_due() || trainer->finished()) {
       {
         const hrl::EvalStats e = trainer->evaluate();
@@ -334,6 +351,14 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
                                        : std::max(result.best_hard_success, e.hard_success);
       }
       checkpoints.write(*trainer, files, config.eval.keep_all_checkpoints);
+      checkpointed = true;
+    }
+    if (const int sig = StopSignals::received(); sig != 0 && !trainer->finished()) {
+      // Stopped at this episode boundary: the checkpoint is this point exactly, so a resume
+      // continues as the uninterrupted run would (no evaluation is added here).
+      if (!checkpointed) checkpoints.write(*trainer, files, /*keep_copy=*/false);
+      result.stopped_by = sig;
+      break;
     }
     if (o.progress)
       line.update(trainer->env_steps(), trainer->config().run.total_steps, rate, result.last_hard_success);

@@ -52,6 +52,7 @@ struct TrainResult {
   double last_hard_success = hrl::kNaN, best_hard_success = hrl::kNaN;
   double wall_seconds = 0;
   bool finished = false;
+  int stopped_by = 0;  // the signal that stopped the run at an episode boundary (guard.h), or 0
 };
 
 // Trains (or resumes) a run in options.out. Checkpoints at every evaluation and at the end.
@@ -66,6 +67,7 @@ struct RunFiles {
   std::filesystem::path checkpoints() const { return dir / "checkpoints"; }
   std::filesystem::path latest() const { return checkpoints() / "latest.ckpt"; }
   std::filesystem::path summary() const { return dir / "summary.json"; }
+  std::filesystem::path lock() const { return dir / "train.lock"; }  // held while training
 };
 
 // Loads a run's latest checkpoint into a fresh Trainer.

@@ -7,12 +7,14 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstring>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <thread>
 
+#include "lesson/exp/guard.h"
 #include "lesson/io/atomic_file.h"
 #include "lesson/io/csv.h"
 #include "lesson/util/options.h"
@@ -88,8 +90,15 @@ pid_t spawn(const fs::path& binary, const std::vector<std::string>& args, const 
   posix_spawn_file_actions_init(&actions);
   posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
   posix_spawn_file_actions_adddup2(&actions, 1, 2);
+  // Each run in a process group of its own: a Ctrl-C at the terminal reaches the sweep only,
+  // which passes it on once (a run that got it twice would stop at once, not gracefully).
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);
+  posix_spawnattr_setpgroup(&attr, 0);
   pid_t pid = -1;
-  const int rc = posix_spawn(&pid, bin.c_str(), &actions, nullptr, argv.data(), environ);
+  const int rc = posix_spawn(&pid, bin.c_str(), &actions, &attr, argv.data(), environ);
+  posix_spawnattr_destroy(&attr);
   posix_spawn_file_actions_destroy(&actions);
   if (rc != 0) throw std::runtime_error(fmt::format("could not start {}: {}", bin, std::strerror(rc)));
   return pid;
@@ -130,12 +139,21 @@ SweepResult run_sweep(const SweepOptions& o) {
              result.runs, result.skipped, jobs, o.out.string());
   std::fflush(stdout);
 
+  const StopSignals stop_signals;  // forwarded to the runs, which stop with a checkpoint
+  int stopping = 0, stopped = 0;
   std::vector<Job> running;
   size_t next = 0;
   int done = result.skipped;
   auto last_report = std::chrono::steady_clock::now();
-  while (next < pending.size() || !running.empty()) {
-    while (next < pending.size() && static_cast<int>(running.size()) < jobs) {
+  while ((next < pending.size() && !stopping) || !running.empty()) {
+    if (const int sig = StopSignals::received(); sig != 0 && !stopping) {
+      stopping = sig;
+      fmt::print("  {}: stopping {} running runs at their next episode end\n", signal_name(sig),
+                 running.size());
+      std::fflush(stdout);
+      for (const auto& j : running) kill(j.pid, sig);
+    }
+    while (!stopping && next < pending.size() && static_cast<int>(running.size()) < jobs) {
       Job j = pending[next++];
       j.pid = spawn(o.lesson_binary, j.args, o.out / (j.name + ".log"));
       running.push_back(std::move(j));
@@ -146,6 +164,12 @@ SweepResult run_sweep(const SweepOptions& o) {
       for (auto it = running.begin(); it != running.end(); ++it) {
         if (it->pid != pid) continue;
         const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+        if (WIFEXITED(status) && WEXITSTATUS(status) == kExitStopped) {
+          ++stopped;
+          fmt::print("  stopped  {} (resumable)\n", it->name);
+          running.erase(it);
+          break;
+        }
         ++done;
         if (!ok) ++result.failed;
         fmt::print("  {} {} ({}/{})\n", ok ? "finished" : "FAILED  ", it->name, done, result.runs);
@@ -166,6 +190,11 @@ SweepResult run_sweep(const SweepOptions& o) {
       std::fflush(stdout);
     }
   }
+  if (stopping)
+    throw StoppedBySignal(stopping, fmt::format(
+        "sweep stopped by {}: {} runs stopped with a checkpoint, {} not started; the same "
+        "command continues it",
+        signal_name(stopping), stopped, pending.size() - next));
   return result;
 }
 

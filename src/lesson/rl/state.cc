@@ -1,17 +1,34 @@
 #include "lesson/rl/state.h"
 
+#include <fmt/format.h>
+
 #include <bit>
+#include <cmath>
 
 #include "lesson/io/archive.h"
 
 namespace lesson::rl {
+namespace {
+
+// A checkpoint never holds a NaN or an infinity: saving one is refused, naming the entry.
+void require_finite(const std::string& key, const float* v, size_t n) {
+  size_t bad = 0;
+  for (size_t i = 0; i < n; ++i) bad += !std::isfinite(v[i]);
+  if (bad > 0)
+    throw NonFiniteState(fmt::format("{} of the {} values of '{}' are not finite", bad, n, key));
+}
+
+}  // namespace
 
 bool StateIo::has(const std::string& name) const {
   return in_ ? in_->has(key(name)) : out_->has(key(name));
 }
 
 void StateIo::params(const std::string& name, ParamBuffer& p) {
-  if (!loading()) return out_->put_floats(key(name), p.data(), p.numel());
+  if (!loading()) {
+    require_finite(key(name), p.data(), p.numel());
+    return out_->put_floats(key(name), p.data(), p.numel());
+  }
   in_->get_floats(key(name), p.data(), p.numel());
   p.refresh_transposed();
 }
@@ -19,6 +36,8 @@ void StateIo::params(const std::string& name, ParamBuffer& p) {
 void StateIo::adam(const std::string& name, FlatAdam& adam) {
   const std::string k = key(name);
   if (!loading()) {
+    require_finite(k + ".m", adam.exp_avg().data(), adam.exp_avg().size());
+    require_finite(k + ".v", adam.exp_avg_sq().data(), adam.exp_avg_sq().size());
     out_->put_floats(k + ".m", adam.exp_avg().data(), adam.exp_avg().size());
     out_->put_floats(k + ".v", adam.exp_avg_sq().data(), adam.exp_avg_sq().size());
     out_->put_scalar<int64_t>(k + ".steps", adam.steps());
@@ -44,10 +63,9 @@ void StateIo::rng(const std::string& name, Rng& rng) {
 }
 
 void StateIo::floats(const std::string& name, float* data, size_t n) {
-  if (loading())
-    in_->get_floats(key(name), data, n);
-  else
-    out_->put_floats(key(name), data, n);
+  if (loading()) return in_->get_floats(key(name), data, n);
+  require_finite(key(name), data, n);
+  out_->put_floats(key(name), data, n);
 }
 
 void StateIo::doubles(const std::string& name, std::vector<double>& v) {

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,11 @@ class Archive;
 }
 
 namespace lesson::rl {
+
+// Saving refuses state holding a NaN or an infinity (parameters, optimizer moments, buffers).
+struct NonFiniteState : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
 
 class StateIo {
  public:

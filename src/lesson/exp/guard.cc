@@ -1,0 +1,112 @@
+#include "lesson/exp/guard.h"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <fmt/format.h>
+
+#include <atomic>
+#include <cerrno>
+#include <csignal>
+#include <cmath>
+#include <cstring>
+
+namespace lesson::exp {
+namespace {
+
+std::atomic<int> g_received{0};
+constexpr int kSignals[] = {SIGINT, SIGTERM, SIGUSR1};
+struct sigaction g_previous[std::size(kSignals)];
+bool g_installed[std::size(kSignals)] = {};
+
+void on_signal(int sig) {
+  int expected = 0;
+  if (g_received.compare_exchange_strong(expected, sig)) return;  // the first: stop gracefully
+  // The second: at once, as the signal's default action.
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
+}  // namespace
+
+StopSignals::StopSignals() {
+  g_received = 0;
+  for (size_t i = 0; i < std::size(kSignals); ++i) {
+    struct sigaction now {};
+    sigaction(kSignals[i], nullptr, &now);
+    if (kSignals[i] == SIGINT && now.sa_handler == SIG_IGN) continue;  // a background job
+    struct sigaction sa {};
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = SA_RESTART;
+    g_installed[i] = sigaction(kSignals[i], &sa, &g_previous[i]) == 0;
+  }
+}
+
+StopSignals::~StopSignals() {
+  for (size_t i = 0; i < std::size(kSignals); ++i)
+    if (g_installed[i]) sigaction(kSignals[i], &g_previous[i], nullptr);
+}
+
+int StopSignals::received() { return g_received.load(); }
+void StopSignals::clear() { g_received = 0; }
+
+std::string signal_name(int sig) {
+  switch (sig) {
+    case SIGINT: return "SIGINT";
+    case SIGTERM: return "SIGTERM";
+    case SIGUSR1: return "SIGUSR1";
+    default: return fmt::format("signal {}", sig);
+  }
+}
+
+RunLock::RunLock(const std::filesystem::path& path) {
+  const std::filesystem::path dir = path.parent_path();
+  fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0)
+    throw std::runtime_error(fmt::format("cannot open {}: {}", path.string(), std::strerror(errno)));
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    char buf[32] = {};
+    const ssize_t n = ::pread(fd_, buf, sizeof buf - 1, 0);
+    ::close(fd_);
+    fd_ = -1;
+    if (err == EWOULDBLOCK)
+      throw std::runtime_error(fmt::format(
+          "{} is in use: process {} is training in it (it holds {}); stop it first",
+          dir.string(), n > 0 ? std::string(buf, strcspn(buf, "\n")) : "?", path.string()));
+    throw std::runtime_error(fmt::format("cannot lock {}: {}", path.string(), std::strerror(err)));
+  }
+  const std::string pid = fmt::format("{}\n", ::getpid());
+  if (::ftruncate(fd_, 0) != 0 || ::pwrite(fd_, pid.data(), pid.size(), 0) < 0) {
+    // The lock holds without the pid; only the message of a second writer is poorer.
+  }
+}
+
+RunLock::~RunLock() {
+  if (fd_ >= 0) ::close(fd_);  // releases the lock
+}
+
+void check_finite(const hrl::EpisodeStats& s) {
+  struct Loss {
+    const char* network;
+    double value;
+    int updates;
+  };
+  const Loss losses[] = {
+      {"phi (slowness loss)", s.phi_loss, s.phi_updates},
+      {"low-level actor", s.low_actor_loss, s.low_updates},
+      {"low-level critic", s.low_critic_loss, s.low_updates},
+      {"high-level critic", s.high_critic_loss, s.high_updates},
+      {"high-level policy", s.high_policy_loss, s.high_updates},
+  };
+  for (const Loss& l : losses)
+    if (l.updates > 0 && !std::isfinite(l.value))
+      throw std::runtime_error(fmt::format(
+          "the {} loss became {} in episode {} (env step {}, over its {} updates that episode); "
+          "stopped before the next checkpoint, the last good one is kept",
+          l.network, l.value, s.episode, s.env_steps, l.updates));
+}
+
+}  // namespace lesson::exp

@@ -1,0 +1,56 @@
+// What keeps a run trustworthy when it is stopped, shared or goes wrong:
+//   StopSignals  SIGINT / SIGTERM / SIGUSR1 (Slurm's warning ahead of a time limit) ask the
+//                run to stop at the next episode boundary, after writing a checkpoint there;
+//                a second signal ends the process at once. The run exits with kExitStopped.
+//   RunLock      one writer per run directory (flock on its train.lock, which holds the pid).
+//   check_finite a non-finite loss stops the run, naming the network; a non-finite value in
+//                what a checkpoint would hold stops it too (rl::StateIo refuses to save it),
+//                so a poisoned checkpoint never replaces the last good one.
+#pragma once
+
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+
+#include "lesson/hrl/trainer.h"
+
+namespace lesson::exp {
+
+// EX_TEMPFAIL: stopped by a signal with a checkpoint written; `lesson train --resume` continues.
+constexpr int kExitStopped = 75;
+
+class StopSignals {
+ public:
+  StopSignals();  // installs the handlers (SIGINT only where it is not ignored, as under nohup)
+  ~StopSignals();  // restores the previous ones
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+  // The first signal received since the handlers were installed, or 0.
+  static int received();
+  static void clear();  // tests
+};
+std::string signal_name(int sig);  // "SIGTERM"
+
+// Thrown where a run or sweep stopped on a signal; the CLI exits with kExitStopped.
+struct StoppedBySignal : std::runtime_error {
+  StoppedBySignal(int sig, const std::string& what) : std::runtime_error(what), signal(sig) {}
+  int signal;
+};
+
+class RunLock {
+ public:
+  // Takes the lock on path (a run's RunFiles::lock()) or throws naming the process holding it.
+  explicit RunLock(const std::filesystem::path& path);
+  ~RunLock();
+  RunLock(const RunLock&) = delete;
+  RunLock& operator=(const RunLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
+// Throws if a loss of an update this episode is not finite, naming the network, the episode
+// and the env step.
+void check_finite(const hrl::EpisodeStats& stats);
+
+}  // namespace lesson::exp

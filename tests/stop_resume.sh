@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Graceful stop end to end: SIGTERM stops `lesson train` at an episode end with a checkpoint and
+# exit code 75, the resumed run equals an uninterrupted one (every column but wall_*), a second
+# writer is refused while the first trains, and `lesson sweep` passes the signal on to its runs.
+set -euo pipefail
+lesson="$1"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+strip_wall() {
+  python3 -c '
+import csv, sys
+rows = list(csv.reader(open(sys.argv[1])))
+keep = [i for i, h in enumerate(rows[0]) if not h.startswith("wall_")]
+print("\n".join(",".join(r[i] for i in keep) for r in rows))' "$1"
+}
+rows() { [ -f "$1" ] && wc -l < "$1" || echo 0; }
+# Small networks and few updates: the run takes seconds, yet every part learns.
+small=(--steps 30000 --set env.max_episode_steps=200 --set eval.interval=5 --set eval.episodes=2
+       --set high.random_episodes=5 --set phi.start_episode=1 --set low.actor_hidden=32,32
+       --set low.critic_hidden=32,32 --set high.hidden=32,32 --set phi.hidden=16,16
+       --set low.updates_per_episode=20 --set high.batch=16)
+args=(--preset point-maze --seed 2 "${small[@]}" --quiet)
+
+"$lesson" train "${args[@]}" --out "$work/whole" > /dev/null 2>&1
+
+"$lesson" train "${args[@]}" --out "$work/stopped" > "$work/stop.log" 2>&1 &
+pid=$!
+for _ in $(seq 600); do [ "$(rows "$work/stopped/progress.csv")" -ge 8 ] && break; sleep 0.1; done
+[ "$(rows "$work/stopped/progress.csv")" -ge 8 ] || fail "the run did not start: $(cat "$work/stop.log")"
+if "$lesson" train --resume "$work/stopped" --quiet > "$work/second.log" 2>&1; then
+  fail "a second writer was let into a run directory in use"
+fi
+grep -q "in use: process $pid" "$work/second.log" || fail "lock message: $(cat "$work/second.log")"
+kill -TERM "$pid"
+set +e; wait "$pid"; rc=$?; set -e
+[ "$rc" -eq 75 ] || fail "exit $rc after SIGTERM, want 75: $(cat "$work/stop.log")"
+grep -q "stopped by SIGTERM after episode" "$work/stop.log" || fail "no stop message: $(cat "$work/stop.log")"
+grep -q -- "--resume $work/stopped" "$work/stop.log" || fail "no resume command in the message"
+[ "$(rows "$work/stopped/progress.csv")" -lt "$(rows "$work/whole/progress.csv")" ] || fail "stopped too late to test"
+"$lesson" train --resume "$work/stopped" --quiet > /dev/null 2>&1
+for f in progress eval; do
+  diff <(strip_wall "$work/whole/$f.csv") <(strip_wall "$work/stopped/$f.csv") > /dev/null \
+    || fail "$f.csv of the stopped-and-resumed run differs from the uninterrupted run"
+done
+
+# A sweep forwards the signal: its run stops resumable, the sweep exits 75, and the same
+# command continues it to the end.
+sweep=("$lesson" sweep --preset point-maze --methods lesson --seeds 3 --out "$work/sweep"
+       "${small[@]}")
+"${sweep[@]}" > "$work/sweep.log" 2>&1 &
+spid=$!
+for _ in $(seq 600); do [ "$(rows "$work/sweep/lesson-s3/progress.csv")" -ge 4 ] && break; sleep 0.1; done
+kill -TERM "$spid"
+set +e; wait "$spid"; rc=$?; set -e
+[ "$rc" -eq 75 ] || fail "sweep exit $rc after SIGTERM, want 75: $(cat "$work/sweep.log")"
+grep -q "stopped  lesson-s3 (resumable)" "$work/sweep.log" || fail "sweep log: $(cat "$work/sweep.log")"
+"${sweep[@]}" > "$work/sweep2.log" 2>&1 || fail "the sweep did not continue: $(cat "$work/sweep2.log")"
+grep -q "finished lesson-s3" "$work/sweep2.log" || fail "sweep did not finish the run"
+echo "stop and resume: ok"
