@@ -57,4 +57,15 @@ set +e; wait "$spid"; rc=$?; set -e
 grep -q "stopped  lesson-s3 (resumable)" "$work/sweep.log" || fail "sweep log: $(cat "$work/sweep.log")"
 "${sweep[@]}" > "$work/sweep2.log" 2>&1 || fail "the sweep did not continue: $(cat "$work/sweep2.log")"
 grep -q "finished lesson-s3" "$work/sweep2.log" || fail "sweep did not finish the run"
+# A checkpoint write that fails (here: past the file-size limit) is an error naming the file;
+# the previous checkpoint stays whole and loadable, and no temporary file is left behind.
+set +e
+(ulimit -f 300; "$lesson" train --preset point-maze --seed 4 "${small[@]}" --set eval.interval=2 \
+   --set eval.episodes=1 --quiet --out "$work/full" > "$work/full.log" 2>&1)
+rc=$?
+set -e
+[ "$rc" -eq 1 ] || fail "exit $rc when the checkpoint cannot be written, want 1: $(cat "$work/full.log")"
+grep -q "cannot write $work/full/checkpoints/latest.ckpt" "$work/full.log" || fail "message: $(cat "$work/full.log")"
+"$lesson" eval "$work/full" --episodes 1 > /dev/null || fail "the previous checkpoint does not load"
+ls "$work/full/checkpoints" | grep -q tmp && fail "a temporary checkpoint file was left behind"
 echo "stop and resume: ok"

@@ -19,6 +19,7 @@ std::atomic<int> g_received{0};
 constexpr int kSignals[] = {SIGINT, SIGTERM, SIGUSR1};
 struct sigaction g_previous[std::size(kSignals)];
 bool g_installed[std::size(kSignals)] = {};
+struct sigaction g_previous_xfsz;
 
 void on_signal(int sig) {
   int expected = 0;
@@ -42,11 +43,18 @@ StopSignals::StopSignals() {
     sa.sa_flags = SA_RESTART;
     g_installed[i] = sigaction(kSignals[i], &sa, &g_previous[i]) == 0;
   }
+  // A write past the file-size limit (ulimit -f) then fails with EFBIG, and the checkpoint
+  // writer reports it naming the file, instead of the process dying mid-write.
+  struct sigaction ignore {};
+  ignore.sa_handler = SIG_IGN;
+  sigemptyset(&ignore.sa_mask);
+  sigaction(SIGXFSZ, &ignore, &g_previous_xfsz);
 }
 
 StopSignals::~StopSignals() {
   for (size_t i = 0; i < std::size(kSignals); ++i)
     if (g_installed[i]) sigaction(kSignals[i], &g_previous[i], nullptr);
+  sigaction(SIGXFSZ, &g_previous_xfsz, nullptr);
 }
 
 int StopSignals::received() { return g_received.load(); }
