@@ -89,5 +89,60 @@ TEST(Concurrency, TaskGraphRunsEachPieceOnceAndKeepsTheError) {
   EXPECT_THROW(std::rethrow_exception(g.error()), std::invalid_argument);
 }
 
+// Stress for the race detector (the TSan build of scripts/test): many short hand-offs in every
+// primitive, each checked for its result, so a lost wake-up hangs (and times out) and a missed
+// happens-before is reported.
+TEST(Concurrency, StressManyHandOffs) {
+  Worker worker;
+  // Worker: jobs run in order and see the caller's writes before submit.
+  std::vector<int> data(4096, 0);
+  for (int i = 0; i < 4096; ++i) {
+    data[i] = i;
+    worker.submit([&data, i] { data[i] += 1; });
+    if (i % 7 == 0) worker.wait();
+  }
+  worker.wait();
+  for (int i = 0; i < 4096; ++i) ASSERT_EQ(data[i], i + 1);
+  // run_pair: both halves, every time, with the worker's writes visible after it returns.
+  long a = 0, b = 0;
+  for (int i = 0; i < 2000; ++i) run_pair(&worker, [&] { ++a; }, [&] { ++b; });
+  EXPECT_EQ(a, 2000);
+  EXPECT_EQ(b, 2000);
+  // Progress: a producer publishing rows one by one while the consumer reads each.
+  Progress progress;
+  std::vector<int> rows(256);
+  for (int round = 0; round < 20; ++round) {
+    progress.reset();
+    worker.submit([&, round] {
+      for (int t = 0; t < 256; ++t) {
+        rows[t] = round * 1000 + t;
+        progress.publish(t + 1);
+      }
+    });
+    for (int t = 0; t < 256; ++t) {
+      ASSERT_TRUE(progress.wait_for(t + 1));
+      ASSERT_EQ(rows[t], round * 1000 + t);
+    }
+    worker.wait();
+  }
+  // Signal: ping-pong.
+  Signal ping, pong;
+  int value = 0;
+  for (int i = 0; i < 500; ++i) {
+    ping.reset();
+    pong.reset();
+    worker.submit([&] {
+      ping.wait();
+      value += 1;
+      pong.set();
+    });
+    value += 1;
+    ping.set();
+    pong.wait();
+    worker.wait();
+  }
+  EXPECT_EQ(value, 1000);
+}
+
 }  // namespace
 }  // namespace lesson::concurrency
