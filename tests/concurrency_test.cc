@@ -15,7 +15,7 @@ namespace {
 
 TEST(Concurrency, WorkerRethrowsAndRecovers) {
   Worker worker;
-  int ran = 0;
+  std::atomic<int> ran{0};  // both halves of the second pair add to it at once
   EXPECT_THROW(run_pair(&worker, [&] { ++ran; }, [] { throw std::runtime_error("boom"); }),
                std::runtime_error);
   run_pair(&worker, [&] { ++ran; }, [&] { ++ran; });
