@@ -8,6 +8,7 @@
 
 #include "commands.h"
 #include "lesson/exp/run.h"
+#include "lesson/hrl/methods.h"
 #include "lesson/rl/fast/raw_mlp.h"
 
 namespace lesson::cli {
@@ -42,7 +43,7 @@ void add_bench_train_command(CLI::App* bench) {
   cmd->add_option("--preset", req.preset, "task preset")->required();
   cmd->add_option("--variant", req.variant, "reference or paper")
       ->check(CLI::IsMember({"reference", "paper"}));
-  cmd->add_option("--method", req.method, "subgoal space");
+  cmd->add_option("--method", req.method, "subgoal space")->check(CLI::IsMember(hrl::method_names()));
   cmd->add_option("--episodes", episodes, "timed episodes (the median counts)")->check(CLI::PositiveNumber);
   cmd->add_option("--set", req.sets, "overrides");
   cmd->add_flag("--json", json, "print JSON");
