@@ -86,10 +86,9 @@ RunLock::RunLock(const std::filesystem::path& path) {
           dir.string(), n > 0 ? std::string(buf, strcspn(buf, "\n")) : "?", path.string()));
     throw std::runtime_error(fmt::format("cannot lock {}: {}", path.string(), std::strerror(err)));
   }
+  // The pid is for a second writer's message only: the lock holds without it.
   const std::string pid = fmt::format("{}\n", ::getpid());
-  if (::ftruncate(fd_, 0) != 0 || ::pwrite(fd_, pid.data(), pid.size(), 0) < 0) {
-    // The lock holds without the pid; only the message of a second writer is poorer.
-  }
+  if (::ftruncate(fd_, 0) == 0) (void)!::pwrite(fd_, pid.data(), pid.size(), 0);
 }
 
 RunLock::~RunLock() {

@@ -20,10 +20,6 @@ void require_finite(const std::string& key, const float* v, size_t n) {
 
 }  // namespace
 
-bool StateIo::has(const std::string& name) const {
-  return in_ ? in_->has(key(name)) : out_->has(key(name));
-}
-
 void StateIo::params(const std::string& name, ParamBuffer& p) {
   if (!loading()) {
     require_finite(key(name), p.data(), p.numel());

@@ -36,7 +36,6 @@ class StateIo {
   StateIo scope(const std::string& prefix) const {
     return StateIo(out_, in_, key(prefix) + ".");
   }
-  bool has(const std::string& name) const;
 
   void params(const std::string& name, ParamBuffer& p);  // loading refreshes its transposes
   void adam(const std::string& name, FlatAdam& adam);     // moments, step count, lr
