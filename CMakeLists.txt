@@ -131,11 +131,12 @@ gtest_discover_tests(lesson_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast TI
 add_executable(lesson_concurrency_tests tests/concurrency_test.cc)
 target_link_libraries(lesson_concurrency_tests PRIVATE lesson_concurrency GTest::gtest_main)
 gtest_discover_tests(lesson_concurrency_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast TIMEOUT 60)
-add_executable(lesson_io_tests tests/io_test.cc)
-target_link_libraries(lesson_io_tests PRIVATE lesson_io GTest::gtest_main)
+add_executable(lesson_io_tests tests/io_test.cc tests/fuzz_io_test.cc)
+target_link_libraries(lesson_io_tests PRIVATE lesson_io lesson_tensorboard GTest::gtest_main)
+target_compile_definitions(lesson_io_tests PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
 gtest_discover_tests(lesson_io_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast TIMEOUT 60)
 add_executable(lesson_agent_tests tests/learners_test.cc tests/fast_path_test.cc tests/replay_test.cc tests/trainer_test.cc
-  tests/experiment_test.cc)
+  tests/experiment_test.cc tests/fuzz_agent_test.cc)
 target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
 gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS agent TIMEOUT 300)
 add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)
@@ -144,7 +145,9 @@ add_test(NAME layer_order COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.
 # test process loads LibTorch), cli (the tool end to end). Timeouts per test.
 set_tests_properties(layer_order PROPERTIES LABELS fast TIMEOUT 30)
 add_test(NAME stop_resume COMMAND ${CMAKE_SOURCE_DIR}/tests/stop_resume.sh $<TARGET_FILE:lesson>)
-set_tests_properties(cli_smoke stop_resume PROPERTIES LABELS cli TIMEOUT 600)
+# kill -9 soak, short form (the long form: tests/kill_soak.py build/lesson --kills 60).
+add_test(NAME kill_soak COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/kill_soak.py $<TARGET_FILE:lesson> --kills 6)
+set_tests_properties(cli_smoke stop_resume kill_soak PROPERTIES LABELS cli TIMEOUT 600)
 
 # ---- benchmarks -------------------------------------------------------------------------------
 add_executable(lesson_bench bench/env_bench.cc)

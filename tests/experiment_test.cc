@@ -92,46 +92,6 @@ TEST(Plot, AggregatesSeedsAndWritesAPngOfTheRequestedSize) {
 }
 
 
-TEST(TensorBoard, Crc32cKnownValues) {
-  // The CRC-32C check value, and the iSCSI test vector of 32 zero bytes.
-  EXPECT_EQ(io::crc32c("123456789", 9), 0xE3069283u);
-  const std::vector<unsigned char> zeros(32, 0);
-  EXPECT_EQ(io::crc32c(zeros.data(), zeros.size()), 0x8A9136AAu);
-}
-
-TEST(TensorBoard, EventsParseBackWithValidCrcs) {
-  const fs::path dir = fs::temp_directory_path() / ("lesson_tb_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  fs::path file;
-  {
-    io::EventWriter w(dir);
-    w.add_scalar("eval/hard_success", 0.25, 25000);
-    w.add_scalar("train/phi_loss", 1.5, 500);
-    w.add_scalar("train/phi_loss", -3.0, 1000);
-    file = w.path();
-  }
-  EXPECT_TRUE(file.filename().string().starts_with("events.out.tfevents."));
-  const auto events = io::read_scalar_events(file);
-  ASSERT_EQ(events.size(), 3u);
-  EXPECT_EQ(events[0].tag, "eval/hard_success");
-  EXPECT_EQ(events[0].step, 25000);
-  EXPECT_FLOAT_EQ(events[0].value, 0.25f);
-  EXPECT_EQ(events[2].step, 1000);
-  EXPECT_FLOAT_EQ(events[2].value, -3.0f);
-  // One flipped byte in the last record's payload is caught by its CRC.
-  std::string bytes;
-  {
-    std::ifstream in(file, std::ios::binary);
-    bytes.assign(std::istreambuf_iterator<char>(in), {});
-  }
-  bytes[bytes.size() - 8] ^= 0x40;
-  std::ofstream(file, std::ios::binary | std::ios::trunc) << bytes;
-  EXPECT_THROW(io::read_scalar_events(file), std::runtime_error);
-  fs::remove_all(dir);
-}
-
-
 TEST(Slowness, MetricOnAHandBuiltPhi) {
   // phi(s) = (s[0], s[2]); two transitions moving phi by (3, 4) and by (0, 1): mean (5 + 1) / 2.
   const subgoal::FixedFeatures phi("hand", 3, {0, 2});

@@ -6,12 +6,15 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <functional>
 #include <string>
 
 #include "lesson/io/archive.h"
 #include "lesson/io/atomic_file.h"
 #include "lesson/io/csv.h"
+#include "lesson/io/event_writer.h"
 #include "lesson/io/progress.h"
 #include "lesson/io/toml_config.h"
 #include "lesson/util/options.h"
@@ -308,6 +311,35 @@ TEST_F(Csv, TruncateKeepsTheChosenRows) {
             std::string::npos);
 }
 
+TEST_F(Csv, TableReadsNumbersAndNamesWhatIsWrong) {
+  fs::path p = dir_ / "eval.csv";
+  write_file_atomic(p, "episode,hard_success\n0,0.25\n50,nan\n100,1\n150,0.");  // torn tail
+  const CsvTable t(p);
+  ASSERT_EQ(t.rows(), 3u);
+  const size_t hard = t.column("hard_success");
+  EXPECT_EQ(t.integer(2, t.column("episode")), 100);
+  EXPECT_DOUBLE_EQ(t.number(0, hard), 0.25);
+  EXPECT_TRUE(std::isnan(t.number(1, hard)));
+  std::string e = error_of([&] { t.column("coverage"); });
+  EXPECT_NE(e.find(p.string()), std::string::npos) << e;
+  EXPECT_NE(e.find("'coverage'"), std::string::npos) << e;
+
+  write_file_atomic(p, "episode,hard_success\n0,0.25\n50,0.5x\n100,1\n");
+  const CsvTable bad(p);
+  e = error_of([&] { bad.number(1, 1); });
+  EXPECT_NE(e.find("line 3 column 'hard_success': '0.5x' is not a number"), std::string::npos) << e;
+  EXPECT_NE(error_of([&] { bad.integer(0, 1); }).find("'0.25' is not an integer"), std::string::npos);
+  EXPECT_NE(error_of([&] { bad.number(1, 7); }), "");  // past the columns: an error, not a read
+  // A short line that is not the last was not torn by a crash: the file is damaged.
+  write_file_atomic(p, "episode,hard_success\n0\n50,0.5\n");
+  e = error_of([&] { CsvTable t2(p); });
+  EXPECT_NE(e.find("line 2: 1 fields under a header of 2"), std::string::npos) << e;
+  write_file_atomic(p, "");
+  EXPECT_EQ(CsvTable(p).rows(), 0u);
+  EXPECT_NE(error_of([&] { parse_integer("", "here"); }).find("here: '' is not an integer"),
+            std::string::npos);
+}
+
 TEST(CsvFormat, FmtNum) {
   EXPECT_EQ(fmt_num(125000.0), "125000");
   EXPECT_EQ(fmt_num(-3.0), "-3");
@@ -481,6 +513,79 @@ TEST(Progress, TtyModeRewritesTheLine) {
   // The shorter second line blanks out the first one's tail.
   EXPECT_EQ(contents(f), "\r" + a + "\r" + b + std::string(a.size() - b.size(), ' ') + "\n");
   std::fclose(f);
+}
+
+// ---- TensorBoard event files ------------------------------------------------------------------
+
+using Events = ExpTest;
+
+TEST(TensorBoard, Crc32cKnownValues) {
+  // The CRC-32C check value, and the iSCSI test vector of 32 zero bytes.
+  EXPECT_EQ(crc32c("123456789", 9), 0xE3069283u);
+  const std::vector<unsigned char> zeros(32, 0);
+  EXPECT_EQ(crc32c(zeros.data(), zeros.size()), 0x8A9136AAu);
+}
+
+TEST(TensorBoard, EventsParseBackWithValidCrcs) {
+  const fs::path dir = fs::temp_directory_path() / ("lesson_tb_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  fs::path file;
+  {
+    EventWriter w(dir);
+    w.add_scalar("eval/hard_success", 0.25, 25000);
+    w.add_scalar("train/phi_loss", 1.5, 500);
+    w.add_scalar("train/phi_loss", -3.0, 1000);
+    file = w.path();
+  }
+  EXPECT_TRUE(file.filename().string().starts_with("events.out.tfevents."));
+  const auto events = read_scalar_events(file);
+  ASSERT_EQ(events.size(), 3u);
+  EXPECT_EQ(events[0].tag, "eval/hard_success");
+  EXPECT_EQ(events[0].step, 25000);
+  EXPECT_FLOAT_EQ(events[0].value, 0.25f);
+  EXPECT_EQ(events[2].step, 1000);
+  EXPECT_FLOAT_EQ(events[2].value, -3.0f);
+  // One flipped byte in the last record's payload is caught by its CRC.
+  std::string bytes;
+  {
+    std::ifstream in(file, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  bytes[bytes.size() - 8] ^= 0x40;
+  std::ofstream(file, std::ios::binary | std::ios::trunc) << bytes;
+  EXPECT_THROW(read_scalar_events(file), std::runtime_error);
+  fs::remove_all(dir);
+}
+
+TEST_F(Events, TruncateDropsStepsPastTheCheckpointAndATornTail) {
+  fs::path file;
+  {
+    EventWriter w(dir_);
+    for (int64_t step : {1000, 2000, 3000, 4000}) {
+      w.add_scalar("train/return", -static_cast<double>(step), step);
+      w.add_scalar("eval/hard_success", step / 4000.0, step);
+    }
+    file = w.path();
+  }
+  EXPECT_EQ(event_files(dir_), std::vector<fs::path>{file});
+  const std::string whole = read_file(file);
+  write_file_atomic(file, whole + whole.substr(0, 30));  // a kill in the middle of a record
+  EXPECT_THROW(read_scalar_events(file), std::runtime_error);
+
+  EXPECT_EQ(truncate_events(file, 2000), 5u);  // four scalars past step 2000 and the torn tail
+  const std::vector<ScalarEvent> kept = read_scalar_events(file);
+  ASSERT_EQ(kept.size(), 4u);
+  EXPECT_EQ(kept[3].step, 2000);
+  EXPECT_EQ(kept[3].tag, "eval/hard_success");
+  EXPECT_FLOAT_EQ(kept[3].value, 0.5f);
+  const std::string after = read_file(file);
+  EXPECT_EQ(after, whole.substr(0, after.size()));  // the same bytes, file_version record first
+  EXPECT_EQ(truncate_events(file, 2000), 0u);       // nothing more to drop
+  EXPECT_EQ(read_file(file), after);
+  EXPECT_EQ(truncate_events(file, 0), 4u);
+  EXPECT_TRUE(read_scalar_events(file).empty());
+  EXPECT_FALSE(read_file(file).empty());  // the file_version record stays
 }
 
 }  // namespace

@@ -68,4 +68,39 @@ set -e
 grep -q "cannot write $work/full/checkpoints/latest.ckpt" "$work/full.log" || fail "message: $(cat "$work/full.log")"
 "$lesson" eval "$work/full" --episodes 1 > /dev/null || fail "the previous checkpoint does not load"
 ls "$work/full/checkpoints" | grep -q tmp && fail "a temporary checkpoint file was left behind"
+# A full disk, in a tmpfs of its own (user and mount namespaces: no root needed; skipped where
+# the kernel refuses them). A finished run is resumed for more steps with 64 KiB left: the
+# next checkpoint cannot be written, the error names it, and the previous one is intact.
+if unshare -rm true 2> /dev/null; then
+  mkdir "$work/disk"
+  set +e
+  unshare -rm bash -s "$lesson" "$work/disk" > "$work/disk.log" 2>&1 <<'DISK'
+set -e
+lesson=$1 disk=$2
+mount -t tmpfs -o size=48m tmpfs "$disk"
+small=(--preset point-maze --seed 6 --steps 4000 --set env.max_episode_steps=200 --set eval.interval=5
+       --set eval.episodes=1 --set low.actor_hidden=32,32 --set low.critic_hidden=32,32
+       --set high.hidden=32,32 --set phi.hidden=16,16 --quiet)
+"$lesson" train "${small[@]}" --out "$disk/run" > /dev/null
+sha256sum "$disk/run/checkpoints/latest.ckpt" > "$disk/before.sha"
+free=$(df --output=avail -B1 "$disk" | tail -1)
+fallocate -l $((free - 65536)) "$disk/filler"
+set +e
+"$lesson" train --resume "$disk/run" --steps 8000 --quiet
+echo "rc=$?"
+set -e
+sha256sum -c --quiet "$disk/before.sha" && echo "previous checkpoint intact"
+"$lesson" eval "$disk/run" --episodes 1 > /dev/null && echo "previous checkpoint loads"
+ls "$disk/run/checkpoints" | sed "s/^/left: /"
+DISK
+  set -e
+  grep -q "^rc=1$" "$work/disk.log" || fail "disk full: want exit 1: $(cat "$work/disk.log")"
+  grep -q "No space left on device" "$work/disk.log" || fail "disk full: no ENOSPC message: $(cat "$work/disk.log")"
+  grep -q "previous checkpoint intact" "$work/disk.log" || fail "disk full: checkpoint changed: $(cat "$work/disk.log")"
+  grep -q "previous checkpoint loads" "$work/disk.log" || fail "disk full: checkpoint does not load"
+  grep -q "^left: .*tmp" "$work/disk.log" && fail "disk full: a temporary file was left: $(cat "$work/disk.log")"
+  echo "disk full: ok"
+else
+  echo "disk full: skipped (no user namespaces here)"
+fi
 echo "stop and resume: ok"

@@ -262,6 +262,35 @@ TEST(Trainer, CheckpointRoundTripIsExact) {
   EXPECT_EQ(sa.final_distance, sb.final_distance);
 }
 
+TEST(Trainer, CraftedCountersAreRefusedNamingTheEntry) {
+  // A checkpoint is input: counts read from it size buffers and place the next write. Each
+  // crafted value below is refused, naming the entry, where it would otherwise load and write
+  // past a buffer later (or allocate without bound).
+  const auto config = small("point-maze", 100000, {"env.max_episode_steps=100"});
+  io::Archive saved;
+  {
+    hrl::Trainer a(config);
+    for (int i = 0; i < 3; ++i) a.train_episode();
+    a.save(saved);
+  }
+  const auto crafted = [&](const std::string& key, std::vector<int64_t> values) {
+    io::Archive ar = saved;
+    ar.put_i64s(key, values.data(), values.size());
+    hrl::Trainer b(config);
+    return error_of([&] { b.load(ar); });
+  };
+  const auto expect_refused = [](const std::string& e, const std::string& key) {
+    EXPECT_NE(e.find("entry '" + key + "'"), std::string::npos) << e;
+  };
+  // Three episodes stored: the next goes to slot 3, not 900 (past what is allocated).
+  expect_refused(crafted("low_replay.counters", {3, 900}), "low_replay.counters");
+  expect_refused(crafted("low_replay.counters", {int64_t{1} << 40, 0}), "low_replay.counters");
+  expect_refused(crafted("low_replay.counters", {-1, 0}), "low_replay.counters");
+  expect_refused(crafted("high_replay.counters", {30, 7}), "high_replay.counters");
+  expect_refused(crafted("trainer.counters", {-3, 300, 0, 0}), "trainer.counters");
+  EXPECT_EQ(crafted("trainer.counters", {3, 300, 0, 0}), "");  // the saved values load
+}
+
 TEST(Trainer, ResumedRunEqualsUninterruptedRun) {
   const auto config = small("nchain", 74 * 11, {"phi.start_episode=1"});
   const auto whole = fresh_dir("whole"), parts = fresh_dir("parts");

@@ -271,7 +271,7 @@ void draw_rollout(const fs::path& run, const VizOptions& o) {
   std::vector<std::pair<std::string, Trace>> latents;  // (title, trace)
   const Trace final_trace = trace_rollout(*trainer);
   for (const auto& ck : o.checkpoints) {
-    trainer->load(io::Archive::load(ck));
+    load_checkpoint(*trainer, ck);
     latents.emplace_back(fmt::format("phi at {} steps", trainer->env_steps()), trace_rollout(*trainer));
   }
   if (o.checkpoints.empty())

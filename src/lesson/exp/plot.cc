@@ -23,11 +23,6 @@ std::string config_value(const io::FlatConfig& c, const std::string& key) {
   return "";
 }
 
-size_t column(const std::vector<std::string>& header, const std::string& name, const fs::path& file) {
-  auto it = std::find(header.begin(), header.end(), name);
-  if (it == header.end()) throw std::runtime_error(fmt::format("{} has no column '{}'", file.string(), name));
-  return static_cast<size_t>(it - header.begin());
-}
 
 }  // namespace
 
@@ -42,14 +37,14 @@ RunCurve read_run_curve(const fs::path& run, const std::string& metric_in) {
   const bool coverage = metric == "coverage";
   const fs::path file = run / (coverage ? "progress.csv" : "eval.csv");
   if (!fs::exists(file)) return c;  // a run that has not logged yet
-  const auto rows = io::read_csv(file);
-  if (rows.empty()) return c;
-  const size_t xi = column(rows[0], coverage ? "episode" : "env_steps", file);
-  const size_t yi = column(rows[0], metric, file);
-  for (size_t r = 1; r < rows.size(); ++r) {
+  const io::CsvTable table(file);
+  if (table.header().empty()) return c;
+  const size_t xi = table.column(coverage ? "episode" : "env_steps");
+  const size_t yi = table.column(metric);
+  for (size_t r = 0; r < table.rows(); ++r) {
     // Episodes are 0-based in the log; the curve counts episodes completed.
-    c.x.push_back(std::stod(rows[r][xi]) + (coverage ? 1 : 0));
-    c.y.push_back(std::stod(rows[r][yi]));
+    c.x.push_back(table.number(r, xi) + (coverage ? 1 : 0));
+    c.y.push_back(table.number(r, yi));
   }
   return c;
 }

@@ -3,6 +3,7 @@
 #include <ATen/Context.h>
 #include <ATen/Parallel.h>
 #include <dlfcn.h>
+#include <pthread.h>
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -234,6 +235,7 @@ class CheckpointWriter {
         keep_copy ? files.checkpoints() / fmt::format("step-{:010d}.ckpt", trainer.env_steps())
                   : fs::path();
     pending_ = std::async(std::launch::async, [ar, latest, copy] {
+      pthread_setname_np(pthread_self(), "lesson-ckpt");  // visible in top, gdb and /proc
       ar->save(latest);
       if (!copy.empty()) ar->save(copy);
     });
@@ -263,6 +265,15 @@ void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const Train
 
 }  // namespace
 
+void load_checkpoint(hrl::Trainer& trainer, const fs::path& file) {
+  const io::Archive archive = io::Archive::load(file);  // its errors name the file
+  try {
+    trainer.load(archive);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(fmt::format("checkpoint {} is unusable: {}", file.string(), e.what()));
+  }
+}
+
 std::unique_ptr<hrl::Trainer> load_run(const fs::path& dir) {
   const RunFiles files{dir};
   if (!fs::exists(files.config()))
@@ -271,7 +282,7 @@ std::unique_ptr<hrl::Trainer> load_run(const fs::path& dir) {
   if (!fs::exists(files.latest()))
     throw std::runtime_error(fmt::format("{}: no checkpoint yet ({} is missing)", dir.string(),
                                          files.latest().string()));
-  trainer->load(io::Archive::load(files.latest()));
+  load_checkpoint(*trainer, files.latest());
   return trainer;
 }
 
@@ -289,23 +300,27 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     config = config_from_toml_file(files.config());
     if (o.total_steps) config.run.total_steps = *o.total_steps;
     trainer = std::make_unique<hrl::Trainer>(config);
-    if (fs::exists(files.latest())) trainer->load(io::Archive::load(files.latest()));
-    // Rows past the checkpoint are redone: drop them so the CSVs match an uninterrupted run.
+    if (fs::exists(files.latest())) load_checkpoint(*trainer, files.latest());
+    // Rows past the checkpoint are redone: drop them so the CSVs match an uninterrupted run,
+    // and the TensorBoard scalars past it too, so that no step is shown twice.
     const long episodes = trainer->episode();
-    if (fs::exists(files.progress()))
-      io::truncate_csv_rows(files.progress(),
-                        [&](const std::vector<std::string>& row) { return std::stol(row[0]) < episodes; });
-    if (fs::exists(files.eval()))
-      io::truncate_csv_rows(files.eval(),
-                        [&](const std::vector<std::string>& row) { return std::stol(row[0]) < episodes; });
-    if (fs::exists(files.eval()))
-      for (const auto& row : io::read_csv(files.eval())) {
-        if (row.empty() || row[0] == "episode") continue;
-        result.last_hard_success = std::stod(row[2]);
+    for (const fs::path& csv : {files.progress(), files.eval()})
+      if (fs::exists(csv))
+        io::truncate_csv_rows(csv, [&](const std::vector<std::string>& row) {
+          return io::parse_integer(row[0], fmt::format("{} column 'episode'", csv.string())) <
+                 episodes;
+        });
+    for (const fs::path& f : io::event_files(o.out)) io::truncate_events(f, trainer->env_steps());
+    if (fs::exists(files.eval())) {
+      const io::CsvTable table(files.eval());
+      const size_t hard = table.column("hard_success");
+      for (size_t r = 0; r < table.rows(); ++r) {
+        result.last_hard_success = table.number(r, hard);
         result.best_hard_success = std::isnan(result.best_hard_success)
                                        ? result.last_hard_success
                                        : std::max(result.best_hard_success, result.last_hard_success);
       }
+    }
   } else {
     if (fs::exists(files.config()))
       throw std::runtime_error(fmt::format(

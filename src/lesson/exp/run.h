@@ -70,6 +70,8 @@ struct RunFiles {
   std::filesystem::path lock() const { return dir / "train.lock"; }  // held while training
 };
 
+// Loads a checkpoint file into the trainer; every error names the file.
+void load_checkpoint(hrl::Trainer& trainer, const std::filesystem::path& file);
 // Loads a run's latest checkpoint into a fresh Trainer.
 std::unique_ptr<hrl::Trainer> load_run(const std::filesystem::path& dir);
 

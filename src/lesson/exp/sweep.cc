@@ -74,9 +74,9 @@ bool finished(const fs::path& dir) {
 std::string run_status(const fs::path& dir) {
   const fs::path p = dir / "progress.csv";
   if (!fs::exists(p)) return "starting";
-  const auto rows = io::read_csv(p);
-  if (rows.size() < 2) return "starting";
-  return fmt::format("{} steps", rows.back().at(1));
+  const io::CsvTable table(p);
+  if (table.rows() == 0) return "starting";
+  return fmt::format("{} steps", table.text(table.rows() - 1, table.column("env_steps")));
 }
 
 pid_t spawn(const fs::path& binary, const std::vector<std::string>& args, const fs::path& log) {

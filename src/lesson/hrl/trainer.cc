@@ -415,6 +415,9 @@ void Trainer::state(rl::StateIo& io) {
         "checkpoint was made for obs/goal/action/k/T = {}/{}/{}/{}/{}, this run has {}/{}/{}/{}/{}",
         dims[0], dims[1], dims[2], dims[3], dims[4], obs_dim_, goal_dim_, act_dim_, k_, T_));
   io.counters("trainer.counters", episode_, env_steps_, furthest_task_episodes_, low_frozen_);
+  constexpr int64_t kMany = int64_t{1} << 50;
+  io.check_range("trainer.counters", "the episode count", episode_, 0, kMany);
+  io.check_range("trainer.counters", "the env step count", env_steps_, 0, kMany);
   io.doubles("trainer.hard_success_log", hard_success_log_);
   io.rng("rng.init", init_rng_);
   io.rng("rng.explore", explore_rng_);

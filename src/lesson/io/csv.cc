@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -117,8 +119,13 @@ std::string fmt_num(double v) {
   return fmt::format("{}", v);
 }
 
-std::vector<std::vector<std::string>> read_csv(const std::filesystem::path& path) {
+namespace {
+
+// The file's lines split at commas; `torn` tells whether the last one lacks its newline (every
+// row CsvWriter writes ends with one, so such a line was cut short by a crash).
+std::vector<std::vector<std::string>> read_lines(const std::filesystem::path& path, bool* torn) {
   std::string text = read_file(path);
+  if (torn) *torn = !text.empty() && text.back() != '\n';
   std::vector<std::vector<std::string>> rows;
   for (size_t start = 0; start < text.size();) {
     size_t end = text.find('\n', start);
@@ -129,10 +136,75 @@ std::vector<std::vector<std::string>> read_csv(const std::filesystem::path& path
   return rows;
 }
 
+}  // namespace
+
+std::vector<std::vector<std::string>> read_csv(const std::filesystem::path& path) {
+  return read_lines(path, nullptr);
+}
+
+namespace {
+
+template <class T>
+T parse_field(std::string_view text, std::string_view where, const char* kind) {
+  T v{};
+  const char* end = text.data() + text.size();
+  auto [ptr, ec] = std::from_chars(text.data(), end, v);
+  if (text.empty() || ec != std::errc() || ptr != end)
+    throw std::runtime_error(fmt::format("{}: '{}' is not {}", where, text, kind));
+  return v;
+}
+
+}  // namespace
+
+double parse_number(std::string_view text, std::string_view where) {
+  return parse_field<double>(text, where, "a number");
+}
+
+long parse_integer(std::string_view text, std::string_view where) {
+  return parse_field<long>(text, where, "an integer");
+}
+
+CsvTable::CsvTable(std::filesystem::path path) : path_(std::move(path)) {
+  bool torn = false;
+  std::vector<std::vector<std::string>> lines = read_lines(path_, &torn);
+  if (lines.empty()) return;
+  header_ = std::move(lines[0]);
+  if (torn && lines.size() > 1) lines.pop_back();  // cut short by a crash: not yet a row
+  for (size_t i = 1; i < lines.size(); ++i) {
+    if (lines[i].size() != header_.size()) {
+      throw std::runtime_error(fmt::format("CSV {} line {}: {} fields under a header of {}",
+                                           path_.string(), i + 1, lines[i].size(),
+                                           header_.size()));
+    }
+    rows_.push_back(std::move(lines[i]));
+  }
+}
+
+size_t CsvTable::column(std::string_view name) const {
+  auto it = std::find(header_.begin(), header_.end(), name);
+  if (it == header_.end())
+    throw std::runtime_error(fmt::format("CSV {} has no column '{}'", path_.string(), name));
+  return static_cast<size_t>(it - header_.begin());
+}
+
+std::string CsvTable::where(size_t row, size_t column) const {
+  return fmt::format("CSV {} line {} column '{}'", path_.string(), row + 2, header_.at(column));
+}
+
+double CsvTable::number(size_t row, size_t column) const {
+  return parse_number(text(row, column), where(row, column));
+}
+
+long CsvTable::integer(size_t row, size_t column) const {
+  return parse_integer(text(row, column), where(row, column));
+}
+
 void truncate_csv_rows(const std::filesystem::path& path,
                        const std::function<bool(const std::vector<std::string>& row)>& keep) {
-  std::vector<std::vector<std::string>> rows = read_csv(path);
+  bool torn = false;
+  std::vector<std::vector<std::string>> rows = read_lines(path, &torn);
   if (rows.empty()) throw std::runtime_error(fmt::format("CSV {} has no header", path.string()));
+  if (torn && rows.size() > 1) rows.pop_back();
   std::string out = join_line(rows[0]);
   for (size_t i = 1; i < rows.size(); ++i)
     if (rows[i].size() == rows[0].size() && keep(rows[i])) out += join_line(rows[i]);

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace lesson::io {
@@ -42,9 +43,36 @@ std::string fmt_num(double v);
 // cannot be read.
 std::vector<std::vector<std::string>> read_csv(const std::filesystem::path& path);
 
+// A number or an integer from a field; throws std::runtime_error naming `where` (the file,
+// line and column) and quoting the text unless the whole field is one ("nan" and "inf" count).
+double parse_number(std::string_view text, std::string_view where);
+long parse_integer(std::string_view text, std::string_view where);
+
+// A CSV log read whole for its numbers, with errors that name the file, line and column. A last
+// line without its newline (cut short by a crash while it was written) is left out; a line whose
+// field count differs from the header's is an error. An empty file has no columns and no rows.
+class CsvTable {
+ public:
+  explicit CsvTable(std::filesystem::path path);
+  const std::filesystem::path& path() const { return path_; }
+  const std::vector<std::string>& header() const { return header_; }
+  size_t rows() const { return rows_.size(); }
+  size_t column(std::string_view name) const;  // throws naming the file if there is none
+  const std::string& text(size_t row, size_t column) const { return rows_.at(row).at(column); }
+  double number(size_t row, size_t column) const;
+  long integer(size_t row, size_t column) const;
+
+ private:
+  std::string where(size_t row, size_t column) const;
+  std::filesystem::path path_;
+  std::vector<std::string> header_;
+  std::vector<std::vector<std::string>> rows_;
+};
+
 // Atomically rewrites the file with its header and only the rows for which keep(row) is true,
 // e.g. dropping rows logged after the checkpoint a run resumes from. Rows whose field count
-// differs from the header's (a line torn by a crash) are dropped without asking keep.
+// differs from the header's, and a last line without its newline (torn by a crash), are dropped
+// without asking keep.
 void truncate_csv_rows(const std::filesystem::path& path,
                        const std::function<bool(const std::vector<std::string>& row)>& keep);
 

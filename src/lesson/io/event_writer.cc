@@ -4,7 +4,11 @@
 #include <nmmintrin.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
+#include <cerrno>
+#include <climits>
+#include <cstdint>
 #include <chrono>
 #include <cstring>
 #include <stdexcept>
@@ -93,33 +97,79 @@ void EventWriter::add_scalar(const std::string& tag, double value, int64_t step)
   write_record(e.SerializeAsString());
 }
 
-void EventWriter::flush() { std::fflush(file_); }
+void EventWriter::flush() {
+  if (std::fflush(file_) != 0)
+    throw std::runtime_error(fmt::format("writing {} failed: {}", path_.string(), std::strerror(errno)));
+}
 
-std::vector<ScalarEvent> read_scalar_events(const std::filesystem::path& path) {
-  const std::string bytes = read_file(path);
-  std::vector<ScalarEvent> out;
+namespace {
+
+// Walks the file's records in order, checking framing and CRCs. fn(payload, event) is called
+// for each good record. At the first bad one: throws naming the file and offset if `strict`,
+// else stops there. Returns the number of bytes walked (the length of the good prefix).
+template <class Fn>
+size_t walk_records(const std::string& bytes, const std::filesystem::path& path, bool strict,
+                    Fn&& fn) {
   size_t at = 0;
-  auto fail = [&](const char* what) {
-    throw std::runtime_error(fmt::format("{}: {} at byte {}", path.string(), what, at));
+  auto bad = [&](const char* what) {
+    if (strict) throw std::runtime_error(fmt::format("{}: {} at byte {}", path.string(), what, at));
   };
   while (at < bytes.size()) {
-    if (bytes.size() - at < 12) fail("truncated record header");
+    if (bytes.size() - at < 12) return bad("truncated record header"), at;
     uint64_t length;
     uint32_t length_crc, data_crc;
     std::memcpy(&length, bytes.data() + at, 8);
     std::memcpy(&length_crc, bytes.data() + at + 8, 4);
-    if (mask_crc(crc32c(bytes.data() + at, 8)) != length_crc) fail("bad length CRC");
-    if (bytes.size() - at - 12 < length + 4) fail("truncated record");
+    if (mask_crc(crc32c(bytes.data() + at, 8)) != length_crc) return bad("bad length CRC"), at;
+    if (length > bytes.size() - at - 12 || bytes.size() - at - 12 - length < 4)
+      return bad("truncated record"), at;
     const char* payload = bytes.data() + at + 12;
     std::memcpy(&data_crc, payload + length, 4);
-    if (mask_crc(crc32c(payload, length)) != data_crc) fail("bad data CRC");
+    if (mask_crc(crc32c(payload, length)) != data_crc) return bad("bad data CRC"), at;
     tensorboard::Event e;
-    if (!e.ParseFromArray(payload, static_cast<int>(length))) fail("unparsable event");
-    if (e.has_summary())
-      for (const auto& v : e.summary().value()) out.push_back({e.step(), v.tag(), v.simple_value()});
+    if (length > static_cast<uint64_t>(INT32_MAX) ||
+        !e.ParseFromArray(payload, static_cast<int>(length)))
+      return bad("unparsable event"), at;
+    fn(std::string_view(bytes.data() + at, 12 + length + 4), e);
     at += 12 + length + 4;
   }
+  return at;
+}
+
+}  // namespace
+
+std::vector<ScalarEvent> read_scalar_events(const std::filesystem::path& path) {
+  std::vector<ScalarEvent> out;
+  walk_records(read_file(path), path, /*strict=*/true, [&](std::string_view, const tensorboard::Event& e) {
+    if (e.has_summary())
+      for (const auto& v : e.summary().value()) out.push_back({e.step(), v.tag(), v.simple_value()});
+  });
   return out;
+}
+
+std::vector<std::filesystem::path> event_files(const std::filesystem::path& dir) {
+  std::vector<std::filesystem::path> out;
+  for (const auto& entry : std::filesystem::directory_iterator(dir))
+    if (entry.is_regular_file() && entry.path().filename().string().starts_with("events.out.tfevents."))
+      out.push_back(entry.path());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+size_t truncate_events(const std::filesystem::path& path, int64_t max_step) {
+  const std::string bytes = read_file(path);
+  std::string kept;
+  size_t dropped = 0;
+  const size_t good = walk_records(bytes, path, /*strict=*/false,
+                                   [&](std::string_view record, const tensorboard::Event& e) {
+                                     if (e.has_summary() && e.step() > max_step)
+                                       ++dropped;
+                                     else
+                                       kept.append(record);
+                                   });
+  if (good < bytes.size()) ++dropped;  // the torn or damaged tail
+  if (dropped > 0) write_file_atomic(path, kept);
+  return dropped;
 }
 
 }  // namespace lesson::io

@@ -42,4 +42,13 @@ struct ScalarEvent {
 // Reads an event file back, checking every record's CRCs; throws naming the file on damage.
 std::vector<ScalarEvent> read_scalar_events(const std::filesystem::path& path);
 
+// The run directory's event files, oldest first (their names start with the creation time).
+std::vector<std::filesystem::path> event_files(const std::filesystem::path& dir);
+
+// For a resume from the checkpoint at `max_step`: atomically rewrites the file without the
+// scalars logged past that step (they are logged again) and without a damaged or torn tail (a
+// record cut by a crash mid-write). Returns the number of records dropped; 0 leaves the file
+// untouched.
+size_t truncate_events(const std::filesystem::path& path, int64_t max_step);
+
 }  // namespace lesson::io

@@ -111,6 +111,10 @@ void EpisodeReplay::restore_counters(int size, int position) {
 void EpisodeReplay::state(StateIo& io) {
   int64_t size = size_, position = position_;
   io.counters("counters", size, position);
+  io.check_range("counters", "the episode count", size, 0, capacity_);
+  // Until the buffer is full, the next write goes right after the last one.
+  io.check_range("counters", "the write position", position, size < capacity_ ? size : 0,
+                 size < capacity_ ? size : capacity_ - 1);
   if (io.loading()) {
     reserve_episodes(static_cast<int>(size));
     restore_counters(static_cast<int>(size), static_cast<int>(position));
@@ -181,6 +185,10 @@ void TransitionReplay::restore_counters(int size, int position) {
 void TransitionReplay::state(StateIo& io) {
   int64_t size = size_, position = position_;
   io.counters("counters", size, position);
+  io.check_range("counters", "the transition count", size, 0, capacity_);
+  // Until the buffer is full, the next write goes right after the last one.
+  io.check_range("counters", "the write position", position, size < capacity_ ? size : 0,
+                 size < capacity_ ? size : capacity_ - 1);
   if (io.loading()) restore_counters(static_cast<int>(size), static_cast<int>(position));
   io.floats("data", data_.data(), static_cast<size_t>(size_) * width_);
 }

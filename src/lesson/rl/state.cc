@@ -84,4 +84,11 @@ void StateIo::i64s(const std::string& name, int64_t* data, size_t n) {
     out_->put_i64s(key(name), data, n);
 }
 
+void StateIo::check_range(const std::string& name, const char* what, int64_t value, int64_t lo,
+                          int64_t hi) const {
+  if (loading() && (value < lo || value > hi))
+    throw CorruptState(fmt::format("entry '{}' holds {} = {}, outside {}..{}", key(name), what,
+                                   value, lo, hi));
+}
+
 }  // namespace lesson::rl

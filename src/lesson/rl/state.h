@@ -26,6 +26,11 @@ struct NonFiniteState : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Loading met a value that no saved state can hold (a damaged or crafted checkpoint).
+struct CorruptState : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 class StateIo {
  public:
   static StateIo saving(io::Archive& ar) { return StateIo(&ar, nullptr, ""); }
@@ -54,6 +59,10 @@ class StateIo {
     }
   }
   void i64s(const std::string& name, int64_t* data, size_t n);
+  // Loading: throws CorruptState naming the entry unless lo <= value <= hi (a checkpoint is
+  // input, and a count read from it sizes allocations and indexes buffers). Saving: no-op.
+  void check_range(const std::string& name, const char* what, int64_t value, int64_t lo,
+                   int64_t hi) const;
 
  private:
   StateIo(io::Archive* out, const io::Archive* in, std::string prefix)
