@@ -145,7 +145,7 @@ add_test(NAME layer_order COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.
 # test process loads LibTorch), cli (the tool end to end). Timeouts per test.
 set_tests_properties(layer_order PROPERTIES LABELS fast TIMEOUT 30)
 add_test(NAME stop_resume COMMAND ${CMAKE_SOURCE_DIR}/tests/stop_resume.sh $<TARGET_FILE:lesson>)
-# kill -9 soak, short form (the long form: tests/kill_soak.py build/lesson --kills 60).
+# kill -9 soak, short form (the long form: tests/kill_soak.py build/lesson --kills 60 --steps 150000).
 add_test(NAME kill_soak COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/kill_soak.py $<TARGET_FILE:lesson> --kills 6)
 set_tests_properties(cli_smoke stop_resume kill_soak PROPERTIES LABELS cli TIMEOUT 600)
 

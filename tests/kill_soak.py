@@ -10,7 +10,7 @@ named lesson-ckpt, was alive), evaluating (the uninterrupted run has an evaluati
 last episode logged, this one not yet), training, or starting up (nothing logged since the
 restart: loading LibTorch, reading the checkpoint, cutting the logs).
 
-  tests/kill_soak.py LESSON_BINARY [--kills N] [--seed S] [--keep DIR]
+  tests/kill_soak.py LESSON_BINARY [--kills N] [--steps N] [--seed S] [--keep DIR]
 """
 import argparse
 import csv
@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 
-SMALL = ["--preset", "point-maze", "--seed", "5", "--steps", "40000",
+SMALL = ["--preset", "point-maze", "--seed", "5",
          "--set", "env.max_episode_steps=200", "--set", "eval.interval=4",
          "--set", "eval.episodes=3", "--set", "high.random_episodes=5",
          "--set", "phi.start_episode=1", "--set", "low.actor_hidden=64,64",
@@ -145,8 +145,10 @@ def main():
     ap.add_argument("lesson")
     ap.add_argument("--kills", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps", type=int, default=40000, help="the run's length (more for more kills)")
     ap.add_argument("--keep", help="work directory to keep (default: a temporary one, removed)")
     a = ap.parse_args()
+    run_args = [*SMALL, "--steps", str(a.steps)]
     rng = random.Random(a.seed)
     work = a.keep or tempfile.mkdtemp(prefix="lesson_soak_")
     os.makedirs(work, exist_ok=True)
@@ -155,7 +157,7 @@ def main():
         shutil.rmtree(d, ignore_errors=True)
 
     t0 = time.time()
-    subprocess.run([a.lesson, "train", *SMALL, "--out", whole], check=True,
+    subprocess.run([a.lesson, "train", *run_args, "--out", whole], check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     reference_seconds = time.time() - t0
     ref_eval_episodes = {r[0] for r in csv_rows(os.path.join(whole, "eval.csv"))[1:]}
@@ -167,7 +169,7 @@ def main():
         if os.path.exists(os.path.join(soak, "config.toml")):
             cmd = [a.lesson, "train", "--resume", soak, "--quiet"]
         else:  # killed before the run wrote its config: start it afresh
-            cmd = [a.lesson, "train", *SMALL, "--out", soak]
+            cmd = [a.lesson, "train", *run_args, "--out", soak]
         return subprocess.Popen(cmd, stdout=log, stderr=log)
 
     def evaluating():
@@ -180,11 +182,12 @@ def main():
     while kills < a.kills:
         rows_before = len(csv_rows(os.path.join(soak, "progress.csv")))
         p = start()
-        # Every third kill at a random time within a quarter of the run's length; the others
-        # aimed at a checkpoint write or an evaluation (polled for, up to that long), so that
-        # kills land in every phase.
+        # Every third kill at a random time; the others aimed at a checkpoint write or an
+        # evaluation (polled for, up to that long), so that kills land in every phase. The
+        # delays average the run's length over the number of kills: all of them land before
+        # the run ends.
         aim = ("random", "checkpoint", "evaluation")[kills % 3]
-        deadline = time.time() + rng.uniform(0.05, max(0.5, reference_seconds / 4))
+        deadline = time.time() + rng.uniform(0.05, max(1.0, 2.0 * reference_seconds / a.kills))
         if aim != "random":
             deadline += 1.0  # past the start-up, in which neither can happen
         while time.time() < deadline and p.poll() is None:
@@ -196,7 +199,7 @@ def main():
         if p.poll() is not None:
             if p.returncode != 0:
                 fail(f"the run exited {p.returncode} before it was killed; see {work}/soak.log")
-            break  # finished before this kill: the run is complete
+            break  # finished before this kill: the run is complete (give it --steps for more)
         checkpointing = writer_thread_alive(p.pid)
         os.kill(p.pid, signal.SIGKILL)
         p.wait()

@@ -57,6 +57,18 @@ set +e; wait "$spid"; rc=$?; set -e
 grep -q "stopped  lesson-s3 (resumable)" "$work/sweep.log" || fail "sweep log: $(cat "$work/sweep.log")"
 "${sweep[@]}" > "$work/sweep2.log" 2>&1 || fail "the sweep did not continue: $(cat "$work/sweep2.log")"
 grep -q "finished lesson-s3" "$work/sweep2.log" || fail "sweep did not finish the run"
+# --set values reach the runs as literal arguments, never through a shell: the run refuses
+# the value quoted whole, and nothing in it is executed.
+set +e
+"$lesson" sweep --preset nchain --methods lesson --seeds 0 --out "$work/inject" --steps 1000 \
+  --set "run.env=nchain; touch $work/pwned1 \$(touch $work/pwned2) \`touch $work/pwned3\` '\"" \
+  > "$work/inject.log" 2>&1
+rc=$?
+set -e
+[ "$rc" -eq 1 ] || fail "sweep with a bad --set value: exit $rc, want 1"
+ls "$work" | grep -q pwned && fail "a --set value was run by a shell"
+grep -qF "'nchain; touch $work/pwned1 \$(touch $work/pwned2) \`touch $work/pwned3\` '\"' is not one of" \
+  "$work/inject/lesson-s0.log" || fail "the value did not arrive literally: $(cat "$work/inject/lesson-s0.log")"
 # A checkpoint write that fails (here: past the file-size limit) is an error naming the file;
 # the previous checkpoint stays whole and loadable, and no temporary file is left behind.
 set +e

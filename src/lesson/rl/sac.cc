@@ -11,10 +11,6 @@
 #include "lesson/rl/tensor_util.h"
 
 namespace lesson::rl {
-namespace {
-const double kHalfLog2Pi = 0.5 * std::log(2.0 * M_PI);
-}  // namespace
-
 Sac::Sac(int obs_dim, int act_dim, double action_scale, const SacConfig& config, Rng& init_rng)
     : config_(config),
       act_dim_(act_dim),

@@ -4,6 +4,7 @@
 
 #include <torch/types.h>
 
+#include <cmath>
 #include <limits>
 #include <span>
 #include <vector>
@@ -15,6 +16,9 @@
 #include "lesson/concurrency/worker.h"
 
 namespace lesson::rl {
+
+// log(2 pi) / 2: the Gaussian log-density's constant, in both the autograd and the raw update.
+inline const double kHalfLog2Pi = 0.5 * std::log(2.0 * M_PI);
 
 struct SacConfig {
   std::vector<int> hidden{256, 256};

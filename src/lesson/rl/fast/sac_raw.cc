@@ -8,10 +8,6 @@
 #include "lesson/rl/tensor_util.h"
 
 namespace lesson::rl {
-namespace {
-const double kHalfLog2Pi = 0.5 * std::log(2.0 * M_PI);
-}  // namespace
-
 void Sac::forward_policy(PolicyPass& p, const float* obs, int n, const float* eps) const {
   const int A = act_dim_;
   const float* pre = p.body.forward(body_, obs, n);
