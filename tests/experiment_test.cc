@@ -120,7 +120,9 @@ TEST(Slowness, PhiDependenceAndRelativeSlownessOnTheOracle) {
   EXPECT_GT(rows[0].r2, 0.9999);
   EXPECT_TRUE(rows[1].feature == "s[0]" || rows[1].feature == "s[1]") << rows[1].feature;
   for (const auto& row : rows)
-    if (row.feature == "s[2]") EXPECT_LT(row.r2, 0.2);
+    if (row.feature == "s[2]") {
+      EXPECT_LT(row.r2, 0.2);
+    }
   const auto table = slowness_table(t, 200, 2, 4);
   ASSERT_EQ(table.front().representation, "oracle");
   ASSERT_EQ(table.back().representation, "oracle (x, y)");

@@ -99,11 +99,13 @@ TEST(TrainConfig, EveryPresetResolvesInBothVariants) {
       const hrl::TrainConfig c = exp::resolve_config(r);
       EXPECT_EQ(c.low.algo, std::string(variant) == "paper" ? "sac" : "ddpg") << name;
     }
-  exp::PresetRequest push{.preset = "ant-push"};
+  exp::PresetRequest push;
+  push.preset = "ant-push";
   const auto c = exp::resolve_config(push);
   EXPECT_EQ(c.high.c, 50);
   EXPECT_EQ(c.high.abs_range, 20.0);
-  exp::PresetRequest point{.preset = "point-maze"};
+  exp::PresetRequest point;
+  point.preset = "point-maze";
   EXPECT_EQ(exp::resolve_config(point).high.c, 10);
 }
 
@@ -170,7 +172,9 @@ TEST(LowLevel, RewardIsMinusCoeffTimesTheDistanceFromTheNextAgToTheSubgoal) {
     EXPECT_EQ(l.batch().next_obs[2 * i], t + 1.f);
     EXPECT_NEAR(l.batch_reward()[i], -0.1 * 0.01 * t, 1e-6) << "t = " << t;
     // 0.01 t against 0.1 in float: t = 10 sits on the threshold, so it is left out.
-    if (t != 10) EXPECT_EQ(l.batch_not_done()[i], 0.01 * t > 0.1 ? 1.f : 0.f) << "t = " << t;
+    if (t != 10) {
+      EXPECT_EQ(l.batch_not_done()[i], 0.01 * t > 0.1 ? 1.f : 0.f) << "t = " << t;
+    }
     terminal += l.batch_not_done()[i] == 0.f;
   }
   EXPECT_GT(terminal, 0);
@@ -388,7 +392,11 @@ TEST(Trainer, UpdateCountsPerEpisode) {
 TEST(Trainer, LearnerThreadsDoNotChangeTheRun) {
   for (const char* variant : {"reference", "paper"}) {
     auto config = [&](int threads) {
-      exp::PresetRequest r{.preset = "point-maze", .variant = variant, .seed = 4, .steps = 100000};
+      exp::PresetRequest r;
+      r.preset = "point-maze";
+      r.variant = variant;
+      r.seed = 4;
+      r.steps = 100000;
       r.sets = {"env.max_episode_steps=100", "low.actor_hidden=32,32", "low.critic_hidden=32,32",
                 "low.sac_hidden=32,32", "high.hidden=32,32", "phi.hidden=16,16",
                 "low.updates_per_episode=20", "phi.start_episode=0", "high.random_episodes=2",
@@ -418,7 +426,11 @@ TEST(Trainer, LearnerThreadsDoNotChangeTheRun) {
 }
 
 TEST(Trainer, PaperVariantRuns) {
-  exp::PresetRequest r{.preset = "point-maze", .variant = "paper", .seed = 3, .steps = 600};
+  exp::PresetRequest r;
+  r.preset = "point-maze";
+  r.variant = "paper";
+  r.seed = 3;
+  r.steps = 600;
   r.sets = {"env.max_episode_steps=200", "low.sac_hidden=32,32", "high.hidden=32,32",
             "phi.start_episode=0", "eval.interval=1", "eval.episodes=1"};
   hrl::Trainer t(exp::resolve_config(r));
