@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstring>
@@ -110,6 +111,8 @@ SweepResult run_sweep(const SweepOptions& o) {
   if (o.methods.empty()) throw ConfigError("--methods: give at least one method");
   fs::create_directories(o.out);
   int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  // No more at a time than there are runs: a sweep of one run keeps both learner threads.
+  jobs = std::max(1, std::min(jobs, static_cast<int>(o.methods.size() * o.seeds.size())));
   std::vector<Job> pending;
   SweepResult result;
   for (const auto& m : o.methods)
