@@ -44,6 +44,16 @@ void add_experiment_commands(CLI::App& app) {
     cmd->add_option("--jobs", o.jobs, "runs at a time (default: one per core, one math thread each)");
     cmd->add_option("--steps", o.steps, "total env steps per run (default: the preset's)");
     cmd->add_option("--set", o.sets, "overrides for every run");
+    static std::string backend = "local";
+    static exp::SlurmOptions slurm;
+    cmd->add_option("--backend", backend, "local (processes here) or slurm (one sbatch array)")
+        ->check(CLI::IsMember({"local", "slurm"}));
+    cmd->add_option("--partition", slurm.partition, "slurm: partition");
+    cmd->add_option("--time", slurm.time, "slurm: time limit per task (e.g. 04:00:00)");
+    cmd->add_option("--cpus-per-task", slurm.cpus_per_task, "slurm: cores per run (1: one learner thread)")
+        ->check(CLI::Range(1, 1024));
+    cmd->add_option("--mem", slurm.mem, "slurm: memory per task (e.g. 8G)");
+    cmd->add_flag("--dry-run", slurm.dry_run, "slurm: write and print the script, do not submit it");
     cmd->callback([] {
       o.methods = split_commas(methods);
       for (const auto& m : o.methods) {
@@ -56,6 +66,11 @@ void add_experiment_commands(CLI::App& app) {
       o.seeds = exp::parse_seed_list(seeds);
       o.out = out;
       o.lesson_binary = self_binary();
+      if (backend == "slurm") {
+        const auto r = exp::submit_slurm(o, slurm);
+        fmt::print("slurm sweep: {} runs, {} skipped as finished\n", r.runs, r.skipped);
+        return;
+      }
       const auto r = exp::run_sweep(o);
       fmt::print("sweep done: {} runs, {} skipped as finished, {} failed\n", r.runs, r.skipped, r.failed);
       if (r.failed > 0) throw std::runtime_error(fmt::format("{} runs failed", r.failed));

@@ -1,4 +1,5 @@
 // Experiment tools: confidence bands, seed lists, and a real PNG from gnuplot.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -6,6 +7,7 @@
 #include <cmath>
 #include <csignal>
 #include <filesystem>
+#include <cstdlib>
 #include <fstream>
 #include <limits>
 
@@ -38,6 +40,55 @@ TEST(Stats, MeanBandMatchesStudentT) {
   EXPECT_NEAR(c.high - c.mean, 2.262 * 3.0276503540974917 / std::sqrt(10.0), 1e-9);
   EXPECT_EQ(mean_band({5}).low, 5.0);  // one seed: no band
   EXPECT_NEAR(t_quantile_975(1000), 1.96, 0.01);
+}
+
+TEST(Sweep, SlurmArrayScriptPassesValuesLiterallyAndResumes) {
+  const fs::path dir = fs::temp_directory_path() / ("lesson_slurm_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  // A stand-in for `lesson` that prints its arguments, one per line.
+  const fs::path fake = dir / "fake-lesson";
+  std::ofstream(fake) << "#!/bin/bash\nprintf '%s\\n' \"$@\"\n";
+  fs::permissions(fake, fs::perms::owner_all);
+  exp::SweepOptions o;
+  o.preset = "nchain";
+  o.methods = {"lesson"};
+  o.seeds = {3, 4};
+  o.out = dir / "sweep";
+  o.steps = 1480;
+  o.sets = {"run.env=nchain; touch pwned '$(x)' \"q\""};
+  o.lesson_binary = fake;
+  exp::SlurmOptions slurm;
+  slurm.partition = "cpu";
+  slurm.time = "01:00:00";
+  exp::SweepResult r;
+  const std::string script = exp::slurm_array_script(o, slurm, r);
+  EXPECT_EQ(r.runs, 2);
+  for (const char* line : {"#SBATCH --array=0-1\n", "#SBATCH --partition=cpu\n",
+                           "#SBATCH --time=01:00:00\n", "#SBATCH --cpus-per-task=1\n",
+                           "#SBATCH --signal=B:USR1@300\n", "#SBATCH --requeue\n"})
+    EXPECT_NE(script.find(line), std::string::npos) << line << script;
+  std::ofstream(dir / "s.sh") << script;
+  auto task = [&](int id) {
+    const std::string cmd = fmt::format("cd {} && SLURM_ARRAY_TASK_ID={} bash s.sh > out.txt 2>&1",
+                                        dir.string(), id);
+    EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    std::ifstream in(dir / "out.txt");
+    std::vector<std::string> lines;
+    for (std::string l; std::getline(in, l);) lines.push_back(l);
+    return lines;
+  };
+  const std::string run4 = fs::absolute(o.out / "lesson-s4").string();
+  std::vector<std::string> a = task(1);  // a fresh start of seed 4, the value intact
+  ASSERT_GE(a.size(), 3u);
+  EXPECT_EQ(a[0], "train");
+  EXPECT_NE(std::find(a.begin(), a.end(), run4), a.end());
+  EXPECT_EQ(a.back(), "run.env=nchain; touch pwned '$(x)' \"q\"");
+  EXPECT_FALSE(fs::exists(dir / "pwned"));
+  fs::create_directories(run4);
+  std::ofstream(fs::path(run4) / "config.toml") << "";  // the run exists now: the task resumes it
+  EXPECT_EQ(task(1), (std::vector<std::string>{"train", "--resume", run4, "--quiet", "--steps", "1480"}));
+  fs::remove_all(dir);
 }
 
 TEST(Sweep, SeedLists) {

@@ -57,7 +57,8 @@ namespace {
 struct Job {
   std::string name;
   fs::path dir;
-  std::vector<std::string> args;
+  std::vector<std::string> args;   // for its next start: fresh, or --resume
+  std::vector<std::string> fresh;  // to start it afresh
   pid_t pid = -1;
 };
 
@@ -98,23 +99,35 @@ pid_t spawn(const fs::path& binary, const std::vector<std::string>& args, const 
   posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);
   posix_spawnattr_setpgroup(&attr, 0);
   pid_t pid = -1;
-  const int rc = posix_spawn(&pid, bin.c_str(), &actions, &attr, argv.data(), environ);
+  const int rc = posix_spawnp(&pid, bin.c_str(), &actions, &attr, argv.data(), environ);  // PATH too
   posix_spawnattr_destroy(&attr);
   posix_spawn_file_actions_destroy(&actions);
   if (rc != 0) throw std::runtime_error(fmt::format("could not start {}: {}", bin, std::strerror(rc)));
   return pid;
 }
 
-}  // namespace
+// The arguments that start a run afresh, and those that continue it.
+std::vector<std::string> fresh_args(const SweepOptions& o, const std::string& method,
+                                    unsigned long seed, const fs::path& dir, bool one_learner_thread) {
+  std::vector<std::string> a = {"train", "--preset", o.preset, "--method", method, "--variant",
+                                o.variant, "--seed", std::to_string(seed), "--out", dir.string(),
+                                "--quiet"};
+  if (o.steps > 0) a.insert(a.end(), {"--steps", std::to_string(o.steps)});
+  // Several runs sharing the cores: one learner thread each (same results).
+  if (one_learner_thread) a.insert(a.end(), {"--set", "run.learner_threads=1"});
+  for (const auto& kv : o.sets) a.insert(a.end(), {"--set", kv});
+  return a;
+}
 
-SweepResult run_sweep(const SweepOptions& o) {
-  if (o.methods.empty()) throw ConfigError("--methods: give at least one method");
-  fs::create_directories(o.out);
-  int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  // No more at a time than there are runs: a sweep of one run keeps both learner threads.
-  jobs = std::max(1, std::min(jobs, static_cast<int>(o.methods.size() * o.seeds.size())));
+std::vector<std::string> resume_args(const SweepOptions& o, const fs::path& dir) {
+  std::vector<std::string> a = {"train", "--resume", dir.string(), "--quiet"};
+  if (o.steps > 0) a.insert(a.end(), {"--steps", std::to_string(o.steps)});
+  return a;
+}
+
+// Every (method, seed) not yet finished, with the arguments for its next start.
+std::vector<Job> plan(const SweepOptions& o, bool one_learner_thread, SweepResult& result) {
   std::vector<Job> pending;
-  SweepResult result;
   for (const auto& m : o.methods)
     for (unsigned long s : o.seeds) {
       Job j;
@@ -125,19 +138,23 @@ SweepResult run_sweep(const SweepOptions& o) {
         ++result.skipped;
         continue;
       }
-      if (fs::exists(j.dir / "config.toml")) {
-        j.args = {"train", "--resume", j.dir.string(), "--quiet"};
-        if (o.steps > 0) j.args.insert(j.args.end(), {"--steps", std::to_string(o.steps)});
-      } else {
-        j.args = {"train", "--preset", o.preset, "--method", m, "--variant", o.variant,
-                  "--seed", std::to_string(s), "--out", j.dir.string(), "--quiet"};
-        if (o.steps > 0) j.args.insert(j.args.end(), {"--steps", std::to_string(o.steps)});
-        // Several runs at a time share the cores: one learner thread each (same results).
-        if (jobs > 1) j.args.insert(j.args.end(), {"--set", "run.learner_threads=1"});
-        for (const auto& kv : o.sets) j.args.insert(j.args.end(), {"--set", kv});
-      }
+      j.fresh = fresh_args(o, m, s, j.dir, one_learner_thread);
+      j.args = fs::exists(j.dir / "config.toml") ? resume_args(o, j.dir) : j.fresh;
       pending.push_back(std::move(j));
     }
+  return pending;
+}
+
+}  // namespace
+
+SweepResult run_sweep(const SweepOptions& o) {
+  if (o.methods.empty()) throw ConfigError("--methods: give at least one method");
+  fs::create_directories(o.out);
+  int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  // No more at a time than there are runs: a sweep of one run keeps both learner threads.
+  jobs = std::max(1, std::min(jobs, static_cast<int>(o.methods.size() * o.seeds.size())));
+  SweepResult result;
+  std::vector<Job> pending = plan(o, jobs > 1, result);
   fmt::print("sweep {}: {} runs ({} already finished), {} at a time, in {}\n", o.preset,
              result.runs, result.skipped, jobs, o.out.string());
   std::fflush(stdout);
@@ -198,6 +215,83 @@ SweepResult run_sweep(const SweepOptions& o) {
         "sweep stopped by {}: {} runs stopped with a checkpoint, {} not started; the same "
         "command continues it",
         signal_name(stopping), stopped, pending.size() - next));
+  return result;
+}
+
+namespace {
+
+// A word for the shell, taken literally: single quotes, with each ' as '\''.
+std::string shell_quote(const std::string& word) {
+  std::string out = "'";
+  for (char c : word) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+
+std::string shell_words(const std::vector<std::string>& words) {
+  std::string out;
+  for (const auto& w : words) out += (out.empty() ? "" : " ") + shell_quote(w);
+  return out;
+}
+
+}  // namespace
+
+std::string slurm_array_script(const SweepOptions& o, const SlurmOptions& slurm,
+                               SweepResult& result) {
+  if (o.methods.empty()) throw ConfigError("--methods: give at least one method");
+  const std::vector<Job> jobs = plan(o, slurm.cpus_per_task == 1, result);
+  std::string s = "#!/bin/bash\n";
+  s += fmt::format("#SBATCH --job-name={}\n", shell_quote("lesson-" + fs::path(o.preset).stem().string()));
+  if (!jobs.empty()) s += fmt::format("#SBATCH --array=0-{}\n", jobs.size() - 1);
+  s += fmt::format("#SBATCH --cpus-per-task={}\n", slurm.cpus_per_task);
+  if (!slurm.partition.empty()) s += fmt::format("#SBATCH --partition={}\n", slurm.partition);
+  if (!slurm.time.empty()) s += fmt::format("#SBATCH --time={}\n", slurm.time);
+  if (!slurm.mem.empty()) s += fmt::format("#SBATCH --mem={}\n", slurm.mem);
+  s += fmt::format("#SBATCH --output={}\n", (fs::absolute(o.out) / "slurm-%A_%a.log").string());
+  s += "#SBATCH --open-mode=append\n#SBATCH --requeue\n";
+  s += fmt::format("#SBATCH --signal=B:USR1@{}\n", slurm.signal_seconds);
+  s += fmt::format("# {} runs, {} finished; written by `lesson sweep --backend slurm`.\n",
+                   result.runs, result.skipped);
+  s += fmt::format("lesson={}\n", shell_quote(o.lesson_binary.string()));
+  s += "case \"${SLURM_ARRAY_TASK_ID:-0}\" in\n";
+  for (size_t i = 0; i < jobs.size(); ++i)
+    s += fmt::format("  {}) run={}; fresh=({}) ;;\n", i, shell_quote(fs::absolute(jobs[i].dir).string()),
+                     shell_words(jobs[i].fresh));
+  s += "  *) echo \"no run for task $SLURM_ARRAY_TASK_ID\" >&2; exit 2 ;;\nesac\n";
+  s += fmt::format(
+      "if [ -f \"$run/config.toml\" ]; then args=(train --resume \"$run\" --quiet{}); "
+      "else args=(\"${{fresh[@]}}\"); fi\n",
+      o.steps > 0 ? fmt::format(" --steps {}", o.steps) : "");
+  s += "\"$lesson\" \"${args[@]}\" &\npid=$!\n"
+       "trap 'kill -USR1 $pid 2>/dev/null' USR1 TERM\n"
+       "wait $pid; rc=$?\n"
+       "while kill -0 $pid 2>/dev/null; do wait $pid; rc=$?; done  # a trapped signal ends wait early\n"
+       "if [ \"$rc\" -eq 75 ] && [ -n \"${SLURM_ARRAY_JOB_ID:-}\" ]; then\n"
+       "  scontrol requeue \"${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}\"  # stopped with a checkpoint\n"
+       "fi\nexit $rc\n";
+  return s;
+}
+
+SweepResult submit_slurm(const SweepOptions& o, const SlurmOptions& slurm) {
+  SweepResult result;
+  const std::string script = slurm_array_script(o, slurm, result);
+  fs::create_directories(o.out);
+  const fs::path file = o.out / "sweep.sbatch";
+  io::write_file_atomic(file, script);
+  const int tasks = result.runs - result.skipped;
+  if (slurm.dry_run || tasks == 0) {
+    fmt::print("{}", script);
+    fmt::print("# wrote {} ({} tasks){}\n", file.string(), tasks, slurm.dry_run ? "; not submitted (--dry-run)" : "; nothing to submit");
+    return result;
+  }
+  const fs::path log = o.out / "sbatch.log";
+  io::write_file_atomic(log, "");
+  const pid_t pid = spawn("sbatch", {file.string()}, log);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  const std::string said = io::read_file(log);
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    throw std::runtime_error(fmt::format("sbatch {} failed: {}", file.string(), said));
+  fmt::print("{}{} tasks submitted from {}\n", said, tasks, file.string());
   return result;
 }
 

@@ -29,4 +29,21 @@ struct SweepResult {
 };
 SweepResult run_sweep(const SweepOptions& options);
 
+// The Slurm backend: one sbatch array for the sweep's unfinished runs, a task each.
+struct SlurmOptions {
+  std::string partition, time, mem;  // empty: the cluster's defaults
+  int cpus_per_task = 1;             // 1: one learner thread per run
+  int signal_seconds = 300;          // SIGUSR1 this long before the time limit
+  bool dry_run = false;              // write and print the script, do not submit it
+};
+
+// The array script. Task i continues run i if its directory holds a run, else starts it; on
+// SIGUSR1 (ahead of the time limit) or SIGTERM it passes the signal to the run, which stops
+// with a checkpoint (exit 75), and then requeues the task. Arguments are single-quoted for the
+// shell, so every --set value arrives literally.
+std::string slurm_array_script(const SweepOptions& options, const SlurmOptions& slurm,
+                               SweepResult& result);
+// Writes DIR/sweep.sbatch and (unless dry_run) submits it with sbatch, run without a shell.
+SweepResult submit_slurm(const SweepOptions& options, const SlurmOptions& slurm);
+
 }  // namespace lesson::exp
