@@ -11,6 +11,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -113,6 +114,11 @@ class Mutator {
 struct Tally {
   int valid = 0, refused = 0;
 };
+
+inline void print(const char* what, const Tally& t) {
+  std::printf("%s: %d inputs, %d valid, %d refused cleanly\n", what, t.valid + t.refused, t.valid,
+              t.refused);
+}
 
 // Runs `target` on `count` mutated inputs. target(input) returns normally for a valid input and
 // throws for a refused one; `clean(e)` says whether an exception is an acceptable refusal.

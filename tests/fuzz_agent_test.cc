@@ -23,11 +23,6 @@ fs::path fuzz_dir(const std::string& name) {
   return d;
 }
 
-void report(const char* what, const fuzz::Tally& t) {
-  std::printf("%s: %d inputs, %d valid, %d refused cleanly\n", what, t.valid + t.refused, t.valid,
-              t.refused);
-}
-
 // Every preset, mutated as text. A preset that resolves must also build its trainer; one that
 // does not is refused with a ConfigError (naming the key), nothing else.
 TEST(Fuzz, PresetResolver) {
@@ -54,7 +49,7 @@ TEST(Fuzz, PresetResolver) {
         const hrl::Trainer trainer(config);
       },
       [](const std::exception& e) { return dynamic_cast<const ConfigError*>(&e) != nullptr; });
-  report("presets", t);
+  fuzz::print("presets", t);
   EXPECT_GT(t.valid, 0);
   EXPECT_GT(t.refused, 0);
   if (!::testing::Test::HasFailure()) fs::remove_all(dir);
@@ -122,7 +117,7 @@ TEST(Fuzz, CheckpointEntries) {
       if (!fuzz::clean_error(e)) ADD_FAILURE() << what << ": " << typeid(e).name() << ": " << e.what();
     }
   }
-  report("checkpoint entries", tally);
+  fuzz::print("checkpoint entries", tally);
   EXPECT_GT(tally.valid, 0);
   EXPECT_GT(tally.refused, 0);
   fs::remove_all(dir);

@@ -32,10 +32,6 @@ class Fuzz : public ::testing::Test {
     if (!HasFailure()) fs::remove_all(dir_);  // a failure keeps its input for reproduction
   }
   fs::path findings() const { return dir_ / "findings"; }
-  void report(const char* what, const fuzz::Tally& t) const {
-    std::printf("%s: %d inputs, %d valid, %d refused cleanly\n", what, t.valid + t.refused,
-                t.valid, t.refused);
-  }
   fs::path dir_;
 };
 
@@ -74,7 +70,7 @@ TEST_F(Fuzz, CheckpointArchiveLoader) {
         EXPECT_LE(bytes, s.size());
       },
       [](const std::exception& e) { return dynamic_cast<const std::runtime_error*>(&e); });
-  report("checkpoint archive", t);
+  fuzz::print("checkpoint archive", t);
   EXPECT_GT(t.valid, 0);  // the CRC fix lets some mutations through: the parser past it is reached
 }
 
@@ -95,7 +91,7 @@ TEST_F(Fuzz, TomlConfigParser) {
         for (const auto& [key, value] : flat) EXPECT_FALSE(key.empty());
       },
       [](const std::exception& e) { return dynamic_cast<const ConfigError*>(&e) != nullptr; });
-  report("TOML config", t);
+  fuzz::print("TOML config", t);
   EXPECT_GT(t.valid, 0);
   EXPECT_GT(t.refused, 0);
 }
@@ -120,7 +116,7 @@ TEST_F(Fuzz, CsvLogReader) {
         });
       },
       fuzz::clean_error);
-  report("CSV", t);
+  fuzz::print("CSV", t);
   EXPECT_GT(t.valid, 0);
   EXPECT_GT(t.refused, 0);
 }
@@ -171,7 +167,7 @@ TEST_F(Fuzz, TensorBoardEventReader) {
         (void)read_scalar_events(p);
       },
       [](const std::exception& e) { return dynamic_cast<const std::runtime_error*>(&e); });
-  report("TensorBoard events", t);
+  fuzz::print("TensorBoard events", t);
   EXPECT_GT(t.valid, 0);
   EXPECT_GT(t.refused, 0);
 }
