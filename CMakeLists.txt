@@ -84,12 +84,14 @@ add_library(lesson_agent STATIC
   src/lesson/subgoal/random_bit.cc
   src/lesson/subgoal/slowness.cc
   src/lesson/subgoal/slowness_raw.cc
+  src/lesson/hrl/agent.cc
   src/lesson/hrl/config.cc
   src/lesson/hrl/methods.cc
   src/lesson/hrl/low_level.cc
   src/lesson/hrl/high_level.cc
   src/lesson/hrl/schedule.cc
   src/lesson/hrl/trainer.cc
+  src/lesson/baselines/flat_sac.cc
 )
 target_include_directories(lesson_agent PUBLIC src)
 # The learners' hot loops: vectorise (sqrt without errno), IEEE arithmetic otherwise.
@@ -106,7 +108,7 @@ target_link_libraries(lesson_tensorboard PUBLIC lesson_io protobuf::libprotobuf)
 
 # ---- a run on disk: presets, run directory, resume ------------------------------------------------
 add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/guard.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc
-  src/lesson/exp/analysis.cc)
+  src/lesson/exp/analysis.cc src/lesson/exp/methods.cc)
 target_link_libraries(lesson_run PUBLIC lesson_agent lesson_tensorboard nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_compile_definitions(lesson_run PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
 
@@ -136,7 +138,7 @@ target_link_libraries(lesson_io_tests PRIVATE lesson_io lesson_tensorboard GTest
 target_compile_definitions(lesson_io_tests PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
 gtest_discover_tests(lesson_io_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast TIMEOUT 60)
 add_executable(lesson_agent_tests tests/learners_test.cc tests/fast_path_test.cc tests/replay_test.cc tests/trainer_test.cc
-  tests/experiment_test.cc tests/fuzz_agent_test.cc)
+  tests/experiment_test.cc tests/fuzz_agent_test.cc tests/flat_sac_test.cc)
 target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
 gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS agent TIMEOUT 300)
 add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)

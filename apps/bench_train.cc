@@ -8,7 +8,7 @@
 
 #include "commands.h"
 #include "lesson/exp/run.h"
-#include "lesson/hrl/methods.h"
+#include "lesson/exp/methods.h"
 #include "lesson/rl/fast/raw_mlp.h"
 
 namespace lesson::cli {
@@ -43,25 +43,24 @@ void add_bench_train_command(CLI::App* bench) {
   cmd->add_option("--preset", req.preset, "task preset")->required();
   cmd->add_option("--variant", req.variant, "reference or paper")
       ->check(CLI::IsMember({"reference", "paper"}));
-  cmd->add_option("--method", req.method, "subgoal space")->check(CLI::IsMember(hrl::method_names()));
+  cmd->add_option("--method", req.method, "method: a subgoal space or a baseline")->check(CLI::IsMember(exp::method_names()));
   cmd->add_option("--episodes", episodes, "timed episodes (the median counts)")->check(CLI::PositiveNumber);
   cmd->add_option("--set", req.sets, "overrides");
   cmd->add_flag("--json", json, "print JSON");
   cmd->callback([] {
     using Clock = std::chrono::steady_clock;
-    // Steady state: the high-level policy acts, phi learns from the first timed step.
-    std::vector<std::string> sets{"high.random_episodes=0", "phi.start_episode=0"};
+    // Steady state: the high-level (or flat) policy acts, phi learns from the first timed step.
+    std::vector<std::string> sets{"high.random_episodes=0", "phi.start_episode=0",
+                                  "flat.random_steps=0"};
     sets.insert(sets.end(), req.sets.begin(), req.sets.end());
     exp::PresetRequest r = req;
     r.sets = sets;
     hrl::TrainConfig config = exp::resolve_config(r);
     exp::configure_threads(config.run.threads);
-    hrl::Trainer trainer(config);
-    // Pre-fill: enough episodes for the high-level buffer to exceed its batch.
+    std::unique_ptr<hrl::Agent> agent = exp::make_agent(config);
+    hrl::Agent& trainer = *agent;
     const int T = trainer.train_env().spec().max_episode_steps;
-    const int per_episode = (T + config.high.c - 1) / config.high.c;
-    const int prefill = config.high.batch / per_episode + 2;
-    for (int i = 0; i < prefill; ++i) trainer.train_episode(/*collect_only=*/true);
+    for (int i = 0; i < trainer.warmup_episodes(); ++i) trainer.train_episode(/*collect_only=*/true);
     trainer.timers() = {};
     std::vector<double> sgemm_rounds;
     sgemm_gflop_per_s(sgemm_rounds);
@@ -78,10 +77,9 @@ void add_bench_train_command(CLI::App* bench) {
     const auto& t = trainer.timers();
     auto per = [](double total, long n) { return n > 0 ? 1e3 * total / n : 0.0; };
     const double update_seconds = t.low_update + t.phi_update + t.high_update;
-    const double flops = 2.0 * (static_cast<double>(trainer.macs_low_update()) * t.low_updates +
-                                static_cast<double>(trainer.macs_phi_update()) * t.phi_updates +
-                                static_cast<double>(trainer.macs_high_update()) * t.high_updates);
+    const double flops = trainer.update_flops();
     nlohmann::json j{{"preset", req.preset},
+                     {"method", trainer.method()},
                      {"variant", req.variant},
                      {"episodes", episodes},
                      {"episode_steps", T},
@@ -104,8 +102,8 @@ void add_bench_train_command(CLI::App* bench) {
       fmt::print("{}\n", j.dump(2));
       return;
     }
-    fmt::print("{} ({}): {:.0f} env steps/s, {:.0f} ms per {}-step episode (median of {})\n",
-               req.preset, req.variant, j["env_steps_per_s"].get<double>(),
+    fmt::print("{} ({}, {}): {:.0f} env steps/s, {:.0f} ms per {}-step episode (median of {})\n",
+               req.preset, trainer.method(), req.variant, j["env_steps_per_s"].get<double>(),
                j["ms_per_episode"].get<double>(), T, episodes);
     fmt::print("  low update   {:8.3f} ms  x {}\n", j["ms_low_update"].get<double>(), t.low_updates / episodes);
     fmt::print("  phi update   {:8.3f} ms  x {}\n", j["ms_phi_update"].get<double>(), t.phi_updates / episodes);

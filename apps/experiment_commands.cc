@@ -3,12 +3,13 @@
 #include <fmt/ranges.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "commands.h"
 #include "lesson/exp/plot.h"
 #include "lesson/exp/sweep.h"
-#include "lesson/hrl/methods.h"
+#include "lesson/exp/methods.h"
 #include "lesson/util/options.h"
 
 namespace lesson::cli {
@@ -37,7 +38,7 @@ void add_experiment_commands(CLI::App& app) {
     static exp::SweepOptions o;
     static std::string methods = "lesson", seeds = "0-4", out;
     cmd->add_option("--preset", o.preset, "task preset")->required();
-    cmd->add_option("--methods", methods, fmt::format("comma-separated: {}", fmt::join(hrl::method_names(), ", ")));
+    cmd->add_option("--methods", methods, fmt::format("comma-separated: {}", fmt::join(exp::method_names(), ", ")));
     cmd->add_option("--seeds", seeds, "seeds: 0-9, 1,3,5 or 0-2,7");
     cmd->add_option("--variant", o.variant, "reference or paper")->check(CLI::IsMember({"reference", "paper"}));
     cmd->add_option("--out", out, "sweep directory (one run directory per method and seed)")->required();
@@ -57,11 +58,10 @@ void add_experiment_commands(CLI::App& app) {
     cmd->callback([] {
       o.methods = split_commas(methods);
       for (const auto& m : o.methods) {
-        try {
-          hrl::find_method(m);
-        } catch (const ConfigError& e) {
-          throw ConfigError(fmt::format("--methods: {}", e.what()));
-        }
+        const auto names = exp::method_names();
+        if (std::find(names.begin(), names.end(), m) == names.end())
+          throw ConfigError(fmt::format("--methods: unknown method '{}'; valid: {}", m,
+                                        fmt::join(names, ", ")));
       }
       o.seeds = exp::parse_seed_list(seeds);
       o.out = out;
@@ -121,7 +121,7 @@ void add_analysis_commands(CLI::App& app) {
         ->check(CLI::PositiveNumber);
     cmd->add_flag("--json", json, "print JSON");
     cmd->callback([] {
-      auto trainer = exp::load_run(dir);
+      auto trainer = exp::load_hierarchical_run(dir, "slowness");
       exp::configure_threads(trainer->config().run.threads);
       const auto rows = exp::slowness_table(*trainer, transitions, rollouts, seed);
       const auto follows = exp::phi_dependence(*trainer, states, seed);

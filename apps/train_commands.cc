@@ -9,7 +9,7 @@
 #include "commands.h"
 #include "lesson/exp/guard.h"
 #include "lesson/exp/run.h"
-#include "lesson/hrl/methods.h"
+#include "lesson/exp/methods.h"
 
 namespace lesson::cli {
 namespace {
@@ -46,8 +46,8 @@ void add_train_commands(CLI::App& app) {
     static std::optional<long> steps;
     static bool quiet = false;
     cmd->add_option("--preset", req.preset, "task preset (configs/<name>.toml) or a .toml path");
-    cmd->add_option("--method", req.method, "subgoal space")
-        ->check(CLI::IsMember(hrl::method_names()));
+    cmd->add_option("--method", req.method, "method: a subgoal space or a baseline")
+        ->check(CLI::IsMember(exp::method_names()));
     cmd->add_option("--variant", req.variant, "reference (default) or paper")
         ->check(CLI::IsMember({"reference", "paper"}));
     cmd->add_option("--seed", seed, "run seed");
@@ -116,7 +116,7 @@ void add_train_commands(CLI::App& app) {
         ->callback([] {
           hrl::TrainConfig c;
           OptionBinder b;
-          c.bind(b);
+          c.bind(b, exp::method_names());
           for (const auto& d : b.docs())
             fmt::print("{:<28} {:<14} {:<22} {}\n", d.key, d.type, d.current, d.doc);
         });
@@ -128,7 +128,7 @@ void add_train_commands(CLI::App& app) {
     show->add_option("--preset", req.preset, "preset")->required();
     show->add_option("--variant", req.variant, "reference or paper")
         ->check(CLI::IsMember({"reference", "paper"}));
-    show->add_option("--method", req.method, "subgoal space");
+    show->add_option("--method", req.method, "method: a subgoal space or a baseline");
     show->add_option("--set", req.sets, "overrides");
     show->callback([] {
       hrl::TrainConfig c = exp::resolve_config(req);

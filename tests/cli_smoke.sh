@@ -60,6 +60,17 @@ python3 -c 'import json,sys; j=json.loads(sys.argv[1]); n=[r["representation"] f
 "$lesson" viz "$tmp/pm" --out "$tmp/pm.png" >/dev/null
 head -c 4 "$tmp/pm.png" | grep -q PNG || fail "viz did not write a PNG"
 "$lesson" slowness "$tmp/pm" --transitions 20 --rollouts 1 | grep -q "oracle (x, y)" || fail "slowness lacks the oracle row"
+# A baseline (flat SAC) through the same run directory, eval and bench; what needs a subgoal
+# space refuses it by name.
+"$lesson" train --preset point-maze --method sac --steps 400 --out "$tmp/flat" --quiet --set flat.hidden=32,32 \
+  --set flat.random_steps=100 --set env.max_episode_steps=200 --set eval.episodes=2 >/dev/null
+grep -q '"method": "sac"' "$tmp/flat/summary.json" || fail "flat sac: summary.json lacks its method"
+"$lesson" eval "$tmp/flat" --episodes 2 --json | grep -q hard_success || fail "flat sac: eval"
+if err=$("$lesson" slowness "$tmp/flat" 2>&1); then fail "slowness accepted a flat run"; fi
+grep -q "needs a hierarchical run" <<<"$err" || fail "slowness error on a flat run: $err"
+json=$("$lesson" bench train --preset point-maze --method sac --episodes 1 --set flat.hidden=32,32 --json)
+python3 -c 'import json,sys; j=json.loads(sys.argv[1]); assert j["method"]=="sac" and j["low_updates_per_episode"]==500 and j["gflop_per_s"]>0, j' "$json" \
+  || fail "bench train --method sac"
 # A sweep of two methods, resumable, and its coverage plot.
 "$lesson" sweep --preset nchain --methods lesson,lowest-bit --seeds 0-1 --jobs 2 --steps 148 --out "$tmp/sweep" "${small[@]}" >/dev/null
 [ "$(ls -d "$tmp"/sweep/*/ | wc -l)" -eq 4 ] || fail "sweep: expected four run directories"

@@ -12,7 +12,8 @@ ORDER = [
     ["concurrency", "io"],
     ["envs", "rl"],
     ["subgoal"],
-    ["hrl", "baselines"],
+    ["hrl"],
+    ["baselines"],  # methods that are agents of their own, on hrl's Agent and evaluation
     ["exp"],
 ]
 RANK = {layer: rank for rank, layers in enumerate(ORDER) for layer in layers}

@@ -127,7 +127,7 @@ std::vector<SlownessRow> slowness_table(hrl::Trainer& trainer, int transitions, 
   std::vector<Transition> all;
   for (int r = 0; r < rollouts; ++r) {
     std::vector<std::vector<float>> obs, pos;
-    trainer.rollout(trainer.test_env(), [&](const hrl::Trainer::RolloutStep& s) {
+    trainer.rollout(trainer.test_env(), [&](const hrl::RolloutStep& s) {
       obs.push_back(s.observation);
       pos.push_back(s.position);
     });
@@ -218,7 +218,7 @@ struct Trace {
 
 Trace trace_rollout(hrl::Trainer& trainer) {
   Trace tr;
-  tr.success = trainer.rollout(trainer.test_env(), [&](const hrl::Trainer::RolloutStep& s) {
+  tr.success = trainer.rollout(trainer.test_env(), [&](const hrl::RolloutStep& s) {
     const auto t = static_cast<float>(s.t);
     tr.xy.push_back({s.position[0], s.position[1], t});
     tr.latent.push_back({s.latent[0], s.latent[1], t});
@@ -259,7 +259,7 @@ std::string maze_objects(const envs::maze::Layout& l) {
 }  // namespace
 
 void draw_rollout(const fs::path& run, const VizOptions& o) {
-  auto trainer = load_run(run);
+  auto trainer = load_hierarchical_run(run, "viz");
   configure_threads(trainer->config().run.threads);
   auto* maze = dynamic_cast<envs::maze::MazeEnv*>(&trainer->test_env());
   if (!maze) throw std::runtime_error("viz draws maze runs (NChain has no x, y plane)");

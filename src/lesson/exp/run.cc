@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "lesson/exp/guard.h"
+#include "lesson/exp/methods.h"
 #include "lesson/io/archive.h"
 #include "lesson/io/atomic_file.h"
 #include "lesson/io/csv.h"
@@ -63,7 +64,7 @@ hrl::TrainConfig resolve_config(const PresetRequest& r) {
     throw ConfigError(fmt::format("unknown variant '{}'; valid: reference, paper", r.variant));
   hrl::TrainConfig config;
   OptionBinder binder;
-  config.bind(binder);
+  config.bind(binder, method_names());
   const fs::path path = preset_path(r.preset);
   const io::FlatConfig flat = io::flatten_toml_file(path);
   auto apply = [&](const std::string& key, const std::string& value) {
@@ -87,7 +88,7 @@ hrl::TrainConfig resolve_config(const PresetRequest& r) {
 
 std::string config_to_toml(hrl::TrainConfig& config) {
   OptionBinder binder;
-  config.bind(binder);
+  config.bind(binder, method_names());
   io::FlatConfig flat;
   for (const auto& d : binder.docs()) flat.emplace_back(d.key, d.current);
   return io::to_toml(flat, hrl::TrainConfig::string_keys());
@@ -96,7 +97,7 @@ std::string config_to_toml(hrl::TrainConfig& config) {
 hrl::TrainConfig config_from_toml_file(const fs::path& path) {
   hrl::TrainConfig config;
   OptionBinder binder;
-  config.bind(binder);
+  config.bind(binder, method_names());
   for (const auto& [k, v] : io::flatten_toml_file(path)) {
     try {
       binder.set(k, v);
@@ -218,21 +219,21 @@ class CheckpointWriter {
   ~CheckpointWriter() {
     if (pending_.valid()) pending_.wait();  // an error here was already reported, or is moot
   }
-  void write(hrl::Trainer& trainer, const RunFiles& files, bool keep_copy) {
+  void write(hrl::Agent& agent, const RunFiles& files, bool keep_copy) {
     wait();
     auto ar = std::make_shared<io::Archive>();
     try {
-      trainer.save(*ar);
+      agent.save(*ar);
     } catch (const rl::NonFiniteState& e) {
       throw std::runtime_error(fmt::format(
           "the run's state went bad after episode {} (env step {}): {}; stopped without writing "
           "it, {} keeps the last good checkpoint",
-          trainer.episode() - 1, trainer.env_steps(), e.what(), files.latest().string()));
+          agent.episode() - 1, agent.env_steps(), e.what(), files.latest().string()));
     }
     fs::create_directories(files.checkpoints());
     const fs::path latest = files.latest();
     const fs::path copy =
-        keep_copy ? files.checkpoints() / fmt::format("step-{:010d}.ckpt", trainer.env_steps())
+        keep_copy ? files.checkpoints() / fmt::format("step-{:010d}.ckpt", agent.env_steps())
                   : fs::path();
     pending_ = std::async(std::launch::async, [ar, latest, copy] {
       pthread_setname_np(pthread_self(), "lesson-ckpt");  // visible in top, gdb and /proc
@@ -265,32 +266,43 @@ void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const Train
 
 }  // namespace
 
-void load_checkpoint(hrl::Trainer& trainer, const fs::path& file) {
+void load_checkpoint(hrl::Agent& agent, const fs::path& file) {
   const io::Archive archive = io::Archive::load(file);  // its errors name the file
   try {
-    trainer.load(archive);
+    agent.load(archive);
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format("checkpoint {} is unusable: {}", file.string(), e.what()));
   }
 }
 
-std::unique_ptr<hrl::Trainer> load_run(const fs::path& dir) {
+std::unique_ptr<hrl::Agent> load_run(const fs::path& dir) {
   const RunFiles files{dir};
   if (!fs::exists(files.config()))
     throw std::runtime_error(fmt::format("{} is not a run directory (no config.toml)", dir.string()));
-  auto trainer = std::make_unique<hrl::Trainer>(config_from_toml_file(files.config()));
+  auto agent = make_agent(config_from_toml_file(files.config()));
   if (!fs::exists(files.latest()))
     throw std::runtime_error(fmt::format("{}: no checkpoint yet ({} is missing)", dir.string(),
                                          files.latest().string()));
-  load_checkpoint(*trainer, files.latest());
-  return trainer;
+  load_checkpoint(*agent, files.latest());
+  return agent;
+}
+
+std::unique_ptr<hrl::Trainer> load_hierarchical_run(const fs::path& dir, const std::string& what) {
+  std::unique_ptr<hrl::Agent> agent = load_run(dir);
+  if (auto* t = dynamic_cast<hrl::Trainer*>(agent.get())) {
+    agent.release();
+    return std::unique_ptr<hrl::Trainer>(t);
+  }
+  throw std::runtime_error(fmt::format("{} needs a hierarchical run; {} is a run of method '{}', "
+                                       "which has no subgoal space",
+                                       what, dir.string(), agent->method()));
 }
 
 TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
   const RunFiles files{o.out};
   configure_threads(config.run.threads);
   const StopSignals stop_signals;  // from here a signal stops the run at an episode boundary
-  std::unique_ptr<hrl::Trainer> trainer;
+  std::unique_ptr<hrl::Agent> agent;
   std::optional<RunLock> lock;
   TrainResult result;
   if (o.resume) {
@@ -299,18 +311,18 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     lock.emplace(files.lock());
     config = config_from_toml_file(files.config());
     if (o.total_steps) config.run.total_steps = *o.total_steps;
-    trainer = std::make_unique<hrl::Trainer>(config);
-    if (fs::exists(files.latest())) load_checkpoint(*trainer, files.latest());
+    agent = make_agent(config);
+    if (fs::exists(files.latest())) load_checkpoint(*agent, files.latest());
     // Rows past the checkpoint are redone: drop them so the CSVs match an uninterrupted run,
     // and the TensorBoard scalars past it too, so that no step is shown twice.
-    const long episodes = trainer->episode();
+    const long episodes = agent->episode();
     for (const fs::path& csv : {files.progress(), files.eval()})
       if (fs::exists(csv))
         io::truncate_csv_rows(csv, [&](const std::vector<std::string>& row) {
           return io::parse_integer(row[0], fmt::format("{} column 'episode'", csv.string())) <
                  episodes;
         });
-    for (const fs::path& f : io::event_files(o.out)) io::truncate_events(f, trainer->env_steps());
+    for (const fs::path& f : io::event_files(o.out)) io::truncate_events(f, agent->env_steps());
     if (fs::exists(files.eval())) {
       const io::CsvTable table(files.eval());
       const size_t hard = table.column("hard_success");
@@ -328,8 +340,8 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
           o.out.string(), o.out.string()));
     fs::create_directories(o.out);
     lock.emplace(files.lock());
-    trainer = std::make_unique<hrl::Trainer>(config);
-    if (o.init_from) trainer->load_transfer(io::Archive::load(RunFiles{*o.init_from}.latest()));
+    agent = make_agent(config);
+    if (o.init_from) agent->load_transfer(io::Archive::load(RunFiles{*o.init_from}.latest()));
     io::write_file_atomic(files.config(), config_to_toml(config));
   }
   const bool resume_csv = o.resume;
@@ -340,23 +352,23 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
 
   CheckpointWriter checkpoints;
   const auto t0 = Clock::now();
-  const long steps_at_start = trainer->env_steps();
+  const long steps_at_start = agent->env_steps();
   long episodes_this_call = 0;
   auto wall = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
-  while (!trainer->finished()) {
-    const hrl::EpisodeStats s = trainer->train_episode();
+  while (!agent->finished()) {
+    const hrl::EpisodeStats s = agent->train_episode();
     check_finite(s);
     const double w = wall();
-    const double rate = (trainer->env_steps() - steps_at_start) / std::max(w, 1e-9);
+    const double rate = (agent->env_steps() - steps_at_start) / std::max(w, 1e-9);
     const std::vector<double> values = column_values(progress_table(), s, {w, rate});
     progress.row(as_row(values));
     log_scalars(events, "train", progress_columns(), values, s.env_steps);
     // Evaluate every eval.interval episodes and once more at the end, so a run's last eval.csv
     // row is its final result (spec 2.8 evaluates only on the interval).
     bool checkpointed = false;
-    if (trainer->evaluation_due() || trainer->finished()) {
+    if (agent->evaluation_due() || agent->finished()) {
       {
-        const hrl::EvalStats e = trainer->evaluate();
+        const hrl::EvalStats e = agent->evaluate();
         const std::vector<double> ev = column_values(eval_table(), e, {wall()});
         eval.row(as_row(ev));
         log_scalars(events, "eval", eval_columns(), ev, e.env_steps);
@@ -365,27 +377,27 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
                                        ? e.hard_success
                                        : std::max(result.best_hard_success, e.hard_success);
       }
-      checkpoints.write(*trainer, files, config.eval.keep_all_checkpoints);
+      checkpoints.write(*agent, files, config.eval.keep_all_checkpoints);
       checkpointed = true;
     }
-    if (const int sig = StopSignals::received(); sig != 0 && !trainer->finished()) {
+    if (const int sig = StopSignals::received(); sig != 0 && !agent->finished()) {
       // Stopped at this episode boundary: the checkpoint is this point exactly, so a resume
       // continues as the uninterrupted run would (no evaluation is added here).
-      if (!checkpointed) checkpoints.write(*trainer, files, /*keep_copy=*/false);
+      if (!checkpointed) checkpoints.write(*agent, files, /*keep_copy=*/false);
       result.stopped_by = sig;
       break;
     }
     if (o.progress)
-      line.update(trainer->env_steps(), trainer->config().run.total_steps, rate, result.last_hard_success);
+      line.update(agent->env_steps(), agent->config().run.total_steps, rate, result.last_hard_success);
     if (o.stop_after_episodes >= 0 && ++episodes_this_call >= o.stop_after_episodes) break;
   }
   checkpoints.wait();
   if (o.progress) line.finish();
-  result.episodes = trainer->episode();
-  result.env_steps = trainer->env_steps();
+  result.episodes = agent->episode();
+  result.env_steps = agent->env_steps();
   result.wall_seconds = wall();
-  result.finished = trainer->finished();
-  write_summary(files, config, result, trainer->space().name());
+  result.finished = agent->finished();
+  write_summary(files, config, result, agent->method());
   return result;
 }
 

@@ -70,10 +70,14 @@ struct RunFiles {
   std::filesystem::path lock() const { return dir / "train.lock"; }  // held while training
 };
 
-// Loads a checkpoint file into the trainer; every error names the file.
-void load_checkpoint(hrl::Trainer& trainer, const std::filesystem::path& file);
-// Loads a run's latest checkpoint into a fresh Trainer.
-std::unique_ptr<hrl::Trainer> load_run(const std::filesystem::path& dir);
+// Loads a checkpoint file into the agent; every error names the file.
+void load_checkpoint(hrl::Agent& agent, const std::filesystem::path& file);
+// Loads a run's latest checkpoint into a fresh agent of its method.
+std::unique_ptr<hrl::Agent> load_run(const std::filesystem::path& dir);
+// The same for a hierarchical run (it has a subgoal space); `what` names what needs one, for
+// the error a flat run gets.
+std::unique_ptr<hrl::Trainer> load_hierarchical_run(const std::filesystem::path& dir,
+                                                    const std::string& what);
 
 const std::vector<std::string>& progress_columns();
 const std::vector<std::string>& eval_columns();

@@ -2,11 +2,10 @@
 
 #include <fmt/format.h>
 
-#include "lesson/hrl/methods.h"
 
 namespace lesson::hrl {
 
-void TrainConfig::bind(OptionBinder& b) {
+void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods) {
   constexpr double kBig = 1e12;
   b.set_prefix("run.");
   b.add("env", &run.env, "environment name", envs::env_names());
@@ -79,7 +78,7 @@ void TrainConfig::bind(OptionBinder& b) {
         1 << 30);
 
   b.set_prefix("phi.");
-  b.add("method", &phi.method, "subgoal space (hrl/methods.cc)", method_names());
+  b.add("method", &phi.method, "the method: a subgoal space or a baseline (exp/methods.cc)", methods);
   b.add("hidden", &phi.slowness.hidden, "phi hidden widths", 1, 1 << 16);
   b.add("dim", &phi.slowness.dim, "subgoal dimension k", 1, 64);
   b.add("lr", &phi.slowness.lr, "phi Adam learning rate", 0.0, 1.0);
@@ -90,6 +89,24 @@ void TrainConfig::bind(OptionBinder& b) {
   b.add("start_episode", &phi.start_episode, "phi updates once episode > this", 0, 1 << 30);
   b.add("freeze_at_step", &phi.freeze_at_step, "stop phi updates at this env step (0: never)", 0,
         10'000'000'000L);
+
+  b.set_prefix("flat.");
+  b.add("hidden", &flat.sac.hidden, "flat SAC: hidden widths of the policy and both Q networks", 1,
+        1 << 16);
+  b.add("lr", &flat.sac.lr, "flat SAC: Adam learning rate (policy and critic)", 0.0, 1.0);
+  b.add("gamma", &flat.sac.gamma, "flat SAC: discount", 0.0, 1.0);
+  b.add("tau", &flat.sac.tau, "flat SAC: target smoothing per update", 0.0, 1.0);
+  b.add("alpha", &flat.sac.alpha, "flat SAC: fixed entropy coefficient", 0.0, kBig);
+  b.add("separate_critic_steps", &flat.sac.separate_critic_steps,
+        "flat SAC: L1 and L2 each take a step of the one critic Adam (Quirk A4); false: one "
+        "joint step");
+  b.add("batch", &flat.batch, "flat SAC: batch size", 1, 1 << 20);
+  b.add("buffer_size", &flat.buffer_size, "flat SAC: replay capacity (transitions)", 1, 1 << 30);
+  b.add("random_steps", &flat.random_steps,
+        "flat SAC: env steps of uniformly random actions before the policy acts", 0,
+        10'000'000'000L);
+  b.add("updates_per_step", &flat.updates_per_step,
+        "flat SAC: updates per env step, once the buffer holds more than a batch", 0, 1 << 20);
 
   b.set_prefix("eval.");
   b.add("interval", &eval.interval, "episodes between evaluations", 1, 1 << 30);

@@ -63,6 +63,16 @@ struct PhiSection {
   long freeze_at_step = 0;   // stop phi updates at this env step (0: never; Fig. 9)
 };
 
+// Flat SAC (phi.method = sac; baselines spec 1): one SAC over s + G acting in the env, on the
+// env's reward, done (mask 0) at success only.
+struct FlatSection {
+  rl::SacConfig sac{.hidden = {256, 256}, .lr = 3e-4};
+  int batch = 128;
+  int buffer_size = 1'000'000;
+  long random_steps = 10'000;  // uniformly random actions before the policy acts [ASSUMPTION]
+  int updates_per_step = 1;    // updates once the buffer holds more than a batch
+};
+
 struct EvalSection {
   int interval = 50;  // episodes
   int episodes = 10;
@@ -83,9 +93,12 @@ struct TrainConfig {
   HighSection high;
   LowSection low;
   PhiSection phi;
+  FlatSection flat;
   EvalSection eval;
 
-  void bind(OptionBinder& binder);
+  // methods: the names phi.method accepts (exp::method_names(): the hierarchical ones of
+  // methods.h and the baselines).
+  void bind(OptionBinder& binder, const std::vector<std::string>& methods);
   // Keys whose values are strings (quoted in TOML).
   static std::vector<std::string> string_keys();
   // Cross-field checks that a single key's range cannot express; throws ConfigError.

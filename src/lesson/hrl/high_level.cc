@@ -24,8 +24,6 @@ void absolute_subgoal(std::span<const float> base, std::span<const float> delta,
 
 HighLevel::HighLevel(int input_dim, int k, int T, const HighSection& config, Rng& init_rng)
     : config_(config),
-      input_dim_(input_dim),
-      k_(k),
       sac_(input_dim, k, config.abs_range, sac_config(config, T), init_rng),
       replay_(config.buffer_size, input_dim, k) {}
 
@@ -43,17 +41,7 @@ std::optional<rl::SacLosses> HighLevel::update(Rng& replay_rng, Rng& sac_rng,
                                                concurrency::Worker* worker) {
   const int b = config_.batch;
   if (replay_.size() <= b) return std::nullopt;
-  replay_.sample(b, replay_rng, sampled_);
-  if (raw_)
-    return sac_.update_raw({sampled_.obs.data(), sampled_.action.data(), sampled_.reward.data(),
-                            sampled_.next_obs.data(), sampled_.mask.data(), b},
-                           sac_rng, worker);
-  auto t = [b](std::vector<float>& v, int64_t w) {
-    return torch::from_blob(v.data(), {b, w}, torch::kFloat32);
-  };
-  return sac_.update({t(sampled_.obs, input_dim_), t(sampled_.action, k_), t(sampled_.reward, 1),
-                      t(sampled_.next_obs, input_dim_), t(sampled_.mask, 1)},
-                     sac_rng);
+  return sac_.update_from(replay_, b, replay_rng, sac_rng, sampled_, worker);
 }
 
 void HighLevel::state(rl::StateIo& io) {

@@ -42,20 +42,15 @@ class HighLevel {
   // Its networks and optimizers under high.*, its buffer under high_replay.*.
   void state(rl::StateIo& io);
   int64_t macs_per_update() const { return int64_t{config_.batch} * sac_.macs_per_update_row(); }
-  void use_raw(bool on) {
-    raw_ = on;
-    sac_.use_raw(on);
-  }
+  void use_raw(bool on) { sac_.use_raw(on); }
   void use_onednn(bool on) { sac_.use_onednn(on); }
   rl::Sac& sac() { return sac_; }
 
  private:
   HighSection config_;
-  int input_dim_, k_;
   rl::Sac sac_;
   rl::TransitionReplay replay_;
   rl::TransitionReplay::Batch sampled_;
-  bool raw_ = false;
 };
 
 }  // namespace lesson::hrl

@@ -1,6 +1,7 @@
-// The subgoal methods of `lesson train --method` and `phi.method`, in one list: each method's
-// name, a line of help and how its subgoal space is made. A new subgoal method is a Space in
-// its own file plus one line in methods.cc; the CLI, the config checks and sweeps read the list.
+// The hierarchical methods, in one list: each method's name, a line of help and how its subgoal
+// space is made. A new subgoal method is a Space in its own file plus one line in methods.cc.
+// The whole list of `lesson train --method` (these, then the baselines that are agents of
+// their own) is exp/methods.h.
 #pragma once
 
 #include <memory>

@@ -1,6 +1,7 @@
 #include "lesson/hrl/trainer.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <chrono>
@@ -17,41 +18,23 @@
 namespace lesson::hrl {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
 
-// Independent streams from one run seed.
-uint64_t stream_seed(uint64_t seed, uint64_t stream) { return seed * 1000003ULL + stream; }
-
-std::unique_ptr<envs::GoalEnv> make_run_env(const TrainConfig& c, const char* goal_mode) {
-  envs::EnvOptions o = c.env;
-  o.goal_mode = goal_mode;
-  return envs::make_env(c.run.env, o);
-}
-
-// ||achieved - desired||, where the two are comparable (mazes); NaN otherwise (NChain).
-double goal_distance(const envs::Obs& obs) {
-  if (obs.achieved_goal.size() != obs.desired_goal.size()) return kNaN;
-  return l2_distance(obs.achieved_goal, obs.desired_goal);
+std::unique_ptr<subgoal::Space> make_space(const TrainConfig& c, int obs_dim, Rng& init_rng) {
+  for (const Method& m : methods())
+    if (m.name == c.phi.method) return m.make_space(c, obs_dim, init_rng);
+  throw ConfigError(fmt::format(
+      "phi.method = '{}' has no subgoal space for the hierarchical trainer; its methods: {}",
+      c.phi.method, fmt::join(method_names(), ", ")));
 }
 
 int replay_capacity(const LowSection& low, int T) {
   return low.buffer_episodes > 0 ? low.buffer_episodes : std::max(1, 1'000'000 / T);
 }
 
-// A running mean over n values seen so far.
-void running_mean(double& mean, double value, int n) {
-  mean = n == 0 ? value : mean + (value - mean) / (n + 1);
-}
-
 }  // namespace
 
 Trainer::Trainer(TrainConfig config)
-    : config_(std::move(config)),
-      train_env_(make_run_env(config_, "train")),
-      test_env_(make_run_env(config_, "eval")),
+    : Agent(std::move(config)),
       obs_dim_(static_cast<int>(train_env_->spec().observation.dim())),
       goal_dim_(static_cast<int>(train_env_->spec().desired_goal.dim())),
       act_dim_(static_cast<int>(train_env_->spec().action.dim())),
@@ -62,7 +45,7 @@ Trainer::Trainer(TrainConfig config)
       replay_rng_(stream_seed(config_.run.seed, 3)),
       sac_rng_(stream_seed(config_.run.seed, 4)),
       // The parts draw their initial weights from init_rng_ in this order.
-      space_(find_method(config_.phi.method).make_space(config_, obs_dim_, init_rng_)),
+      space_(make_space(config_, obs_dim_, init_rng_)),
       k_(space_->dim()),
       low_(make_low_level(obs_dim_, k_, act_dim_, action_max_, config_.low, init_rng_)),
       high_(std::make_unique<HighLevel>(obs_dim_ + goal_dim_, k_, T_, config_.high, init_rng_)),
@@ -70,13 +53,6 @@ Trainer::Trainer(TrainConfig config)
                   {T_, obs_dim_, k_, act_dim_,
                    static_cast<int>(train_env_->spec().achieved_goal.dim())}) {
   config_.validate(T_);
-  // Both envs' streams start from the run seed, as the reference seeds both (env spec 10).
-  train_env_->rng().reseed(config_.run.seed);
-  test_env_->rng().reseed(config_.run.seed);
-  if (!config_.eval.random_on_train_env) {
-    random_env_ = make_run_env(config_, "train");
-    random_env_->rng().reseed(stream_seed(config_.run.seed, 5));
-  }
   // A second thread only where there is a second core: its hand-offs spin briefly.
   if (config_.run.learner_threads >= 2 && std::thread::hardware_concurrency() >= 2)
     worker_ = std::make_unique<concurrency::Worker>();
@@ -111,7 +87,7 @@ void Trainer::high_input(const envs::Obs& obs, std::vector<float>& x) const {
 }
 
 void Trainer::update_high(EpisodeStats& st, concurrency::Worker* worker) {
-  const auto t0 = Clock::now();
+  const auto t0 = LoopClock::now();
   const std::optional<rl::SacLosses> l = high_->update(replay_rng_, sac_rng_, worker);
   if (!l) return;  // not more than a batch stored yet
   running_mean(st.high_critic_loss, l->critic, st.high_updates);
@@ -123,7 +99,7 @@ void Trainer::update_high(EpisodeStats& st, concurrency::Worker* worker) {
 }
 
 void Trainer::update_low(EpisodeStats& st, int index) {
-  const auto t0 = Clock::now();
+  const auto t0 = LoopClock::now();
   const rl::LowLosses l = low_->update(low_replay_, index, replay_rng_, sac_rng_);
   running_mean(st.low_actor_loss, l.actor, st.low_updates);
   running_mean(st.low_critic_loss, l.critic, st.low_updates);
@@ -134,7 +110,7 @@ void Trainer::update_low(EpisodeStats& st, int index) {
 }
 
 void Trainer::learn_phi(EpisodeStats& st) {
-  const auto t0 = Clock::now();
+  const auto t0 = LoopClock::now();
   const subgoal::UpdateStats u = space_->learn();
   running_mean(st.phi_loss, u.loss, st.phi_updates);
   running_mean(st.phi_slowness, u.slowness, st.phi_updates);
@@ -165,11 +141,11 @@ class Trainer::EpisodeRun final : public StepParts {
 
   // s_0 and phi(s_0) (spec 2.4 step 2).
   void reset() {
-    auto t0 = Clock::now();
+    auto t0 = LoopClock::now();
     const envs::Obs& first = tr_.train_env_->reset();
     tr_.timers_.env += seconds_since(t0);
     if (tr_.goal_dim_ >= 2 && first.desired_goal[1] >= 8) ++tr_.furthest_task_episodes_;  // Quirk A6
-    t0 = Clock::now();
+    t0 = LoopClock::now();
     tr_.space_->encode_one(first.observation, tr_.ag_);
     tr_.timers_.phi_encode += seconds_since(t0);
     std::copy(first.observation.begin(), first.observation.end(), tr_.episode_data_.obs.begin());
@@ -183,7 +159,7 @@ class Trainer::EpisodeRun final : public StepParts {
     Trainer& tr = tr_;
     tr.high_input(obs(), tr.x_);
     if (have_last_) tr.high_->store(tr.last_x_, tr.last_delta_, last_reward_, tr.x_, done_);
-    const auto t0 = Clock::now();
+    const auto t0 = LoopClock::now();
     tr.high_->choose(tr.x_, tr.episode_, tr.explore_rng_, tr.sac_rng_, tr.delta_);
     absolute_subgoal(tr.ag_, tr.delta_, tr.config_.high.subgoal_clip, tr.subgoal_);
     tr.timers_.act += seconds_since(t0);
@@ -200,7 +176,7 @@ class Trainer::EpisodeRun final : public StepParts {
 
   void act(int t) override {
     Trainer& tr = tr_;
-    const auto t0 = Clock::now();
+    const auto t0 = LoopClock::now();
     tr.low_->act(obs_row(t), tr.subgoal_, /*explore=*/!tr.low_frozen_, tr.explore_rng_, tr.action_);
     tr.timers_.act += seconds_since(t0);
     tr.replay_action_ = tr.action_;
@@ -211,7 +187,7 @@ class Trainer::EpisodeRun final : public StepParts {
 
   void env(int t) override {
     Trainer& tr = tr_;
-    const auto t0 = Clock::now();
+    const auto t0 = LoopClock::now();
     const envs::Step step = tr.train_env_->step(tr.action_);
     tr.timers_.env += seconds_since(t0);
     tr.step_reward_[t] = step.reward;
@@ -245,7 +221,7 @@ class Trainer::EpisodeRun final : public StepParts {
       done_ = true;
       st_.train_success = 1;
     }
-    const auto t0 = Clock::now();
+    const auto t0 = LoopClock::now();
     tr.space_->encode_one(obs_row(t + 1), tr.ag_next_);
     tr.timers_.phi_encode += seconds_since(t0);
     if (!done_) last_reward_ += static_cast<float>(tr.step_reward_[t]);  // to the first success
@@ -267,7 +243,7 @@ class Trainer::EpisodeRun final : public StepParts {
 
   // Steps 15-18: the last phi update, the last high-level transition (not terminal), the
   // episode into the buffer, the statistics, the reference's burst of low-level updates.
-  EpisodeStats finish(Clock::time_point started) {
+  EpisodeStats finish(LoopClock::time_point started) {
     Trainer& tr = tr_;
     const int T = tr.T_;
     if (phi_pending_) tr.learn_phi(st_);
@@ -309,7 +285,7 @@ class Trainer::EpisodeRun final : public StepParts {
 EpisodeStats Trainer::train_episode(bool collect_only) {
   EpisodeRun run(*this, collect_only);
   low_->start_episode(episode_);  // step 1: the low level's learning-rate schedule
-  const auto started = Clock::now();
+  const auto started = LoopClock::now();
   run.reset();
   const int c = config_.high.c;
   for (int t0 = 0; t0 < T_; t0 += c) {
@@ -324,11 +300,6 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
   ++episode_;
   st.env_steps = env_steps_;
   return st;
-}
-
-bool Trainer::evaluation_due() const {
-  const long e = episode_ - 1;  // the episode just trained
-  return e > 0 && e % config_.eval.interval == 0;
 }
 
 // ---- evaluation ----------------------------------------------------------------------------
@@ -366,27 +337,7 @@ bool Trainer::rollout(envs::GoalEnv& env, const std::function<void(const Rollout
   return false;
 }
 
-Trainer::Evaluation Trainer::evaluate_success(envs::GoalEnv& env, int episodes) {
-  int successes = 0;
-  double distance = 0;
-  for (int i = 0; i < episodes; ++i) {
-    successes += rollout(env, {});
-    distance += goal_distance(env.obs());
-  }
-  return {static_cast<double>(successes) / episodes, distance / episodes};
-}
-
-EvalStats Trainer::evaluate() {
-  EvalStats e;
-  e.episode = episode_ - 1;  // the episode after which it ran
-  e.env_steps = env_steps_;
-  const Evaluation hard = evaluate_success(*test_env_, config_.eval.episodes);
-  const Evaluation random =
-      evaluate_success(random_env_ ? *random_env_ : *train_env_, config_.eval.episodes);
-  e.hard_success = hard.success;
-  e.hard_final_distance = hard.final_distance;
-  e.random_success = random.success;
-  e.random_final_distance = random.final_distance;
+void Trainer::after_evaluation(const EvalStats& e) {
   hard_success_log_.push_back(e.hard_success);
   if (config_.eval.early_stop && !low_frozen_) {
     const size_t n = std::min<size_t>(config_.eval.early_stop_window, hard_success_log_.size());
@@ -397,12 +348,23 @@ EvalStats Trainer::evaluate() {
         (config_.eval.early_stop_episode > 0 && e_idx > config_.eval.early_stop_episode))
       low_frozen_ = true;  // phi and the low level stop learning; the low level acts greedily
   }
-  return e;
 }
 
 int64_t Trainer::macs_low_update() const { return low_->macs_per_update(); }
 int64_t Trainer::macs_high_update() const { return high_->macs_per_update(); }
 int64_t Trainer::macs_phi_update() const { return space_->macs_per_update(); }
+
+int Trainer::warmup_episodes() const {
+  // Enough episodes for the high-level buffer to exceed its batch.
+  const int per_episode = (T_ + config_.high.c - 1) / config_.high.c;
+  return config_.high.batch / per_episode + 2;
+}
+
+double Trainer::update_flops() const {
+  return 2.0 * (static_cast<double>(macs_low_update()) * timers_.low_updates +
+                static_cast<double>(macs_phi_update()) * timers_.phi_updates +
+                static_cast<double>(macs_high_update()) * timers_.high_updates);
+}
 
 // ---- checkpoints ---------------------------------------------------------------------------
 
@@ -423,12 +385,7 @@ void Trainer::state(rl::StateIo& io) {
   io.rng("rng.explore", explore_rng_);
   io.rng("rng.replay", replay_rng_);
   io.rng("rng.sac", sac_rng_);
-  io.rng("rng.train_env", train_env_->rng());
-  io.rng("rng.test_env", test_env_->rng());
-  if (random_env_) io.rng("rng.random_env", random_env_->rng());
-  std::vector<uint8_t> extra = train_env_->extra_state();
-  io.bytes("train_env.extra", extra);
-  if (io.loading()) train_env_->set_extra_state(extra);
+  env_state(io);
   rl::StateIo phi = io.scope("phi");
   space_->state(phi);
   rl::StateIo low = io.scope("low");
@@ -436,16 +393,6 @@ void Trainer::state(rl::StateIo& io) {
   high_->state(io);  // high.* and high_replay.*
   rl::StateIo replay = io.scope("low_replay");
   low_replay_.state(replay);
-}
-
-void Trainer::save(io::Archive& ar) {
-  rl::StateIo io = rl::StateIo::saving(ar);
-  state(io);
-}
-
-void Trainer::load(const io::Archive& ar) {
-  rl::StateIo io = rl::StateIo::loading(ar);
-  state(io);
 }
 
 void Trainer::load_transfer(const io::Archive& ar, bool with_low_critic) {

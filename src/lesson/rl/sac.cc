@@ -88,6 +88,22 @@ void Sac::act(std::span<const float> obs, std::span<float> action, bool determin
   std::copy(p, p + act_dim_, action.begin());
 }
 
+SacLosses Sac::update_from(const TransitionReplay& replay, int b, Rng& replay_rng, Rng& rng,
+                           TransitionReplay::Batch& scratch, concurrency::Worker* worker) {
+  replay.sample(b, replay_rng, scratch);
+  if (raw_)
+    return update_raw({scratch.obs.data(), scratch.action.data(), scratch.reward.data(),
+                       scratch.next_obs.data(), scratch.mask.data(), b},
+                      rng, worker);
+  const int64_t in = static_cast<int64_t>(scratch.obs.size()) / b;
+  auto t = [b](std::vector<float>& v, int64_t w) {
+    return torch::from_blob(v.data(), {b, w}, torch::kFloat32);
+  };
+  return update({t(scratch.obs, in), t(scratch.action, act_dim_), t(scratch.reward, 1),
+                 t(scratch.next_obs, in), t(scratch.mask, 1)},
+                rng);
+}
+
 SacLosses Sac::update(const SacBatch& b, Rng& rng) {
   const int64_t n = b.obs.size(0);
   SacLosses out;

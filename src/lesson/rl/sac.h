@@ -12,6 +12,7 @@
 #include "lesson/rl/adam.h"
 #include "lesson/rl/mlp.h"
 #include "lesson/rl/params.h"
+#include "lesson/rl/replay.h"
 #include "lesson/rl/fast/raw_mlp.h"
 #include "lesson/concurrency/worker.h"
 
@@ -65,7 +66,11 @@ class Sac {
   // step, Adam and target update on its range, and its passes in the policy step) runs there,
   // queued behind the worker's current job; the same bits with or without it.
   SacLosses update_raw(const RawSacBatch& batch, Rng& rng, concurrency::Worker* worker = nullptr);
-  // act() by hand-written passes instead of LibTorch.
+  // One update on `batch` transitions drawn from replay into scratch: update_raw after
+  // use_raw(true), update otherwise.
+  SacLosses update_from(const TransitionReplay& replay, int batch, Rng& replay_rng, Rng& rng,
+                        TransitionReplay::Batch& scratch, concurrency::Worker* worker = nullptr);
+  // act() and update_from() by hand-written passes instead of LibTorch.
   void use_raw(bool on) { raw_ = on; }
 
   // Reparameterised sample: returns (action, log_prob [B, 1]); eps ~ N(0, 1) of shape [B, act].

@@ -1,0 +1,157 @@
+#include "lesson/baselines/flat_sac.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <thread>
+
+#include "lesson/envs/nchain.h"
+
+namespace lesson::baselines {
+using hrl::EpisodeStats;
+using hrl::LoopClock;
+using hrl::seconds_since;
+using hrl::stream_seed;
+
+
+FlatSac::FlatSac(hrl::TrainConfig config)
+    : Agent(std::move(config)),
+      obs_dim_(static_cast<int>(train_env_->spec().observation.dim())),
+      goal_dim_(static_cast<int>(train_env_->spec().desired_goal.dim())),
+      act_dim_(static_cast<int>(train_env_->spec().action.dim())),
+      action_max_(train_env_->spec().action_max),
+      init_rng_(stream_seed(config_.run.seed, 1)),
+      explore_rng_(stream_seed(config_.run.seed, 2)),
+      replay_rng_(stream_seed(config_.run.seed, 3)),
+      sac_rng_(stream_seed(config_.run.seed, 4)),
+      sac_(obs_dim_ + goal_dim_, act_dim_, action_max_, config_.flat.sac, init_rng_),
+      replay_(config_.flat.buffer_size, obs_dim_ + goal_dim_, act_dim_),
+      x_(obs_dim_ + goal_dim_),
+      next_x_(obs_dim_ + goal_dim_),
+      action_(act_dim_),
+      replay_action_(act_dim_) {
+  if (config_.env.goal_mode != "train")
+    throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
+  if (config_.run.learner_threads >= 2 && std::thread::hardware_concurrency() >= 2)
+    worker_ = std::make_unique<concurrency::Worker>();
+  sac_.use_onednn(config_.run.onednn);
+  sac_.use_raw(config_.run.raw_passes);
+}
+
+FlatSac::~FlatSac() = default;
+
+void FlatSac::input(const envs::Obs& obs, std::vector<float>& x) const {
+  std::copy(obs.observation.begin(), obs.observation.end(), x.begin());
+  std::copy(obs.desired_goal.begin(), obs.desired_goal.end(), x.begin() + obs_dim_);
+}
+
+EpisodeStats FlatSac::train_episode(bool collect_only) {
+  EpisodeStats st;
+  st.episode = episode_;
+  const auto started = LoopClock::now();
+  auto t0 = LoopClock::now();
+  input(train_env_->reset(), x_);
+  timers_.env += seconds_since(t0);
+  const bool success_ends = train_env_->spec().success_ends_episode;
+  const hrl::FlatSection& f = config_.flat;
+  for (;;) {
+    t0 = LoopClock::now();
+    if (env_steps_ < f.random_steps) {
+      for (auto& a : action_) a = static_cast<float>(explore_rng_.uniform(-action_max_, action_max_));
+    } else {
+      sac_.act(x_, action_, /*deterministic=*/false, sac_rng_);
+    }
+    timers_.act += seconds_since(t0);
+    if (!collect_only && replay_.size() > f.batch) {
+      t0 = LoopClock::now();
+      for (int u = 0; u < f.updates_per_step; ++u) {
+        const rl::SacLosses l =
+            sac_.update_from(replay_, f.batch, replay_rng_, sac_rng_, sampled_, worker_.get());
+        hrl::running_mean(st.low_actor_loss, l.policy, st.low_updates);
+        hrl::running_mean(st.low_critic_loss, l.critic, st.low_updates);
+        hrl::running_mean(st.low_q, l.q_mean, st.low_updates);
+        ++st.low_updates;
+        ++timers_.low_updates;
+      }
+      timers_.low_update += seconds_since(t0);
+    }
+    replay_action_ = action_;
+    t0 = LoopClock::now();
+    const envs::Step s = train_env_->step(action_);
+    timers_.env += seconds_since(t0);
+    train_env_->to_replay_action(replay_action_);  // Quirk E2 (Point)
+    ++env_steps_;
+    ++timers_.steps;
+    input(*s.obs, next_x_);
+    const bool done = s.success && success_ends;
+    replay_.push(x_, replay_action_, static_cast<float>(s.reward), next_x_, done ? 0.f : 1.f);
+    st.high_reward += s.reward;
+    if (s.success) st.train_success = 1;
+    std::swap(x_, next_x_);
+    if (done || s.truncated) break;
+  }
+  timers_.stepping += seconds_since(started);
+  st.final_distance = hrl::goal_distance(train_env_->obs());
+  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) st.coverage = chain->coverage();
+  ++episode_;
+  st.env_steps = env_steps_;
+  return st;
+}
+
+bool FlatSac::rollout(envs::GoalEnv& env, const std::function<void(const hrl::RolloutStep&)>& on_step) {
+  static const std::vector<float> none;
+  std::vector<float> x(obs_dim_ + goal_dim_), action(act_dim_);
+  const int limit = env.spec().max_episode_steps;
+  const envs::Obs& obs = env.reset();
+  for (int t = 0; t < limit; ++t) {
+    if (on_step) on_step({t, false, obs.observation, obs.achieved_goal, none, none, none});
+    input(obs, x);
+    sac_.act(x, action, /*deterministic=*/true, sac_rng_);
+    const envs::Step s = env.step(action);
+    if ((s.success && env.spec().success_ends_episode) || s.truncated) {
+      if (on_step) on_step({t + 1, false, obs.observation, obs.achieved_goal, none, none, none});
+      return s.success;
+    }
+  }
+  return false;
+}
+
+int FlatSac::warmup_episodes() const {
+  const int T = train_env_->spec().max_episode_steps;
+  return config_.flat.batch / T + 2;
+}
+
+double FlatSac::update_flops() const {
+  return 2.0 * static_cast<double>(config_.flat.batch) * static_cast<double>(sac_.macs_per_update_row()) *
+         static_cast<double>(timers_.low_updates);
+}
+
+void FlatSac::state(rl::StateIo& io) {
+  int64_t dims[3] = {obs_dim_, goal_dim_, act_dim_};
+  const int64_t expected[3] = {obs_dim_, goal_dim_, act_dim_};
+  io.i64s("flat.dims", dims, 3);  // first: a checkpoint of another shape stops here
+  if (!std::equal(dims, dims + 3, expected))
+    throw std::runtime_error(fmt::format(
+        "checkpoint was made for obs/goal/action = {}/{}/{}, this run has {}/{}/{}", dims[0],
+        dims[1], dims[2], obs_dim_, goal_dim_, act_dim_));
+  io.counters("flat.counters", episode_, env_steps_);
+  constexpr int64_t kMany = int64_t{1} << 50;
+  io.check_range("flat.counters", "the episode count", episode_, 0, kMany);
+  io.check_range("flat.counters", "the env step count", env_steps_, 0, kMany);
+  io.rng("rng.init", init_rng_);
+  io.rng("rng.explore", explore_rng_);
+  io.rng("rng.replay", replay_rng_);
+  io.rng("rng.sac", sac_rng_);
+  env_state(io);
+  rl::StateIo own = io.scope("flat");
+  own.params("policy", sac_.policy_params());
+  own.params("critic", sac_.critic_params());
+  own.params("critic_target", sac_.target_params());
+  own.adam("policy_adam", sac_.policy_optimizer());
+  own.adam("critic_adam", sac_.critic_optimizer());
+  rl::StateIo buffer = io.scope("flat_replay");
+  replay_.state(buffer);
+}
+
+}  // namespace lesson::baselines

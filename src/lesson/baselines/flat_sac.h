@@ -1,0 +1,47 @@
+// Flat goal-conditioned SAC (baselines spec 1; `--method sac`): the paper's base learner without
+// a hierarchy. One SAC over x = s ⊕ G acts in the env with its actuator bound as the action
+// scale, learns from the env's reward with done (mask 0) at success only (time-limit ends are
+// not terminal), takes flat.updates_per_step updates per env step once its buffer holds more
+// than a batch, and acts uniformly at random for its first flat.random_steps env steps. Each
+// step runs as the reference SAC code orders it: act, update, env step, store.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "lesson/concurrency/worker.h"
+#include "lesson/hrl/agent.h"
+#include "lesson/rl/replay.h"
+#include "lesson/rl/sac.h"
+
+namespace lesson::baselines {
+
+class FlatSac final : public hrl::Agent {
+ public:
+  explicit FlatSac(hrl::TrainConfig config);
+  ~FlatSac() override;
+
+  hrl::EpisodeStats train_episode(bool collect_only = false) override;
+  bool rollout(envs::GoalEnv& env, const std::function<void(const hrl::RolloutStep&)>& on_step) override;
+  int warmup_episodes() const override;
+  double update_flops() const override;
+  // flat.* (its networks and optimizers), flat_replay.*, the counters, RNGs and envs.
+  void state(rl::StateIo& io) override;
+
+  rl::Sac& sac() { return sac_; }
+  const rl::TransitionReplay& replay() const { return replay_; }
+
+ private:
+  void input(const envs::Obs& obs, std::vector<float>& x) const;  // s ⊕ G
+
+  int obs_dim_, goal_dim_, act_dim_;
+  double action_max_;
+  Rng init_rng_, explore_rng_, replay_rng_, sac_rng_;
+  rl::Sac sac_;
+  rl::TransitionReplay replay_;
+  std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2: Q2's share there
+  rl::TransitionReplay::Batch sampled_;
+  std::vector<float> x_, next_x_, action_, replay_action_;
+};
+
+}  // namespace lesson::baselines

@@ -1,0 +1,51 @@
+#include "lesson/exp/methods.h"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include "lesson/baselines/flat_sac.h"
+#include "lesson/hrl/methods.h"
+#include "lesson/hrl/trainer.h"
+
+namespace lesson::exp {
+namespace {
+
+struct Baseline {
+  const char* name;
+  const char* summary;
+  std::unique_ptr<hrl::Agent> (*make)(const hrl::TrainConfig& config);
+};
+
+const Baseline kBaselines[] = {
+    {"sac", "flat goal-conditioned SAC on s + G, no hierarchy (baselines spec 1; flat.* keys)",
+     [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> {
+       return std::make_unique<baselines::FlatSac>(c);
+     }},
+};
+
+}  // namespace
+
+std::vector<MethodInfo> methods() {
+  std::vector<MethodInfo> all;
+  for (const hrl::Method& m : hrl::methods())
+    all.push_back({std::string(m.name), std::string(m.summary), true});
+  for (const Baseline& b : kBaselines) all.push_back({b.name, b.summary, false});
+  return all;
+}
+
+std::vector<std::string> method_names() {
+  std::vector<std::string> names;
+  for (const MethodInfo& m : methods()) names.push_back(m.name);
+  return names;
+}
+
+std::unique_ptr<hrl::Agent> make_agent(const hrl::TrainConfig& config) {
+  for (const Baseline& b : kBaselines)
+    if (config.phi.method == b.name) return b.make(config);
+  for (const hrl::Method& m : hrl::methods())
+    if (config.phi.method == m.name) return std::make_unique<hrl::Trainer>(config);
+  throw ConfigError(fmt::format("phi.method: unknown method '{}'; valid: {}", config.phi.method,
+                                fmt::join(method_names(), ", ")));
+}
+
+}  // namespace lesson::exp

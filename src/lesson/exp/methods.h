@@ -1,0 +1,25 @@
+// Every method of `lesson train --method` (phi.method), in one list: the hierarchical ones
+// (hrl/methods.h: a subgoal space the Trainer learns over), then the baselines that are agents
+// of their own (baselines/). The CLI, the config checks, sweeps and the benchmark read it.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "lesson/hrl/agent.h"
+
+namespace lesson::exp {
+
+struct MethodInfo {
+  std::string name, summary;
+  bool hierarchical = false;  // it has a subgoal space (slowness, viz and transfer need one)
+};
+
+std::vector<MethodInfo> methods();
+std::vector<std::string> method_names();
+// The run's agent: the method named by config.phi.method; a ConfigError naming the key and the
+// valid names for an unknown one.
+std::unique_ptr<hrl::Agent> make_agent(const hrl::TrainConfig& config);
+
+}  // namespace lesson::exp

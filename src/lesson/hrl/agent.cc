@@ -1,0 +1,97 @@
+#include "lesson/hrl/agent.h"
+
+#include <fmt/format.h>
+
+#include "lesson/io/archive.h"
+#include "lesson/util/distance.h"
+
+namespace lesson::hrl {
+namespace {
+
+std::unique_ptr<envs::GoalEnv> make_run_env(const TrainConfig& c, const char* goal_mode) {
+  envs::EnvOptions o = c.env;
+  o.goal_mode = goal_mode;
+  return envs::make_env(c.run.env, o);
+}
+
+}  // namespace
+
+uint64_t stream_seed(uint64_t seed, uint64_t stream) { return seed * 1000003ULL + stream; }
+
+double goal_distance(const envs::Obs& obs) {
+  if (obs.achieved_goal.size() != obs.desired_goal.size()) return kNaN;
+  return l2_distance(obs.achieved_goal, obs.desired_goal);
+}
+
+void running_mean(double& mean, double value, int n) {
+  mean = n == 0 ? value : mean + (value - mean) / (n + 1);
+}
+
+Agent::Agent(TrainConfig config)
+    : config_(std::move(config)),
+      train_env_(make_run_env(config_, "train")),
+      test_env_(make_run_env(config_, "eval")) {
+  train_env_->rng().reseed(config_.run.seed);
+  test_env_->rng().reseed(config_.run.seed);
+  if (!config_.eval.random_on_train_env) {
+    random_env_ = make_run_env(config_, "train");
+    random_env_->rng().reseed(stream_seed(config_.run.seed, 5));
+  }
+}
+
+Agent::~Agent() = default;
+
+bool Agent::evaluation_due() const {
+  const long e = episode_ - 1;  // the episode just trained
+  return e > 0 && e % config_.eval.interval == 0;
+}
+
+Agent::Evaluation Agent::evaluate_success(envs::GoalEnv& env, int episodes) {
+  int successes = 0;
+  double distance = 0;
+  for (int i = 0; i < episodes; ++i) {
+    successes += rollout(env, {});
+    distance += goal_distance(env.obs());
+  }
+  return {static_cast<double>(successes) / episodes, distance / episodes};
+}
+
+EvalStats Agent::evaluate() {
+  EvalStats e;
+  e.episode = episode_ - 1;  // the episode after which it ran
+  e.env_steps = env_steps_;
+  const Evaluation hard = evaluate_success(*test_env_, config_.eval.episodes);
+  const Evaluation random =
+      evaluate_success(random_env_ ? *random_env_ : *train_env_, config_.eval.episodes);
+  e.hard_success = hard.success;
+  e.hard_final_distance = hard.final_distance;
+  e.random_success = random.success;
+  e.random_final_distance = random.final_distance;
+  after_evaluation(e);
+  return e;
+}
+
+void Agent::env_state(rl::StateIo& io) {
+  io.rng("rng.train_env", train_env_->rng());
+  io.rng("rng.test_env", test_env_->rng());
+  if (random_env_) io.rng("rng.random_env", random_env_->rng());
+  std::vector<uint8_t> extra = train_env_->extra_state();
+  io.bytes("train_env.extra", extra);
+  if (io.loading()) train_env_->set_extra_state(extra);
+}
+
+void Agent::save(io::Archive& ar) {
+  rl::StateIo io = rl::StateIo::saving(ar);
+  state(io);
+}
+
+void Agent::load(const io::Archive& ar) {
+  rl::StateIo io = rl::StateIo::loading(ar);
+  state(io);
+}
+
+void Agent::load_transfer(const io::Archive&, bool) {
+  throw ConfigError(fmt::format("method '{}' has no learned part to transfer (--init-from)", method()));
+}
+
+}  // namespace lesson::hrl

@@ -1,0 +1,151 @@
+// What a method is to the harness (DESIGN.md "Methods"): an Agent trains episode by episode on
+// its run's envs, is evaluated by one shared protocol (spec algorithm.md 2.8, baselines.md 0.3)
+// and lists its whole state for checkpoints. exp::train_run, sweeps, `lesson eval` and the
+// benchmark see only this interface; the hierarchical Trainer (trainer.h) is one Agent, flat SAC
+// (baselines/flat_sac.h) another. A new method is a new Agent, or a new subgoal space for the
+// Trainer, plus one line in exp/methods.cc.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "lesson/envs/goal_env.h"
+#include "lesson/hrl/config.h"
+#include "lesson/rl/state.h"
+
+namespace lesson::io {
+class Archive;
+}
+
+namespace lesson::hrl {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// One progress.csv row. Hierarchical methods fill every column; a flat method reports its one
+// learner in the low_* columns (the policy that acts in the env) and leaves the rest NaN.
+struct EpisodeStats {
+  long episode = 0;    // index of the episode just trained (0-based)
+  long env_steps = 0;  // after it
+  double phi_loss = kNaN, phi_slowness = kNaN, phi_push = kNaN, phi_hinge_active = kNaN;
+  double low_actor_loss = kNaN, low_critic_loss = kNaN, low_q = kNaN;
+  double high_critic_loss = kNaN, high_policy_loss = kNaN, high_q = kNaN;
+  int phi_updates = 0, low_updates = 0, high_updates = 0;
+  double train_success = 0;   // 1 if any step of the episode succeeded
+  double final_distance = kNaN;  // distance to the goal at the last step (maze envs)
+  double high_reward = 0;     // sum of the episode's env rewards
+  double subgoal_distance = kNaN;  // mean over steps of ||phi(s_t+1) - g_t|| (low-level progress)
+  double coverage = kNaN;     // NChain only
+  // How the two levels meet, per high-level interval (phi as it was during collection):
+  double subgoal_reach = kNaN;     // fraction of intervals ending within eval.reach_distance of g
+  double subgoal_progress = kNaN;  // mean of 1 - ||phi(s_end) - g|| / ||phi(s_start) - g||
+  double delta_norm = kNaN;        // mean ||delta||: how far the high level asks to go
+  double phi_norm = kNaN;          // mean ||phi(s_t)||: the size of phi's outputs
+  double phi_step = kNaN;          // mean ||phi(s_t+1) - phi(s_t)||: motion per env step in phi
+};
+
+struct EvalStats {
+  long episode = 0, env_steps = 0;
+  double hard_success = 0, random_success = 0;
+  // Mean distance to the goal where the rollouts ended (x, y; x, y, z in Fall).
+  double hard_final_distance = kNaN, random_final_distance = kNaN;
+};
+
+// Timing of the loop's parts, for `lesson bench train` (wall-clock, not checkpointed). A flat
+// method times its updates as low_update.
+struct LoopTimers {
+  double env = 0, act = 0, phi_encode = 0, phi_update = 0, high_update = 0, low_update = 0;
+  double stepping = 0;  // wall time of the episodes' step loops (all but end-of-episode updates)
+  long phi_updates = 0, high_updates = 0, low_updates = 0, steps = 0;
+};
+
+using LoopClock = std::chrono::steady_clock;
+inline double seconds_since(LoopClock::time_point t0) {
+  return std::chrono::duration<double>(LoopClock::now() - t0).count();
+}
+
+// Each state of an evaluation rollout (RolloutStep of Agent::rollout). Flat methods have no
+// latent, delta or subgoal: those are empty.
+struct RolloutStep {
+  int t;
+  bool decision;  // a high-level decision was taken at this state
+  const std::vector<float>& observation;
+  const std::vector<float>& position;  // the env's achieved goal: true x, y (z)
+  const std::vector<float>& latent;    // phi(s_t)
+  const std::vector<float>& delta;     // the current segment's high-level action
+  const std::vector<float>& subgoal;   // and its absolute subgoal
+};
+
+// Independent RNG streams from one run seed (stream 1: initial weights, 2: exploration, 3:
+// replay sampling, 4: the SAC draws, 5: the separate random-goal env).
+uint64_t stream_seed(uint64_t seed, uint64_t stream);
+// ||achieved - desired||, where the two are comparable (mazes); NaN otherwise (NChain).
+double goal_distance(const envs::Obs& obs);
+// A running mean over the n values seen so far.
+void running_mean(double& mean, double value, int n);
+
+class Agent {
+ public:
+  virtual ~Agent();
+
+  // The method's name (phi.method), as in summary.json and sweeps.
+  const std::string& method() const { return config_.phi.method; }
+
+  // One training episode with its updates. collect_only: the same collection without any
+  // learning (benchmarks pre-fill their buffers this way).
+  virtual EpisodeStats train_episode(bool collect_only = false) = 0;
+  // Whether an evaluation is due after the episode just trained (every eval.interval episodes).
+  bool evaluation_due() const;
+  // The shared protocol: eval.episodes deterministic rollouts on the hard goal and as many on
+  // random goals (Quirk A25: on the training env unless eval.random_on_train_env = false).
+  EvalStats evaluate();
+  struct Evaluation {
+    double success = 0;            // fraction of rollouts that succeeded
+    double final_distance = kNaN;  // mean distance to the goal where they ended (mazes)
+  };
+  Evaluation evaluate_success(envs::GoalEnv& env, int episodes);
+  // One deterministic rollout as evaluation runs it: it ends at the env's done (success, in
+  // mazes) or the time limit, and its success is that last step's. on_step sees every state,
+  // the final one included.
+  virtual bool rollout(envs::GoalEnv& env, const std::function<void(const RolloutStep&)>& on_step) = 0;
+
+  bool finished() const { return env_steps_ >= config_.run.total_steps; }
+  long episode() const { return episode_; }  // episodes trained so far
+  long env_steps() const { return env_steps_; }
+  const TrainConfig& config() const { return config_; }
+  envs::GoalEnv& train_env() { return *train_env_; }
+  envs::GoalEnv& test_env() { return *test_env_; }
+  LoopTimers& timers() { return timers_; }
+  // Episodes to collect before the updates run at their steady-state size (benchmarks).
+  virtual int warmup_episodes() const = 0;
+  // Floating-point operations of the updates that timers() counted, for GFLOP/s accounting.
+  virtual double update_flops() const = 0;
+
+  // The whole run, one list for both directions (rl/state.h); the parts name their own entries.
+  virtual void state(rl::StateIo& io) = 0;
+  void save(io::Archive& ar);
+  void load(const io::Archive& ar);
+  // Transfer (Fig. 6): what the method carries to a new task from another run's checkpoint.
+  // Methods without a transferable part refuse.
+  virtual void load_transfer(const io::Archive& ar, bool with_low_critic = true);
+
+ protected:
+  // Makes the run's envs (training, hard-goal evaluation and, where asked, a separate
+  // random-goal one) and seeds them from the run seed, as the reference seeds both (env spec 10).
+  explicit Agent(TrainConfig config);
+  // Called by evaluate() with its result (the Trainer's early stopping).
+  virtual void after_evaluation(const EvalStats&) {}
+  // The envs' part of the state: their RNG streams and the training env's extra state.
+  void env_state(rl::StateIo& io);
+
+  TrainConfig config_;
+  std::unique_ptr<envs::GoalEnv> train_env_, test_env_, random_env_;
+  long episode_ = 0, env_steps_ = 0;
+  LoopTimers timers_;
+};
+
+}  // namespace lesson::hrl

@@ -1,0 +1,119 @@
+// Flat SAC (baselines spec 1) in the harness: what it stores, that it runs and resumes as every
+// method does, and that it learns to approach the goal (a sign or gradient error fails).
+#include "lesson/baselines/flat_sac.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "error_of.h"
+#include "lesson/exp/methods.h"
+#include "lesson/io/archive.h"
+#include "run_util.h"
+
+namespace lesson {
+namespace {
+
+using test::comparable;
+using test::fresh_dir;
+using test::run;
+using test::small;
+
+hrl::TrainConfig flat(long steps, std::vector<std::string> sets = {}, uint64_t seed = 1) {
+  sets.insert(sets.begin(), {"phi.method=sac", "flat.batch=32", "flat.random_steps=150"});
+  return small("point-maze", steps, sets, seed);
+}
+
+TEST(FlatSac, IsMadeForItsMethodName) {
+  EXPECT_NE(dynamic_cast<baselines::FlatSac*>(exp::make_agent(flat(1000)).get()), nullptr);
+  const auto e = test::error_of([] { small("point-maze", 100, {"phi.method=sacc"}); });
+  EXPECT_NE(e.find("phi.method"), std::string::npos) << e;
+  EXPECT_NE(e.find("sac"), std::string::npos) << e;  // the valid names are listed
+}
+
+// Each stored transition: x = s ⊕ G before and after the step, the env's reward
+// -0.1 ||xy' - G|| (Point: obs[0:2] is x, y), mask 1 until success; one update per step once
+// the buffer holds more than a batch.
+TEST(FlatSac, StoresTheEnvTransitionAndUpdatesOncePerStep) {
+  baselines::FlatSac agent(flat(100000, {"env.max_episode_steps=60"}));
+  const hrl::EpisodeStats first = agent.train_episode();
+  EXPECT_EQ(agent.replay().size(), 60);
+  // Step t updates before its own transition is stored: from t = 33, once more than 32 are.
+  EXPECT_EQ(first.low_updates, 60 - 33);
+  const hrl::EpisodeStats second = agent.train_episode();
+  EXPECT_EQ(second.low_updates, 60);
+  EXPECT_TRUE(std::isfinite(second.low_critic_loss));
+  rl::TransitionReplay::Batch all;
+  Rng rng(3);
+  agent.replay().sample(agent.replay().size(), rng, all);
+  const int obs_dim = static_cast<int>(agent.train_env().spec().observation.dim());
+  const int x_dim = obs_dim + 2;
+  const double success_distance = agent.train_env().spec().success_distance;
+  double reward_sum = 0;
+  for (int i = 0; i < agent.replay().size(); ++i) {
+    const float* next = all.next_obs.data() + i * x_dim;
+    const double d = std::hypot(next[0] - next[obs_dim], next[1] - next[obs_dim + 1]);
+    EXPECT_NEAR(all.reward[i], -0.1 * d, 1e-5) << i;
+    EXPECT_EQ(all.mask[i], d < success_distance ? 0.f : 1.f) << i;  // done at success only
+    reward_sum += all.reward[i];
+  }
+  EXPECT_NEAR(first.high_reward + second.high_reward, reward_sum, 1e-3);
+}
+
+TEST(FlatSac, SameSeedSameRunAndAResumeContinuesExactly) {
+  const auto config = flat(60 * 9, {"env.max_episode_steps=60"});
+  const auto a = fresh_dir("flat_a"), b = fresh_dir("flat_b"), c = fresh_dir("flat_c");
+  run(config, a);
+  run(flat(60 * 9, {"env.max_episode_steps=60"}, 2), c);
+  // Killed after 5 episodes: the last checkpoint is the evaluation after episode 3.
+  EXPECT_FALSE(run(config, b, 5).finished);
+  exp::TrainOptions o;
+  o.out = b;
+  o.resume = true;
+  o.progress = false;
+  EXPECT_TRUE(exp::train_run(hrl::TrainConfig{}, o).finished);
+  EXPECT_EQ(comparable(a / "progress.csv"), comparable(b / "progress.csv"));
+  EXPECT_EQ(comparable(a / "eval.csv"), comparable(b / "eval.csv"));
+  EXPECT_NE(comparable(a / "progress.csv"), comparable(c / "progress.csv"));
+  const io::Archive ca = io::Archive::load(exp::RunFiles{a}.latest());
+  const io::Archive cb = io::Archive::load(exp::RunFiles{b}.latest());
+  ASSERT_EQ(ca.keys(), cb.keys());
+  for (const auto& k : ca.keys()) EXPECT_EQ(ca.raw(k), cb.raw(k)) << k;
+  for (const auto& d : {a, b, c}) std::filesystem::remove_all(d);
+}
+
+TEST(FlatSac, RefusesWhatNeedsASubgoalSpace) {
+  const auto d = fresh_dir("flat_viz");
+  run(flat(60 * 4, {"env.max_episode_steps=60"}), d);
+  auto e = test::error_of([&] { exp::load_hierarchical_run(d, "slowness"); });
+  EXPECT_NE(e.find("slowness needs a hierarchical run"), std::string::npos) << e;
+  EXPECT_NE(e.find("'sac'"), std::string::npos) << e;
+  e = test::error_of([&] {
+    baselines::FlatSac agent(flat(1000));
+    agent.load_transfer(io::Archive::load(exp::RunFiles{d}.latest()));
+  });
+  EXPECT_NE(e.find("no learned part to transfer"), std::string::npos) << e;
+  std::filesystem::remove_all(d);
+}
+
+// The learning check: on Point Maze with 100-step episodes and goals anywhere in the maze,
+// 15k env steps of flat SAC bring its greedy rollouts much closer to their goals than the same
+// agent untrained (a flipped reward sign, a wrong mask or a broken gradient does not).
+TEST(FlatSac, LearnsToApproachItsGoals) {
+  // Seeds 1-4 pass with margin (success 0.02-0.20 -> 0.30-0.54, distance x0.51-0.60); seed 5
+  // collapsed again by 15k steps (x0.82): flat SAC on this dense, deceptive reward is not monotone.
+  const auto config = flat(15000, {"env.max_episode_steps=100", "flat.hidden=64,64", "flat.batch=64",
+                                   "flat.random_steps=1000", "run.learner_threads=1"});
+  baselines::FlatSac untrained(config), trained(config);
+  while (!trained.finished()) trained.train_episode();
+  const auto before = untrained.evaluate_success(untrained.train_env(), 50);
+  const auto after = trained.evaluate_success(trained.train_env(), 50);
+  std::printf("success %.2f -> %.2f, final distance %.2f -> %.2f\n", before.success, after.success,
+              before.final_distance, after.final_distance);
+  EXPECT_LT(after.final_distance, 0.75 * before.final_distance);
+  EXPECT_GE(after.success, before.success + 0.15);
+}
+
+}  // namespace
+}  // namespace lesson
