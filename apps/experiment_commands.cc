@@ -4,7 +4,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <map>
 
 #include "commands.h"
 #include "lesson/exp/plot.h"
@@ -30,6 +32,24 @@ std::vector<std::string> split_commas(const std::string& text) {
   return out;
 }
 
+void print_sweep_status(const std::string& dir) {
+  const auto runs = exp::sweep_status(dir);
+  std::map<std::string, int> count;
+  for (const auto& r : runs) {
+    ++count[r.state];
+    std::string line = fmt::format("  {:<24} {:<9}", r.name, r.state);
+    if (r.state != "pending") {
+      line += fmt::format(" {:>9}/{} steps", r.env_steps, r.total_steps);
+      if (!std::isnan(r.last_hard_success)) line += fmt::format("  hard success {:.2f}", r.last_hard_success);
+    }
+    if (!r.detail.empty()) line += "  " + r.detail;
+    fmt::print("{}\n", line);
+  }
+  std::string summary;
+  for (const auto& [state, n] : count) summary += fmt::format("{}{} {}", summary.empty() ? "" : ", ", n, state);
+  fmt::print("{}: {} runs: {}\n", dir, runs.size(), summary);
+}
+
 }  // namespace
 
 void add_experiment_commands(CLI::App& app) {
@@ -37,11 +57,15 @@ void add_experiment_commands(CLI::App& app) {
     auto* cmd = app.add_subcommand("sweep", "every (method, seed) of a preset, each its own process");
     static exp::SweepOptions o;
     static std::string methods = "lesson", seeds = "0-4", out;
-    cmd->add_option("--preset", o.preset, "task preset")->required();
+    static std::string status_dir;
+    cmd->add_option("--status", status_dir,
+                    "report each run of the sweep in this directory (pending, running, finished, "
+                    "stopped, failed) and exit");
+    cmd->add_option("--preset", o.preset, "task preset (required unless --status)");
     cmd->add_option("--methods", methods, fmt::format("comma-separated: {}", fmt::join(exp::method_names(), ", ")));
     cmd->add_option("--seeds", seeds, "seeds: 0-9, 1,3,5 or 0-2,7");
     cmd->add_option("--variant", o.variant, "reference or paper")->check(CLI::IsMember({"reference", "paper"}));
-    cmd->add_option("--out", out, "sweep directory (one run directory per method and seed)")->required();
+    cmd->add_option("--out", out, "sweep directory (one run directory per method and seed; required unless --status)");
     cmd->add_option("--jobs", o.jobs, "runs at a time (default: one per core, one math thread each)");
     cmd->add_option("--steps", o.steps, "total env steps per run (default: the preset's)");
     cmd->add_option("--set", o.sets, "overrides for every run");
@@ -56,6 +80,12 @@ void add_experiment_commands(CLI::App& app) {
     cmd->add_option("--mem", slurm.mem, "slurm: memory per task (e.g. 8G)");
     cmd->add_flag("--dry-run", slurm.dry_run, "slurm: write and print the script, do not submit it");
     cmd->callback([] {
+      if (!status_dir.empty()) {
+        print_sweep_status(status_dir);
+        return;
+      }
+      if (o.preset.empty()) throw ConfigError("sweep: --preset is required (or --status DIR)");
+      if (out.empty()) throw ConfigError("sweep: --out is required (or --status DIR)");
       o.methods = split_commas(methods);
       for (const auto& m : o.methods) {
         const auto names = exp::method_names();

@@ -76,6 +76,20 @@ python3 -c 'import json,sys; j=json.loads(sys.argv[1]); assert j["method"]=="sac
 [ "$(ls -d "$tmp"/sweep/*/ | wc -l)" -eq 4 ] || fail "sweep: expected four run directories"
 "$lesson" sweep --preset nchain --methods lesson,lowest-bit --seeds 0-1 --out "$tmp/sweep" | grep -q "4 skipped as finished" \
   || fail "sweep: finished runs were not skipped"
+status=$("$lesson" sweep --status "$tmp/sweep")
+grep -q "4 runs: 4 finished" <<<"$status" || fail "sweep --status: $status"
+grep -q "lowest-bit-s1 *finished *148/148 steps" <<<"$status" || fail "sweep --status row: $status"
+# A run that is not there yet is pending; one whose log ends in an error has failed, with the line.
+python3 - "$tmp/sweep/sweep.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1])); j["runs"].append({"name": "lesson-s9", "method": "lesson", "seed": 9})
+json.dump(j, open(sys.argv[1], "w"))
+PY
+rm "$tmp/sweep/lesson-s1/summary.json"; echo "error: checkpoint x is unusable" >> "$tmp/sweep/lesson-s1.log"
+status=$("$lesson" sweep --status "$tmp/sweep")
+grep -q "lesson-s9 *pending" <<<"$status" || fail "sweep --status pending: $status"
+grep -q "lesson-s1 *failed .*error: checkpoint x is unusable" <<<"$status" || fail "sweep --status failed: $status"
+grep -q "5 runs: 1 failed, 3 finished, 1 pending" <<<"$status" || fail "sweep --status summary: $status"
 "$lesson" plot "$tmp/sweep" --out "$tmp/coverage.png" >/dev/null
 head -c 4 "$tmp/coverage.png" | grep -q PNG || fail "plot did not write a PNG"
 echo "cli smoke: ok"

@@ -42,6 +42,30 @@ TEST(Stats, MeanBandMatchesStudentT) {
   EXPECT_NEAR(t_quantile_975(1000), 1.96, 0.01);
 }
 
+// --status reads each run's state from its directory: a held train.lock is a running run, with
+// its steps and its last evaluation; a run without its directory is pending.
+TEST(Sweep, StatusReadsEachRunFromItsDirectory) {
+  const fs::path d = fs::temp_directory_path() / fmt::format("lesson_status_{}", ::getpid());
+  fs::remove_all(d);
+  fs::create_directories(d / "lesson-s0");
+  std::ofstream(d / "sweep.json") << R"({"runs": [{"name": "lesson-s0"}, {"name": "lesson-s1"}]})";
+  std::ofstream(d / "lesson-s0" / "config.toml") << "[run]\ntotal_steps = 5000\n";
+  std::ofstream(d / "lesson-s0" / "progress.csv") << "episode,env_steps\n0,500\n1,1000\n";
+  std::ofstream(d / "lesson-s0" / "eval.csv") << "episode,env_steps,hard_success\n1,1000,0.3\n";
+  {
+    const RunLock held(d / "lesson-s0" / "train.lock");
+    const auto s = sweep_status(d);
+    ASSERT_EQ(s.size(), 2u);
+    EXPECT_EQ(s[0].state, "running");
+    EXPECT_EQ(s[0].env_steps, 1000);
+    EXPECT_EQ(s[0].total_steps, 5000);
+    EXPECT_DOUBLE_EQ(s[0].last_hard_success, 0.3);
+    EXPECT_EQ(s[1].state, "pending");
+  }
+  EXPECT_EQ(sweep_status(d)[0].state, "stopped");  // the lock is free, nothing finished
+  fs::remove_all(d);
+}
+
 TEST(Sweep, SlurmArrayScriptPassesValuesLiterallyAndResumes) {
   const fs::path dir = fs::temp_directory_path() / ("lesson_slurm_" + std::to_string(::getpid()));
   fs::remove_all(dir);

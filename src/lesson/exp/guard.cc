@@ -69,6 +69,14 @@ std::string signal_name(int sig) {
   }
 }
 
+bool run_lock_held(const std::filesystem::path& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;  // no lock file: nothing ever trained there
+  const bool held = ::flock(fd, LOCK_SH | LOCK_NB) != 0 && errno == EWOULDBLOCK;
+  ::close(fd);  // a shared lock taken here is released with it
+  return held;
+}
+
 RunLock::RunLock(const std::filesystem::path& path) {
   const std::filesystem::path dir = path.parent_path();
   fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);

@@ -37,6 +37,9 @@ struct StoppedBySignal : std::runtime_error {
   int signal;
 };
 
+// Whether a process holds the lock file at path now (a run is training in its directory).
+bool run_lock_held(const std::filesystem::path& path);
+
 class RunLock {
  public:
   // Takes the lock on path (a run's RunFiles::lock()) or throws naming the process holding it.

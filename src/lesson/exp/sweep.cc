@@ -18,6 +18,7 @@
 #include "lesson/exp/guard.h"
 #include "lesson/io/atomic_file.h"
 #include "lesson/io/csv.h"
+#include "lesson/io/toml_config.h"
 #include "lesson/util/options.h"
 
 extern char** environ;
@@ -125,13 +126,26 @@ std::vector<std::string> resume_args(const SweepOptions& o, const fs::path& dir)
   return a;
 }
 
+std::string run_name(const SweepOptions& o, const std::string& method, unsigned long seed) {
+  return fmt::format("{}{}-s{}", method, o.variant == "paper" ? "-paper" : "", seed);
+}
+
+// DIR/sweep.json: the sweep's runs, for --status (rewritten by each start of the sweep).
+void write_manifest(const SweepOptions& o) {
+  nlohmann::json runs = nlohmann::json::array();
+  for (const auto& m : o.methods)
+    for (unsigned long s : o.seeds) runs.push_back({{"name", run_name(o, m, s)}, {"method", m}, {"seed", s}});
+  const nlohmann::json j{{"preset", o.preset}, {"variant", o.variant}, {"runs", runs}};
+  io::write_file_atomic(o.out / "sweep.json", j.dump(2) + "\n");
+}
+
 // Every (method, seed) not yet finished, with the arguments for its next start.
 std::vector<Job> plan(const SweepOptions& o, bool one_learner_thread, SweepResult& result) {
   std::vector<Job> pending;
   for (const auto& m : o.methods)
     for (unsigned long s : o.seeds) {
       Job j;
-      j.name = fmt::format("{}{}-s{}", m, o.variant == "paper" ? "-paper" : "", s);
+      j.name = run_name(o, m, s);
       j.dir = o.out / j.name;
       ++result.runs;
       if (finished(j.dir)) {
@@ -155,6 +169,7 @@ SweepResult run_sweep(const SweepOptions& o) {
   jobs = std::max(1, std::min(jobs, static_cast<int>(o.methods.size() * o.seeds.size())));
   SweepResult result;
   std::vector<Job> pending = plan(o, jobs > 1, result);
+  write_manifest(o);
   fmt::print("sweep {}: {} runs ({} already finished), {} at a time, in {}\n", o.preset,
              result.runs, result.skipped, jobs, o.out.string());
   std::fflush(stdout);
@@ -277,6 +292,7 @@ SweepResult submit_slurm(const SweepOptions& o, const SlurmOptions& slurm) {
   fs::create_directories(o.out);
   const fs::path file = o.out / "sweep.sbatch";
   io::write_file_atomic(file, script);
+  write_manifest(o);
   const int tasks = result.runs - result.skipped;
   if (slurm.dry_run || tasks == 0) {
     fmt::print("{}", script);
@@ -293,6 +309,85 @@ SweepResult submit_slurm(const SweepOptions& o, const SlurmOptions& slurm) {
     throw std::runtime_error(fmt::format("sbatch {} failed: {}", file.string(), said));
   fmt::print("{}{} tasks submitted from {}\n", said, tasks, file.string());
   return result;
+}
+
+namespace {
+
+// The last non-empty line of a text file ("" if none).
+std::string last_line(const fs::path& file) {
+  if (!fs::exists(file)) return "";
+  const std::string text = io::read_file(file);
+  size_t end = text.find_last_not_of("\r\n");
+  if (end == std::string::npos) return "";
+  const size_t start = text.find_last_of("\r\n", end);  // the progress line redraws with \r
+  return text.substr(start == std::string::npos ? 0 : start + 1, end - (start == std::string::npos ? 0 : start + 1) + 1);
+}
+
+// run.total_steps of a run's config.toml (0 where unreadable: the status shows what it can).
+long total_steps(const fs::path& config) {
+  try {
+    for (const auto& [key, value] : io::flatten_toml_file(config))
+      if (key == "run.total_steps") return std::stol(value);
+  } catch (const std::exception&) {
+  }
+  return 0;
+}
+
+RunStatus read_run_status(const fs::path& sweep, const std::string& name) {
+  RunStatus r;
+  r.name = name;
+  const fs::path dir = sweep / name;
+  if (!fs::exists(dir / "config.toml")) {
+    r.state = "pending";
+    return r;
+  }
+  r.total_steps = total_steps(dir / "config.toml");
+  if (fs::exists(dir / "progress.csv")) {
+    const io::CsvTable progress(dir / "progress.csv");
+    if (progress.rows() > 0)
+      r.env_steps = static_cast<long>(progress.number(progress.rows() - 1, progress.column("env_steps")));
+  }
+  if (fs::exists(dir / "eval.csv")) {
+    const io::CsvTable eval(dir / "eval.csv");
+    if (eval.rows() > 0) r.last_hard_success = eval.number(eval.rows() - 1, eval.column("hard_success"));
+  }
+  if (run_lock_held(dir / "train.lock")) {
+    r.state = "running";
+  } else if (finished(dir)) {
+    r.state = "finished";
+  } else if (const std::string line = last_line(sweep / (name + ".log")); line.starts_with("error: ")) {
+    r.state = "failed";
+    r.detail = line;
+  } else {
+    r.state = "stopped";
+    r.detail = "resumable: the same sweep command continues it";
+  }
+  return r;
+}
+
+}  // namespace
+
+std::vector<RunStatus> sweep_status(const fs::path& dir) {
+  if (!fs::is_directory(dir)) throw std::runtime_error(fmt::format("{} is not a directory", dir.string()));
+  std::vector<std::string> names;
+  const fs::path manifest = dir / "sweep.json";
+  if (fs::exists(manifest)) {
+    try {
+      for (const auto& run : nlohmann::json::parse(io::read_file(manifest)).at("runs"))
+        names.push_back(run.at("name").get<std::string>());
+    } catch (const nlohmann::json::exception& e) {
+      throw std::runtime_error(fmt::format("{} is not a sweep manifest: {}", manifest.string(), e.what()));
+    }
+  } else {
+    for (const auto& e : fs::directory_iterator(dir))
+      if (fs::exists(e.path() / "config.toml")) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+  }
+  if (names.empty())
+    throw std::runtime_error(fmt::format("{} holds no sweep (no sweep.json and no run directories)", dir.string()));
+  std::vector<RunStatus> out;
+  for (const auto& n : names) out.push_back(read_run_status(dir, n));
+  return out;
 }
 
 }  // namespace lesson::exp

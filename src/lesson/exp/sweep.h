@@ -1,8 +1,10 @@
 // Many seeds and methods of one preset, each its own `lesson train` process, J at a time.
-// Resumable: finished runs are skipped, unfinished ones resumed.
+// Resumable: finished runs are skipped, unfinished ones resumed. Each sweep lists its runs in
+// DIR/sweep.json, which `lesson sweep --status DIR` reads.
 #pragma once
 
 #include <filesystem>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -45,5 +47,19 @@ std::string slurm_array_script(const SweepOptions& options, const SlurmOptions& 
                                SweepResult& result);
 // Writes DIR/sweep.sbatch and (unless dry_run) submits it with sbatch, run without a shell.
 SweepResult submit_slurm(const SweepOptions& options, const SlurmOptions& slurm);
+
+// `lesson sweep --status DIR`: every run of the sweep (from DIR/sweep.json, or each run
+// directory under DIR where a sweep predates it) and its state, read from its directory:
+//   pending  - not started (no config.toml yet)
+//   running  - a process holds its train.lock
+//   finished - its summary.json says so
+//   failed   - its log's last line is an error (detail: that line)
+//   stopped  - neither: stopped with a checkpoint or killed; the sweep command resumes it
+struct RunStatus {
+  std::string name, state, detail;
+  long env_steps = 0, total_steps = 0;  // from its last progress.csv row and config.toml
+  double last_hard_success = std::numeric_limits<double>::quiet_NaN();  // last eval.csv row
+};
+std::vector<RunStatus> sweep_status(const std::filesystem::path& dir);
 
 }  // namespace lesson::exp
