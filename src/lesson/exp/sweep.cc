@@ -313,14 +313,14 @@ SweepResult submit_slurm(const SweepOptions& o, const SlurmOptions& slurm) {
 
 namespace {
 
-// The last non-empty line of a text file ("" if none).
+// The last non-empty line of a text file ("" if none); the progress line redraws with \r.
 std::string last_line(const fs::path& file) {
   if (!fs::exists(file)) return "";
   const std::string text = io::read_file(file);
-  size_t end = text.find_last_not_of("\r\n");
-  if (end == std::string::npos) return "";
-  const size_t start = text.find_last_of("\r\n", end);  // the progress line redraws with \r
-  return text.substr(start == std::string::npos ? 0 : start + 1, end - (start == std::string::npos ? 0 : start + 1) + 1);
+  std::string_view rest(text);
+  while (!rest.empty() && (rest.back() == '\n' || rest.back() == '\r')) rest.remove_suffix(1);
+  const size_t start = rest.find_last_of("\r\n");
+  return std::string(start == std::string_view::npos ? rest : rest.substr(start + 1));
 }
 
 // run.total_steps of a run's config.toml (0 where unreadable: the status shows what it can).
@@ -373,8 +373,8 @@ std::vector<RunStatus> sweep_status(const fs::path& dir) {
   const fs::path manifest = dir / "sweep.json";
   if (fs::exists(manifest)) {
     try {
-      for (const auto& run : nlohmann::json::parse(io::read_file(manifest)).at("runs"))
-        names.push_back(run.at("name").get<std::string>());
+      const nlohmann::json j = nlohmann::json::parse(io::read_file(manifest));
+      for (const auto& run : j.at("runs")) names.push_back(run.at("name").get<std::string>());
     } catch (const nlohmann::json::exception& e) {
       throw std::runtime_error(fmt::format("{} is not a sweep manifest: {}", manifest.string(), e.what()));
     }
