@@ -4,7 +4,6 @@
 #pragma once
 
 #include <functional>
-#include <limits>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -18,9 +17,9 @@
 
 namespace lesson::hrl {
 
-// One run's whole state: the envs, the three parts (the subgoal space, the low level, the high
-// level), the episode buffer, the RNG streams and the counters. train_episode is the algorithm;
-// schedule.h spreads each interval's steps over the threads.
+// The hierarchical Agent: the three parts (the subgoal space, the low level, the high level),
+// the episode buffer and the RNG streams, over the base's envs and counters. train_episode is
+// the algorithm; schedule.h spreads each interval's steps over the threads.
 class Trainer final : public Agent {
  public:
   explicit Trainer(TrainConfig config);
