@@ -99,22 +99,31 @@ EpisodeStats FlatSac::train_episode(bool collect_only) {
   return st;
 }
 
-bool FlatSac::rollout(envs::GoalEnv& env, const std::function<void(const hrl::RolloutStep&)>& on_step) {
-  static const std::vector<float> none;
-  std::vector<float> x(obs_dim_ + goal_dim_), action(act_dim_);
-  const int limit = env.spec().max_episode_steps;
-  const envs::Obs& obs = env.reset();
-  for (int t = 0; t < limit; ++t) {
-    if (on_step) on_step({t, false, obs.observation, obs.achieved_goal, none, none, none});
-    input(obs, x);
-    sac_.act(x, action, /*deterministic=*/true, sac_rng_);
-    const envs::Step s = env.step(action);
-    if ((s.success && env.spec().success_ends_episode) || s.truncated) {
-      if (on_step) on_step({t + 1, false, obs.observation, obs.achieved_goal, none, none, none});
-      return s.success;
-    }
+namespace {
+
+class FlatPolicy final : public hrl::Agent::Policy {
+ public:
+  FlatPolicy(FlatSac& agent, int x_dim) : agent_(agent), x_(x_dim) {}
+  void reset() override {}
+  bool act(const envs::Obs& obs, std::span<float> action) override {
+    agent_.greedy_action(obs, x_, action);
+    return false;
   }
-  return false;
+
+ private:
+  FlatSac& agent_;
+  std::vector<float> x_;
+};
+
+}  // namespace
+
+std::unique_ptr<hrl::Agent::Policy> FlatSac::greedy_policy() {
+  return std::make_unique<FlatPolicy>(*this, obs_dim_ + goal_dim_);
+}
+
+void FlatSac::greedy_action(const envs::Obs& obs, std::vector<float>& x, std::span<float> action) {
+  input(obs, x);
+  sac_.act(x, action, /*deterministic=*/true, sac_rng_);
 }
 
 int FlatSac::warmup_episodes() const {
@@ -128,13 +137,7 @@ double FlatSac::update_flops() const {
 }
 
 void FlatSac::state(rl::StateIo& io) {
-  int64_t dims[3] = {obs_dim_, goal_dim_, act_dim_};
-  const int64_t expected[3] = {obs_dim_, goal_dim_, act_dim_};
-  io.i64s("flat.dims", dims, 3);  // first: a checkpoint of another shape stops here
-  if (!std::equal(dims, dims + 3, expected))
-    throw std::runtime_error(fmt::format(
-        "checkpoint was made for obs/goal/action = {}/{}/{}, this run has {}/{}/{}", dims[0],
-        dims[1], dims[2], obs_dim_, goal_dim_, act_dim_));
+  io.dims("flat.dims", "obs/goal/action", {obs_dim_, goal_dim_, act_dim_});
   io.counters("flat.counters", episode_, env_steps_);
   constexpr int64_t kMany = int64_t{1} << 50;
   io.check_range("flat.counters", "the episode count", episode_, 0, kMany);
@@ -145,11 +148,7 @@ void FlatSac::state(rl::StateIo& io) {
   io.rng("rng.sac", sac_rng_);
   env_state(io);
   rl::StateIo own = io.scope("flat");
-  own.params("policy", sac_.policy_params());
-  own.params("critic", sac_.critic_params());
-  own.params("critic_target", sac_.target_params());
-  own.adam("policy_adam", sac_.policy_optimizer());
-  own.adam("critic_adam", sac_.critic_optimizer());
+  sac_.state(own);
   rl::StateIo buffer = io.scope("flat_replay");
   replay_.state(buffer);
 }

@@ -22,7 +22,9 @@ class FlatSac final : public hrl::Agent {
   ~FlatSac() override;
 
   hrl::EpisodeStats train_episode(bool collect_only = false) override;
-  bool rollout(envs::GoalEnv& env, const std::function<void(const hrl::RolloutStep&)>& on_step) override;
+  // The greedy policy: the SAC mean, squashed and scaled, at s + G.
+  std::unique_ptr<Policy> greedy_policy() override;
+  void greedy_action(const envs::Obs& obs, std::vector<float>& x, std::span<float> action);
   int warmup_episodes() const override;
   double update_flops() const override;
   // flat.* (its networks and optimizers), flat_replay.*, the counters, RNGs and envs.

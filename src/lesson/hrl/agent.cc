@@ -94,4 +94,39 @@ void Agent::load_transfer(const io::Archive&, bool) {
   throw ConfigError(fmt::format("method '{}' has no learned part to transfer (--init-from)", method()));
 }
 
+const std::vector<float>& Agent::Policy::delta() const {
+  static const std::vector<float> none;
+  return none;
+}
+
+const std::vector<float>& Agent::Policy::subgoal() const { return delta(); }
+
+bool Agent::rollout(envs::GoalEnv& env, const std::function<void(const RolloutStep&)>& on_step) {
+  const std::unique_ptr<Policy> policy = greedy_policy();
+  std::vector<float> action(env.spec().action.dim()), latent;
+  const int limit = env.spec().max_episode_steps;
+  const envs::Obs& obs = env.reset();
+  policy->reset();
+  for (int t = 0; t < limit; ++t) {
+    const bool decision = policy->act(obs, action);
+    if (on_step) {
+      policy->latent(obs, latent);
+      on_step({t, decision, obs.observation, obs.achieved_goal, latent, policy->delta(),
+               policy->subgoal()});
+    }
+    const envs::Step s = env.step(action);
+    // The rollout ends at the env's done (success for mazes) or the time limit; its success
+    // is the success flag of that last step.
+    if ((s.success && env.spec().success_ends_episode) || s.truncated) {
+      if (on_step) {
+        policy->latent(obs, latent);
+        on_step({t + 1, false, obs.observation, obs.achieved_goal, latent, policy->delta(),
+                 policy->subgoal()});
+      }
+      return s.success;
+    }
+  }
+  return false;
+}
+
 }  // namespace lesson::hrl

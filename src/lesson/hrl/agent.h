@@ -11,6 +11,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -108,10 +109,29 @@ class Agent {
     double final_distance = kNaN;  // mean distance to the goal where they ended (mazes)
   };
   Evaluation evaluate_success(envs::GoalEnv& env, int episodes);
+  // The deterministic policy that evaluation runs, one step at a time: evaluation rollouts,
+  // `lesson viz` and the Python bindings' policy all act through it, so they agree bit for
+  // bit. It refers to the agent's networks and must not outlive the agent; it acts without
+  // consuming any of the run's random streams.
+  class Policy {
+   public:
+    virtual ~Policy() = default;
+    // A new episode: the next act() starts with a high-level decision.
+    virtual void reset() = 0;
+    // The action at obs, the next state of the episode since reset(); returns whether a
+    // high-level decision was taken at it.
+    virtual bool act(const envs::Obs& obs, std::span<float> action) = 0;
+    // For the record of a rollout: phi(obs), and the current segment's delta and subgoal
+    // (all empty for flat methods).
+    virtual void latent(const envs::Obs& obs, std::vector<float>& out) const { out.clear(); }
+    virtual const std::vector<float>& delta() const;
+    virtual const std::vector<float>& subgoal() const;
+  };
+  virtual std::unique_ptr<Policy> greedy_policy() = 0;
   // One deterministic rollout as evaluation runs it: it ends at the env's done (success, in
   // mazes) or the time limit, and its success is that last step's. on_step sees every state,
   // the final one included.
-  virtual bool rollout(envs::GoalEnv& env, const std::function<void(const RolloutStep&)>& on_step) = 0;
+  bool rollout(envs::GoalEnv& env, const std::function<void(const RolloutStep&)>& on_step);
 
   bool finished() const { return env_steps_ >= config_.run.total_steps; }
   long episode() const { return episode_; }  // episodes trained so far

@@ -4,6 +4,23 @@
 
 
 namespace lesson::hrl {
+namespace {
+
+// The SAC keys of a level (high.* and flat.*), each help line led by `who`.
+void bind_sac(OptionBinder& b, rl::SacConfig& sac, const std::string& who) {
+  constexpr double kBig = 1e12;
+  b.add("hidden", &sac.hidden, who + "hidden widths of the policy and both Q networks", 1, 1 << 16);
+  b.add("lr", &sac.lr, who + "Adam learning rate (policy and critic)", 0.0, 1.0);
+  b.add("gamma", &sac.gamma, who + "discount", 0.0, 1.0);
+  b.add("tau", &sac.tau, who + "target smoothing per update", 0.0, 1.0);
+  b.add("alpha", &sac.alpha, who + "fixed entropy coefficient", 0.0, kBig);
+  b.add("separate_critic_steps", &sac.separate_critic_steps,
+        who + "L1 and L2 each take a step of the one critic Adam, so each Q network also gets a "
+              "zero-gradient momentum step per update, as the reference ran on PyTorch 1.4 "
+              "(Quirk A4); false: one joint step on L1 + L2");
+}
+
+}  // namespace
 
 void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods) {
   constexpr double kBig = 1e12;
@@ -34,15 +51,7 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
   b.add("batch", &high.batch, "SAC batch size", 1, 1 << 20);
   b.add("buffer_size", &high.buffer_size, "high-level replay capacity (transitions)", 1, 1 << 30);
   b.add("clamp_target", &high.clamp_target, "clamp SAC targets to [-T, 0] (Quirk A8)");
-  b.add("hidden", &high.sac.hidden, "hidden layer widths", 1, 1 << 16);
-  b.add("lr", &high.sac.lr, "Adam learning rate (policy and critic)", 0.0, 1.0);
-  b.add("gamma", &high.sac.gamma, "discount", 0.0, 1.0);
-  b.add("tau", &high.sac.tau, "target smoothing per update", 0.0, 1.0);
-  b.add("alpha", &high.sac.alpha, "fixed entropy coefficient", 0.0, kBig);
-  b.add("separate_critic_steps", &high.sac.separate_critic_steps,
-        "L1 and L2 each take a step of the one critic Adam, so each Q network also gets a "
-        "zero-gradient momentum step per update, as the reference ran on PyTorch 1.4 (Quirk A4); "
-        "false: one joint step on L1 + L2");
+  bind_sac(b, high.sac, "");
 
   b.set_prefix("low.");
   b.add("algo", &low.algo, "ddpg (reference) or sac (paper Appendix B)", {"ddpg", "sac"});
@@ -91,15 +100,7 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
         10'000'000'000L);
 
   b.set_prefix("flat.");
-  b.add("hidden", &flat.sac.hidden, "flat SAC: hidden widths of the policy and both Q networks", 1,
-        1 << 16);
-  b.add("lr", &flat.sac.lr, "flat SAC: Adam learning rate (policy and critic)", 0.0, 1.0);
-  b.add("gamma", &flat.sac.gamma, "flat SAC: discount", 0.0, 1.0);
-  b.add("tau", &flat.sac.tau, "flat SAC: target smoothing per update", 0.0, 1.0);
-  b.add("alpha", &flat.sac.alpha, "flat SAC: fixed entropy coefficient", 0.0, kBig);
-  b.add("separate_critic_steps", &flat.sac.separate_critic_steps,
-        "flat SAC: L1 and L2 each take a step of the one critic Adam (Quirk A4); false: one "
-        "joint step");
+  bind_sac(b, flat.sac, "flat SAC: ");
   b.add("batch", &flat.batch, "flat SAC: batch size", 1, 1 << 20);
   b.add("buffer_size", &flat.buffer_size, "flat SAC: replay capacity (transitions)", 1, 1 << 30);
   b.add("random_steps", &flat.random_steps,

@@ -46,11 +46,7 @@ std::optional<rl::SacLosses> HighLevel::update(Rng& replay_rng, Rng& sac_rng,
 
 void HighLevel::state(rl::StateIo& io) {
   rl::StateIo own = io.scope("high");
-  own.params("policy", sac_.policy_params());
-  own.params("critic", sac_.critic_params());
-  own.params("critic_target", sac_.target_params());
-  own.adam("policy_adam", sac_.policy_optimizer());
-  own.adam("critic_adam", sac_.critic_optimizer());
+  sac_.state(own);
   rl::StateIo buffer = io.scope("high_replay");
   replay_.state(buffer);
 }

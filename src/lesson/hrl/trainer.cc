@@ -304,37 +304,48 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
 
 // ---- evaluation ----------------------------------------------------------------------------
 
-bool Trainer::rollout(envs::GoalEnv& env, const std::function<void(const RolloutStep&)>& on_step) {
-  const int c = config_.high.c;
-  std::vector<float> x(obs_dim_ + goal_dim_), base(k_), delta(k_), goal(k_), action(act_dim_);
-  std::vector<float> latent(k_);
-  const int limit = env.spec().max_episode_steps;
-  const envs::Obs& obs = env.reset();
-  for (int t = 0; t < limit; ++t) {
-    const bool decision = t % c == 0;
-    if (decision) {
-      high_input(obs, x);
-      high_->act_greedy(x, sac_rng_, delta);
-      space_->encode_one(obs.observation, base);
-      absolute_subgoal(base, delta, config_.high.subgoal_clip, goal);
-    }
-    if (on_step) {
-      space_->encode_one(obs.observation, latent);
-      on_step({t, decision, obs.observation, obs.achieved_goal, latent, delta, goal});
-    }
-    low_->act(obs.observation, goal, /*explore=*/false, explore_rng_, action);
-    const envs::Step s = env.step(action);
-    // The rollout ends at the env's done (success for mazes) or the time limit; its success
-    // is the success flag of that last step.
-    if ((s.success && env.spec().success_ends_episode) || s.truncated) {
-      if (on_step) {
-        space_->encode_one(obs.observation, latent);
-        on_step({t + 1, false, obs.observation, obs.achieved_goal, latent, delta, goal});
-      }
-      return s.success;
-    }
+namespace {
+
+class TrainerPolicy final : public Agent::Policy {
+ public:
+  TrainerPolicy(Trainer& tr, int obs_dim, int goal_dim, int k)
+      : tr_(tr), x_(obs_dim + goal_dim), base_(k), delta_(k), goal_(k) {}
+  void reset() override { t_ = 0; }
+  bool act(const envs::Obs& obs, std::span<float> action) override {
+    const bool decision = t_++ % tr_.config().high.c == 0;
+    if (decision) tr_.greedy_subgoal(obs, x_, base_, delta_, goal_);
+    tr_.greedy_action(obs, goal_, action);
+    return decision;
   }
-  return false;
+  void latent(const envs::Obs& obs, std::vector<float>& out) const override {
+    out.resize(base_.size());
+    tr_.space().encode_one(obs.observation, out);
+  }
+  const std::vector<float>& delta() const override { return delta_; }
+  const std::vector<float>& subgoal() const override { return goal_; }
+
+ private:
+  Trainer& tr_;
+  long t_ = 0;
+  std::vector<float> x_, base_, delta_, goal_;
+};
+
+}  // namespace
+
+std::unique_ptr<Agent::Policy> Trainer::greedy_policy() {
+  return std::make_unique<TrainerPolicy>(*this, obs_dim_, goal_dim_, k_);
+}
+
+void Trainer::greedy_subgoal(const envs::Obs& obs, std::vector<float>& x, std::vector<float>& base,
+                             std::vector<float>& delta, std::vector<float>& goal) {
+  high_input(obs, x);
+  high_->act_greedy(x, sac_rng_, delta);
+  space_->encode_one(obs.observation, base);
+  absolute_subgoal(base, delta, config_.high.subgoal_clip, goal);
+}
+
+void Trainer::greedy_action(const envs::Obs& obs, std::span<const float> goal, std::span<float> action) {
+  low_->act(obs.observation, goal, /*explore=*/false, explore_rng_, action);
 }
 
 void Trainer::after_evaluation(const EvalStats& e) {
@@ -369,13 +380,7 @@ double Trainer::update_flops() const {
 // ---- checkpoints ---------------------------------------------------------------------------
 
 void Trainer::state(rl::StateIo& io) {
-  int64_t dims[5] = {obs_dim_, goal_dim_, act_dim_, k_, T_};
-  const int64_t expected[5] = {obs_dim_, goal_dim_, act_dim_, k_, T_};
-  io.i64s("trainer.dims", dims, 5);  // first: a checkpoint of another shape stops here
-  if (!std::equal(dims, dims + 5, expected))
-    throw std::runtime_error(fmt::format(
-        "checkpoint was made for obs/goal/action/k/T = {}/{}/{}/{}/{}, this run has {}/{}/{}/{}/{}",
-        dims[0], dims[1], dims[2], dims[3], dims[4], obs_dim_, goal_dim_, act_dim_, k_, T_));
+  io.dims("trainer.dims", "obs/goal/action/k/T", {obs_dim_, goal_dim_, act_dim_, k_, T_});
   io.counters("trainer.counters", episode_, env_steps_, furthest_task_episodes_, low_frozen_);
   constexpr int64_t kMany = int64_t{1} << 50;
   io.check_range("trainer.counters", "the episode count", episode_, 0, kMany);

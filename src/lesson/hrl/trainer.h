@@ -27,9 +27,14 @@ class Trainer final : public Agent {
 
   // One training episode, with its updates, as spec 2.4 steps 1-18.
   EpisodeStats train_episode(bool collect_only = false) override;
-  // Evaluation's rollout (spec 2.8): the high level's greedy delta every c steps, the low
+  // Evaluation's policy (spec 2.8): the high level's greedy delta every c steps, the low
   // level's greedy action towards phi(s_decision) + delta.
-  bool rollout(envs::GoalEnv& env, const std::function<void(const RolloutStep&)>& on_step) override;
+  std::unique_ptr<Policy> greedy_policy() override;
+  // Its two halves: at a decision, x = s + G, the greedy delta, phi(s) and the subgoal; at
+  // every step, the greedy low-level action towards the subgoal.
+  void greedy_subgoal(const envs::Obs& obs, std::vector<float>& x, std::vector<float>& base,
+                      std::vector<float>& delta, std::vector<float>& goal);
+  void greedy_action(const envs::Obs& obs, std::span<const float> goal, std::span<float> action);
 
   bool low_frozen() const { return low_frozen_; }
   bool phi_frozen() const;

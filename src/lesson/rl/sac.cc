@@ -8,6 +8,7 @@
 #include <functional>
 #include <stdexcept>
 
+#include "lesson/rl/state.h"
 #include "lesson/rl/tensor_util.h"
 
 namespace lesson::rl {
@@ -158,6 +159,14 @@ int64_t Sac::macs_per_update_row() const {
   const int64_t pol = body_.macs() + mean_head_.macs() + log_std_head_.macs();
   const int64_t q = q1_.macs();
   return (pol + 2 * q) + 3 * 2 * q + 3 * pol + 2 * 2 * q;
+}
+
+void Sac::state(StateIo& io) {
+  io.params("policy", policy_params_);
+  io.params("critic", critic_params_);
+  io.params("critic_target", target_params_);
+  io.adam("policy_adam", policy_adam_);
+  io.adam("critic_adam", critic_adam_);
 }
 
 }  // namespace lesson::rl

@@ -18,6 +18,8 @@
 
 namespace lesson::rl {
 
+class StateIo;
+
 // log(2 pi) / 2: the Gaussian log-density's constant, in both the autograd and the raw update.
 inline const double kHalfLog2Pi = 0.5 * std::log(2.0 * M_PI);
 
@@ -87,6 +89,8 @@ class Sac {
   ParamBuffer& target_params() { return target_params_; }
   FlatAdam& policy_optimizer() { return policy_adam_; }
   FlatAdam& critic_optimizer() { return critic_adam_; }
+  // The networks and both Adams as checkpoint entries (rl/state.h), under the caller's scope.
+  void state(StateIo& io);
   const SacConfig& config() const { return config_; }
   int64_t macs_per_update_row() const;
   void use_onednn(bool on) { policy_params_.set_onednn(on); critic_params_.set_onednn(on); target_params_.set_onednn(on); }

@@ -1,7 +1,9 @@
 #include "lesson/rl/state.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 
@@ -82,6 +84,15 @@ void StateIo::i64s(const std::string& name, int64_t* data, size_t n) {
     in_->get_i64s(key(name), data, n);
   else
     out_->put_i64s(key(name), data, n);
+}
+
+void StateIo::dims(const std::string& name, const char* what,
+                   std::initializer_list<int64_t> expected) {
+  std::vector<int64_t> found(expected);
+  i64s(name, found.data(), found.size());
+  if (!std::equal(found.begin(), found.end(), expected.begin()))
+    throw std::runtime_error(fmt::format("checkpoint was made for {} = {}, this run has {}", what,
+                                         fmt::join(found, "/"), fmt::join(expected, "/")));
 }
 
 void StateIo::check_range(const std::string& name, const char* what, int64_t value, int64_t lo,

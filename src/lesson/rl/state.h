@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <initializer_list>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -59,6 +60,10 @@ class StateIo {
     }
   }
   void i64s(const std::string& name, int64_t* data, size_t n);
+  // The shape the state was made for, walked first so that loading a checkpoint of another
+  // shape stops here: throws std::runtime_error "checkpoint was made for <what> = 29/2/8, this
+  // run has ..." (what names the dims, as "obs/goal/action").
+  void dims(const std::string& name, const char* what, std::initializer_list<int64_t> expected);
   // Loading: throws CorruptState naming the entry unless lo <= value <= hi (a checkpoint is
   // input, and a count read from it sizes allocations and indexes buffers). Saving: no-op.
   void check_range(const std::string& name, const char* what, int64_t value, int64_t lo,
