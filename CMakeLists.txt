@@ -24,6 +24,11 @@ find_library(DNNL_LIBRARY NAMES dnnl REQUIRED)
 find_path(DNNL_INCLUDE_DIR oneapi/dnnl/dnnl.h REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# The static libraries also go into the Python module, so they are position-independent code.
+# Debian's GCC builds PIE executables anyway; -fno-semantic-interposition keeps the calls inside
+# a library as inlinable as they are in PIE code.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+add_compile_options(-fno-semantic-interposition)
 
 # Plain C++ only: no x86 per-CPU clones or intrinsics (util/simd.h). On by itself off x86; CI
 # also builds and runs the unit tests with it on, so the fallback keeps working.
@@ -44,10 +49,11 @@ add_library(lesson_envs STATIC
   src/lesson/envs/maze/point.cc
   src/lesson/envs/maze/top_down.cc
   src/lesson/envs/maze/maze_env.cc
+  src/lesson/envs/vector_env.cc
   src/lesson/util/options.cc
 )
 target_include_directories(lesson_envs PUBLIC src)
-target_link_libraries(lesson_envs PUBLIC mujoco::mujoco fmt::fmt)
+target_link_libraries(lesson_envs PUBLIC mujoco::mujoco fmt::fmt lesson_concurrency)
 
 # ---- thread primitives: the worker thread, signals, the task graph ----------------------------
 add_library(lesson_concurrency STATIC src/lesson/concurrency/worker.cc)
@@ -126,6 +132,7 @@ add_executable(lesson_tests
   tests/maze_env_test.cc
   tests/top_down_test.cc
   tests/physics_test.cc
+  tests/vector_env_test.cc
 )
 target_link_libraries(lesson_tests PRIVATE lesson_envs GTest::gtest_main)
 include(GoogleTest)
@@ -150,6 +157,33 @@ add_test(NAME stop_resume COMMAND ${CMAKE_SOURCE_DIR}/tests/stop_resume.sh $<TAR
 # kill -9 soak, short form (the long form: tests/kill_soak.py build/lesson --kills 60 --steps 150000).
 add_test(NAME kill_soak COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/kill_soak.py $<TARGET_FILE:lesson> --kills 6)
 set_tests_properties(cli_smoke stop_resume kill_soak PROPERTIES LABELS cli TIMEOUT 600)
+
+# ---- Python bindings: `import lesson` with PYTHONPATH=build/python (python/, README "Python") ----
+# Debian's interpreter: its numpy and pytest are the ones scripts/setup installs.
+option(LESSON_PYTHON "build the Python package (pybind11)" ON)
+if(LESSON_PYTHON)
+  find_program(LESSON_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+  set(Python_EXECUTABLE ${LESSON_PYTHON3})
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(lesson_python python/src/bindings.cc)
+  set_target_properties(lesson_python PROPERTIES OUTPUT_NAME _core
+    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/lesson)
+  target_link_libraries(lesson_python PRIVATE lesson_run)
+  file(GLOB LESSON_PY_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/python/lesson/*.py)
+  set(LESSON_PY_COPIES)
+  foreach(f ${LESSON_PY_SOURCES})
+    get_filename_component(n ${f} NAME)
+    add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/python/lesson/${n}
+      COMMAND ${CMAKE_COMMAND} -E copy ${f} ${CMAKE_BINARY_DIR}/python/lesson/${n} DEPENDS ${f})
+    list(APPEND LESSON_PY_COPIES ${CMAKE_BINARY_DIR}/python/lesson/${n})
+  endforeach()
+  add_custom_target(lesson_python_files ALL DEPENDS ${LESSON_PY_COPIES})
+  add_dependencies(lesson_python lesson_python_files)
+  add_test(NAME python COMMAND ${LESSON_PYTHON3} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/python/tests)
+  set_tests_properties(python PROPERTIES LABELS cli TIMEOUT 600
+    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;LESSON_BIN=$<TARGET_FILE:lesson>")
+endif()
 
 # ---- benchmarks -------------------------------------------------------------------------------
 add_executable(lesson_bench bench/env_bench.cc)

@@ -10,6 +10,7 @@
 #include "commands.h"
 #include "lesson/envs/maze/maze_env.h"
 #include "lesson/envs/nchain.h"
+#include "lesson/envs/random_actions.h"
 #include "lesson/envs/registry.h"
 
 namespace lesson::cli {
@@ -17,6 +18,7 @@ namespace {
 
 using envs::EnvOptions;
 using envs::GoalEnv;
+using envs::RandomActions;
 using Clock = std::chrono::steady_clock;
 
 // Validates the name (error lists the valid ones) and applies --option k=v assignments.
@@ -45,21 +47,6 @@ std::string format_box(const envs::BoxSpace& box) {
 }
 
 // Uniform random actions in the env's action box, from their own seeded stream.
-class RandomActions {
- public:
-  RandomActions(const envs::BoxSpace& box, uint64_t seed) : box_(box), rng_(seed), a_(box.dim()) {}
-  std::span<const float> next() {
-    for (size_t i = 0; i < a_.size(); ++i)
-      a_[i] = static_cast<float>(rng_.uniform(box_.low[i], box_.high[i]));
-    return a_;
-  }
-
- private:
-  envs::BoxSpace box_;
-  Rng rng_;
-  std::vector<float> a_;
-};
-
 void show(const std::string& name, const std::vector<std::string>& assignments) {
   auto env = make_env_from_cli(name, assignments);
   const auto& s = env->spec();

@@ -71,6 +71,14 @@ class GoalEnv {
   // scales the caller's array in place). Identity for every other env.
   virtual void to_replay_action(std::span<float> action) const {}
 
+  // The reward of a step that ends with `achieved` as the achieved goal when the goal is
+  // `desired` (goal relabelling, Gymnasium's compute_reward). Mazes: -scale * ||achieved -
+  // desired||, from the float goals (a step's own reward uses the double-precision position).
+  // NChain: the large reward where the achieved state is the goal state, 0 elsewhere; its
+  // reward also depends on the action, which this cannot see (spec environments.md 7).
+  virtual double compute_reward(std::span<const float> achieved,
+                                std::span<const float> desired) const = 0;
+
   // State beyond the RNG that must survive a checkpoint (NChain's cumulative visit table).
   virtual std::vector<uint8_t> extra_state() const { return {}; }
   virtual void set_extra_state(const std::vector<uint8_t>& state) {}

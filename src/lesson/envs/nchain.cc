@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+
 #include <stdexcept>
 
 namespace lesson::envs {
@@ -38,6 +40,14 @@ void NChain::write_obs() {
     obs_.observation[k] = static_cast<float>((state_ >> k) & 1);
     obs_.achieved_goal[k] = obs_.observation[k];
   }
+}
+
+double NChain::compute_reward(std::span<const float> achieved,
+                              std::span<const float> desired) const {
+  int state = 0;
+  for (size_t k = 0; k < achieved.size(); ++k) state |= (achieved[k] > 0.5f ? 1 : 0) << k;
+  const auto goal = std::max_element(desired.begin(), desired.end()) - desired.begin();
+  return state == goal ? kLargeReward : 0.0;
 }
 
 std::vector<uint8_t> NChain::extra_state() const {

@@ -24,6 +24,8 @@ class NChain final : public GoalEnv {
   int visited_count() const { return visited_count_; }
 
   std::vector<uint8_t> extra_state() const override;
+  double compute_reward(std::span<const float> achieved,
+                        std::span<const float> desired) const override;
   void set_extra_state(const std::vector<uint8_t>& state) override;
 
   static constexpr double kSmallReward = 0.001;

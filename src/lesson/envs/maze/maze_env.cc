@@ -143,6 +143,16 @@ std::pair<double, bool> MazeEnv::goal_outcome() const {
   return {-config_.reward_scale * distance, distance < config_.success_distance};
 }
 
+double MazeEnv::compute_reward(std::span<const float> achieved,
+                               std::span<const float> desired) const {
+  double sq = 0.0;
+  for (size_t k = 0; k < achieved.size(); ++k) {
+    const double d = static_cast<double>(achieved[k]) - desired[k];
+    sq += d * d;
+  }
+  return -config_.reward_scale * std::sqrt(sq);
+}
+
 void MazeEnv::write_obs() {
   float* out = obs_.observation.data();
   robot_->observe(data_, out);

@@ -59,6 +59,8 @@ class MazeEnv final : public GoalEnv {
   };
   const std::vector<BlockJoints>& blocks() const { return blocks_; }
 
+  double compute_reward(std::span<const float> achieved,
+                        std::span<const float> desired) const override;
   void to_replay_action(std::span<float> action) const override {
     robot_->to_replay_action(action);
   }

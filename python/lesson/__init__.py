@@ -1,0 +1,339 @@
+"""lesson from Python: the paper's environments, a threaded vector env, and training runs.
+
+    import lesson
+    env = lesson.make("ant-maze", goal_mode="eval")      # options: `lesson env options`
+    obs, info = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+    envs = lesson.VectorEnv("point-maze", 8, threads=2)   # N copies stepped in C++ threads
+    result = lesson.train(preset="nchain", out="runs/py-nchain", steps=2000)
+    run = lesson.load_run("runs/py-nchain")               # config, CSVs, policy
+
+Environments follow the Gymnasium conventions (dict observations, five-value step, info
+["success"], compute_reward); their spaces are gymnasium.spaces objects when gymnasium is
+importable and plain objects with the same fields otherwise. Build the package with
+scripts/setup and import it with PYTHONPATH=build/python (README, "Python").
+"""
+from __future__ import annotations
+
+import os
+import tomllib
+from typing import Any, Optional
+
+import numpy as np
+
+from . import _core
+from ._core import ConfigError, StoppedBySignal, env_names, method_names, preset_names
+
+try:  # real Gymnasium spaces where Gymnasium is there
+    import gymnasium as _gym
+except ImportError:  # pragma: no cover - depends on the machine
+    _gym = None
+
+__all__ = [
+    "Box", "ConfigError", "Dict", "GoalEnv", "Policy", "RandomActions", "Run", "StoppedBySignal",
+    "VectorEnv", "env_names", "env_options", "load_run", "make", "method_names", "preset_names",
+    "train",
+]
+
+
+# ---- spaces ----------------------------------------------------------------------------------
+
+class Box:
+    """A box of float32 values, with the fields of gymnasium.spaces.Box that agents read."""
+
+    def __init__(self, low, high, dtype=np.float32, seed: Optional[int] = None):
+        self.dtype = np.dtype(dtype)
+        self.low = np.asarray(low, dtype=self.dtype)
+        self.high = np.asarray(high, dtype=self.dtype)
+        self.shape = self.low.shape
+        self._rng = np.random.default_rng(seed)
+
+    def seed(self, seed: Optional[int] = None) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def sample(self) -> np.ndarray:
+        low = np.where(np.isfinite(self.low), self.low, -1.0)
+        high = np.where(np.isfinite(self.high), self.high, 1.0)
+        return self._rng.uniform(low, high).astype(self.dtype)
+
+    def contains(self, x) -> bool:
+        x = np.asarray(x)
+        return x.shape == self.shape and bool(np.all(x >= self.low) and np.all(x <= self.high))
+
+    __contains__ = contains
+
+    def __repr__(self) -> str:
+        return f"Box({self.low.min()}, {self.high.max()}, {self.shape}, {self.dtype})"
+
+
+class Dict:
+    """Named sub-spaces, with the fields of gymnasium.spaces.Dict that agents read."""
+
+    def __init__(self, spaces: dict):
+        self.spaces = dict(spaces)
+
+    def __getitem__(self, key):
+        return self.spaces[key]
+
+    def keys(self):
+        return self.spaces.keys()
+
+    def sample(self) -> dict:
+        return {k: s.sample() for k, s in self.spaces.items()}
+
+    def contains(self, x) -> bool:
+        return isinstance(x, dict) and x.keys() == self.spaces.keys() and all(
+            s.contains(x[k]) for k, s in self.spaces.items())
+
+    __contains__ = contains
+
+    def __repr__(self) -> str:
+        return "Dict(" + ", ".join(f"{k}: {s}" for k, s in self.spaces.items()) + ")"
+
+
+def _box(bounds: dict):
+    low = np.asarray(bounds["low"], dtype=np.float32)
+    high = np.asarray(bounds["high"], dtype=np.float32)
+    if _gym is not None:
+        return _gym.spaces.Box(low=low, high=high, dtype=np.float32)
+    return Box(low, high)
+
+
+def _dict_space(spaces: dict):
+    return _gym.spaces.Dict(spaces) if _gym is not None else Dict(spaces)
+
+
+def env_options() -> list[dict]:
+    """Every environment option (the keys of `lesson env options`): key, type, default, doc."""
+    return _core.env_option_docs()
+
+
+# ---- one environment -------------------------------------------------------------------------
+
+_EnvBase = _gym.Env if _gym is not None else object
+
+
+class GoalEnv(_EnvBase):
+    """One of the paper's goal-conditioned environments (lesson.make)."""
+
+    metadata = {"render_modes": []}
+    render_mode = None
+
+    def __init__(self, name: str, core: Optional[Any] = None, **options):
+        self.name = name
+        self.options = dict(options)
+        self._env = core if core is not None else _core.Env(name, self.options)
+        spec = self._env.spec
+        self.max_episode_steps: int = spec["max_episode_steps"]
+        self.action_max: float = spec["action_max"]
+        self.success_distance: float = spec["success_distance"]
+        self._success_ends = spec["success_ends_episode"]
+        self.observation_space = _dict_space({
+            "observation": _box(spec["observation"]),
+            "achieved_goal": _box(spec["achieved_goal"]),
+            "desired_goal": _box(spec["desired_goal"]),
+        })
+        self.action_space = _box(spec["action"])
+
+    @staticmethod
+    def _obs(observation, achieved, desired) -> dict:
+        return {"observation": observation, "achieved_goal": achieved, "desired_goal": desired}
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        """Starts an episode; with a seed, reseeds the env's own stream first (as the CLI)."""
+        if options:
+            raise ValueError(
+                f"reset(options=...) takes no options; environment options ({sorted(options)}) "
+                f"are given to lesson.make({self.name!r}, key=value)")
+        observation, achieved, desired = self._env.reset(seed)
+        return self._obs(observation, achieved, desired), {"success": False}
+
+    def step(self, action):
+        """(obs, reward, terminated, truncated, info): terminated at success where success
+        ends the episode (mazes), truncated at the time limit, info["success"] each step."""
+        a = np.ascontiguousarray(action, dtype=np.float32).reshape(-1)
+        observation, achieved, desired, reward, success, truncated = self._env.step(a)
+        terminated = bool(success and self._success_ends)
+        return (self._obs(observation, achieved, desired), float(reward), terminated,
+                bool(truncated), {"success": bool(success)})
+
+    def compute_reward(self, achieved_goal, desired_goal, info=None):
+        """The reward for goals of shape (..., dim), vectorised (goal relabelling)."""
+        r = self._env.compute_reward(np.asarray(achieved_goal, dtype=np.float32),
+                                     np.asarray(desired_goal, dtype=np.float32))
+        return float(r) if np.ndim(r) == 0 else r
+
+    @property
+    def elapsed_steps(self) -> int:
+        return self._env.elapsed_steps
+
+    @property
+    def unwrapped(self):
+        return self
+
+    def close(self) -> None:
+        pass
+
+    def __repr__(self) -> str:
+        return f"lesson.GoalEnv({self.name!r}, {self.options})"
+
+
+def make(name: str, **options) -> GoalEnv:
+    """The environment called name (lesson.env_names()), with options as `lesson env options`
+    lists them, e.g. lesson.make("point-maze", goal_mode="eval", max_episode_steps=200)."""
+    return GoalEnv(name, **options)
+
+
+class RandomActions:
+    """Uniform random actions from their own stream: the actions `lesson env rollout --seed S`
+    steps with are RandomActions(env, S + 1)."""
+
+    def __init__(self, env: GoalEnv, seed: int):
+        self._r = _core.RandomActions(env._env, seed)
+
+    def next(self) -> np.ndarray:
+        return self._r.next()
+
+
+# ---- many environments -----------------------------------------------------------------------
+
+class VectorEnv:
+    """n copies of one environment stepped together in C++ threads.
+
+    reset() and step() return numpy views of preallocated C++ buffers, refreshed in place by
+    every call: copy what you keep. Ended episodes reset at once (autoreset): after a step where
+    env i terminated or was truncated, row i holds the next episode's first observation and
+    info["final_observation"][i] the last one of the episode that ended. Env i is reseeded with
+    seed + i by reset(seed=...). The results do not depend on threads.
+    """
+
+    def __init__(self, name: str, n: int, *, threads: int = 1, **options):
+        self.name = name
+        self._v = _core.VectorEnv(name, n, threads, dict(options))
+        self.num_envs = n
+        self.threads = self._v.threads
+        single = GoalEnv(name, **options)
+        self.single_observation_space = single.observation_space
+        self.single_action_space = single.action_space
+        self.max_episode_steps = single.max_episode_steps
+        a = self._v.arrays()
+        self._obs = {k: a[k] for k in ("observation", "achieved_goal", "desired_goal")}
+        self._reward, self._terminated, self._truncated = a["reward"], a["terminated"], a["truncated"]
+        self._info = {"success": a["success"], "final_observation": a["final_observation"],
+                      "final_achieved_goal": a["final_achieved_goal"]}
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        if options:
+            raise ValueError("reset(options=...) takes no options; give them to VectorEnv(...)")
+        self._v.reset(seed)
+        return self._obs, self._info
+
+    def step(self, actions):
+        """actions of shape (n, action dim) -> (obs, reward, terminated, truncated, info)."""
+        self._v.step(np.ascontiguousarray(actions, dtype=np.float32))
+        return self._obs, self._reward, self._terminated, self._truncated, self._info
+
+    def compute_reward(self, achieved_goal, desired_goal, info=None):
+        return self._v.compute_reward(np.asarray(achieved_goal, dtype=np.float32),
+                                      np.asarray(desired_goal, dtype=np.float32))
+
+    def close(self) -> None:
+        pass
+
+
+# ---- runs ------------------------------------------------------------------------------------
+
+def train(preset: Optional[str] = None, out: Optional[str] = None, *, method: Optional[str] = None,
+          variant: str = "reference", seed: Optional[int] = None, steps: Optional[int] = None,
+          overrides: Optional[dict] = None, resume: bool = False, progress: bool = True) -> dict:
+    """`lesson train` in this process: trains (or, with resume=True, continues) the run in out.
+
+    overrides are the CLI's --set keys ({"high.c": 50, "run.learner_threads": 1}). The live
+    progress line goes to stderr unless progress=False. A SIGINT/SIGTERM stops the run at the
+    next episode boundary with a checkpoint written, and raises lesson.StoppedBySignal.
+    Returns episodes, env_steps, last/best hard-goal success, wall_seconds and finished.
+    """
+    if out is None:
+        raise ValueError("out (the run directory) is required")
+    return _core.train(preset or "", os.fspath(out), method or "", variant, seed, steps,
+                       dict(overrides or {}), resume, progress)
+
+
+def _read_csv(path: str) -> np.ndarray:
+    """A run's CSV as a numpy structured array (one field per column)."""
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if data.size == 0:
+        data = np.zeros((0, len(header)))
+    return np.rec.fromarrays(data.T, names=header) if data.shape[0] else \
+        np.zeros(0, dtype=[(h, float) for h in header])
+
+
+class Policy:
+    """A loaded run's greedy policy, as evaluation runs it: act(obs) for each state of an
+    episode since reset(); the same actions as `lesson eval`, bit for bit."""
+
+    def __init__(self, core):
+        self._p = core
+
+    def reset(self) -> None:
+        self._p.reset()
+
+    def act(self, obs: dict) -> np.ndarray:
+        return self._p.act(np.asarray(obs["observation"], dtype=np.float32),
+                           np.asarray(obs["achieved_goal"], dtype=np.float32),
+                           np.asarray(obs["desired_goal"], dtype=np.float32))
+
+    @property
+    def subgoal(self) -> Optional[np.ndarray]:
+        """The current absolute subgoal in phi space (None for flat methods)."""
+        return self._p.subgoal
+
+
+class Run:
+    """A run directory: its config (config.toml as a dict), progress and eval (the CSVs as numpy
+    structured arrays) and its latest checkpoint loaded, with the policy it evaluates."""
+
+    def __init__(self, directory):
+        self.dir = os.fspath(directory)
+        self._run = _core.Run(self.dir)
+        with open(os.path.join(self.dir, "config.toml"), "rb") as f:
+            self.config: dict = tomllib.load(f)
+        self.progress = _read_csv(os.path.join(self.dir, "progress.csv"))
+        self.eval = _read_csv(os.path.join(self.dir, "eval.csv"))
+
+    @property
+    def method(self) -> str:
+        return self._run.method
+
+    @property
+    def env_steps(self) -> int:
+        return self._run.env_steps
+
+    @property
+    def episodes(self) -> int:
+        return self._run.episodes
+
+    def policy(self) -> Policy:
+        return Policy(self._run.policy())
+
+    def env(self, goal: str = "hard") -> GoalEnv:
+        """The run's own evaluation env ("hard": the fixed hard goal; "random": the training
+        env), in the state the checkpoint left it: stepping it with policy() replays what
+        evaluate() and `lesson eval` would do next."""
+        return GoalEnv(self.config["run"]["env"], core=self._run.env(goal))
+
+    def evaluate(self, episodes: int = 10) -> dict:
+        """`lesson eval`: hard-goal, then random-goal success over episodes rollouts each."""
+        return self._run.evaluate(episodes)
+
+    def rollout(self, goal: str = "hard") -> dict:
+        """One evaluation rollout: success, and per state t, observation, position (x, y),
+        latent phi(s) and subgoal (None for flat methods)."""
+        return self._run.rollout(goal)
+
+
+def load_run(directory) -> Run:
+    return Run(directory)

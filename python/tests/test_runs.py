@@ -1,0 +1,85 @@
+"""Runs from Python: train, load, and a policy that replays evaluation bit for bit."""
+import json
+
+import numpy as np
+import pytest
+
+import lesson
+
+# Three 500-step Point Maze episodes with an evaluation (one rollout per goal) after each.
+SHORT = {"eval.interval": 1, "eval.episodes": 1, "run.learner_threads": 1, "low.updates_per_episode": 20}
+
+
+@pytest.fixture(scope="module")
+def point_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "point"
+    result = lesson.train(preset="point-maze", out=out, seed=3, steps=1500, overrides=SHORT,
+                          progress=False)
+    assert result["finished"] and result["env_steps"] == 1500 and result["episodes"] == 3
+    return out
+
+
+def test_load_run_gives_the_config_and_the_csvs(point_run):
+    run = lesson.load_run(point_run)
+    assert run.method == "lesson" and run.env_steps == 1500 and run.episodes == 3
+    assert run.config["run"]["env"] == "point-maze" and run.config["run"]["seed"] == 3
+    assert run.config["eval"]["interval"] == 1
+    assert len(run.progress) == 3 and list(run.progress["episode"]) == [0, 1, 2]
+    assert list(run.eval["env_steps"]) == [1000, 1500]  # none after episode 0 (spec 2.4 step 19)
+    assert np.all((run.eval["hard_success"] >= 0) & (run.eval["hard_success"] <= 1))
+
+
+def test_a_python_loop_with_the_policy_replays_the_evaluation_rollout(point_run):
+    # Two loads of the same checkpoint: one rolls out in C++ (as evaluation does), the other is
+    # stepped from Python, its env and policy driven through the Gymnasium-style API.
+    expected = lesson.load_run(point_run).rollout("hard")
+    run = lesson.load_run(point_run)
+    env, policy = run.env("hard"), run.policy()
+    obs, _ = env.reset()
+    policy.reset()
+    positions, subgoals = [obs["achieved_goal"].copy()], []
+    while True:
+        action = policy.act(obs)
+        subgoals.append(policy.subgoal.copy())
+        obs, reward, terminated, truncated, info = env.step(action)
+        positions.append(obs["achieved_goal"].copy())
+        if terminated or truncated:
+            break
+    assert np.array_equal(np.array(positions), expected["position"])  # bit for bit
+    assert np.array_equal(np.array(subgoals), expected["subgoal"][:-1])
+    assert info["success"] == expected["success"]
+    assert expected["latent"].shape == (len(positions), 2)
+
+
+def test_evaluate_matches_lesson_eval(point_run, cli):
+    ours = lesson.load_run(point_run).evaluate(episodes=2)
+    theirs = json.loads(cli("eval", point_run, "--episodes", 2, "--json"))
+    assert ours["hard_success"] == theirs["hard_success"]
+    assert ours["random_success"] == theirs["random_success"]
+
+
+def test_a_flat_method_has_no_subgoals(tmp_path):
+    out = tmp_path / "flat"
+    lesson.train(preset="point-maze", out=out, method="sac", steps=600, progress=False,
+                 overrides={"eval.interval": 1, "eval.episodes": 1, "flat.random_steps": 100,
+                            "flat.batch": 32})
+    run = lesson.load_run(out)
+    assert run.method == "sac"
+    policy = run.policy()
+    obs, _ = run.env("random").reset()
+    policy.reset()
+    assert policy.act(obs).shape == (2,) and policy.subgoal is None
+    assert run.rollout("hard")["latent"] is None
+
+
+def test_bad_input_names_what_is_wrong(tmp_path, point_run):
+    with pytest.raises(lesson.ConfigError, match="no-such-preset"):
+        lesson.train(preset="no-such-preset", out=tmp_path / "a")
+    with pytest.raises(lesson.ConfigError, match="high.cc"):
+        lesson.train(preset="point-maze", out=tmp_path / "b", overrides={"high.cc": 3})
+    with pytest.raises(lesson.ConfigError, match="resume"):
+        lesson.train(preset="point-maze", out=tmp_path / "c", resume=True)
+    with pytest.raises(Exception, match="config.toml"):
+        lesson.load_run(tmp_path / "missing")
+    with pytest.raises(ValueError, match="'hard' or 'random', not 'easy'"):
+        lesson.load_run(point_run).env("easy")
