@@ -55,6 +55,13 @@ add_library(lesson_envs STATIC
 target_include_directories(lesson_envs PUBLIC src)
 target_link_libraries(lesson_envs PUBLIC mujoco::mujoco fmt::fmt lesson_concurrency)
 
+# ---- headless pictures of the mazes (MuJoCo's renderer on OSMesa): `lesson viz --video` -------
+find_library(OSMESA_LIBRARY OSMesa REQUIRED)
+find_path(OSMESA_INCLUDE_DIR GL/osmesa.h REQUIRED)
+add_library(lesson_render STATIC src/lesson/envs/maze/render.cc)
+target_include_directories(lesson_render PUBLIC src PRIVATE ${OSMESA_INCLUDE_DIR})
+target_link_libraries(lesson_render PUBLIC lesson_envs ${OSMESA_LIBRARY})
+
 # ---- thread primitives: the worker thread, signals, the task graph ----------------------------
 add_library(lesson_concurrency STATIC src/lesson/concurrency/worker.cc)
 target_include_directories(lesson_concurrency PUBLIC src)
@@ -114,13 +121,18 @@ target_link_libraries(lesson_tensorboard PUBLIC lesson_io protobuf::libprotobuf)
 
 # ---- a run on disk: presets, run directory, resume ------------------------------------------------
 add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/guard.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc
-  src/lesson/exp/analysis.cc src/lesson/exp/methods.cc)
+  src/lesson/exp/analysis.cc src/lesson/exp/methods.cc src/lesson/exp/process.cc)
 target_link_libraries(lesson_run PUBLIC lesson_agent lesson_tensorboard nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_compile_definitions(lesson_run PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
 
+# Rollout videos: kept out of lesson_run so that the unit tests (and their sanitizer builds)
+# do not load OSMesa.
+add_library(lesson_video STATIC src/lesson/exp/video.cc)
+target_link_libraries(lesson_video PUBLIC lesson_run lesson_render)
+
 # ---- command-line tool ------------------------------------------------------------------------
 add_executable(lesson apps/lesson.cc apps/env_commands.cc apps/train_commands.cc apps/bench_train.cc apps/experiment_commands.cc)
-target_link_libraries(lesson PRIVATE lesson_run CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(lesson PRIVATE lesson_run lesson_video CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # ---- tests ------------------------------------------------------------------------------------
 enable_testing()
@@ -148,10 +160,14 @@ add_executable(lesson_agent_tests tests/learners_test.cc tests/fast_path_test.cc
   tests/experiment_test.cc tests/fuzz_agent_test.cc tests/flat_sac_test.cc)
 target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
 gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS agent TIMEOUT 300)
+add_executable(lesson_render_tests tests/render_test.cc)
+target_link_libraries(lesson_render_tests PRIVATE lesson_render GTest::gtest_main)
+gtest_discover_tests(lesson_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS render TIMEOUT 120)
 add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)
 add_test(NAME layer_order COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.py ${CMAKE_SOURCE_DIR}/src)
 # Labels: fast (no LibTorch, seconds in all: `ctest -L fast`), agent (learners and trainer; each
-# test process loads LibTorch), cli (the tool end to end). Timeouts per test.
+# test process loads LibTorch), cli (the tool end to end), render (OSMesa pictures: outside the
+# sanitizer runs, whose leak checker would report Mesa's own allocations). Timeouts per test.
 set_tests_properties(layer_order PROPERTIES LABELS fast TIMEOUT 30)
 add_test(NAME stop_resume COMMAND ${CMAKE_SOURCE_DIR}/tests/stop_resume.sh $<TARGET_FILE:lesson>)
 # kill -9 soak, short form (the long form: tests/kill_soak.py build/lesson --kills 60 --steps 150000).

@@ -133,6 +133,7 @@ void add_experiment_commands(CLI::App& app) {
 
 #include "lesson/exp/analysis.h"
 #include "lesson/exp/run.h"
+#include "lesson/exp/video.h"
 
 namespace lesson::cli {
 
@@ -177,17 +178,34 @@ void add_analysis_commands(CLI::App& app) {
     });
   }
   {
-    auto* cmd = app.add_subcommand("viz", "a hard-goal rollout over the maze and in phi space (Figs. 4, 5)");
+    auto* cmd = app.add_subcommand(
+        "viz", "a hard-goal rollout over the maze and in phi space (Figs. 4, 5), or a video of rollouts");
     static std::string dir, out;
     static bool stages = false;
     static exp::VizOptions o;
+    static exp::VideoOptions video;
     cmd->add_option("RUN", dir, "run directory")->required();
-    cmd->add_option("--out", out, "PNG file")->required();
+    cmd->add_option("--out", out, "PNG file");
+    cmd->add_option("--video", video.out, "render evaluation rollouts headless into this video (.mp4, .gif, ...)");
+    cmd->add_option("--goal", video.goal, "video: hard (the fixed goal) or random (training goals)")
+        ->check(CLI::IsMember({"hard", "random"}));
+    cmd->add_option("--episodes", video.episodes, "video: rollouts to record")->check(CLI::Range(1, 1000));
+    cmd->add_option("--size", video.width, "video: width in pixels (height = 3/4 of it)")
+        ->check(CLI::Range(64, 4096));
     cmd->add_flag("--checkpoints", stages,
                   "one phi-space panel per kept checkpoint (train with --set eval.keep_all_checkpoints=true)");
     cmd->add_option("--width", o.width, "pixels")->check(CLI::Range(300, 8000));
     cmd->add_option("--height", o.height, "pixels")->check(CLI::Range(200, 8000));
     cmd->callback([] {
+      if (!video.out.empty()) {
+        video.width -= video.width % 4;  // even width and height (yuv420p)
+        video.height = video.width * 3 / 4;
+        const auto r = exp::record_video(dir, video);
+        fmt::print("wrote {}: {} episode(s), {} frames, {} reached the goal\n", video.out.string(),
+                   video.episodes, r.frames, r.successes);
+        if (out.empty()) return;
+      }
+      if (out.empty()) throw ConfigError("viz needs --out FILE.png or --video FILE.mp4");
       o.out = out;
       if (stages) {
         const exp::RunFiles files{dir};

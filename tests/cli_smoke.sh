@@ -59,6 +59,13 @@ python3 -c 'import json,sys; j=json.loads(sys.argv[1]); n=[r["representation"] f
 "$lesson" train --preset point-maze --steps 400 --out "$tmp/pm" --quiet "${small[@]}" --set env.max_episode_steps=200 >/dev/null
 "$lesson" viz "$tmp/pm" --out "$tmp/pm.png" >/dev/null
 head -c 4 "$tmp/pm.png" | grep -q PNG || fail "viz did not write a PNG"
+# A video of two rollouts (200 steps each, half a second on each outcome), rendered headless.
+"$lesson" viz "$tmp/pm" --video "$tmp/pm.mp4" --episodes 2 --size 160 | grep -q "2 episode(s)" || fail "viz --video"
+frames=$(ffprobe -v error -count_frames -show_entries stream=nb_read_frames,width,height -of csv=p=0 "$tmp/pm.mp4")
+[ "$frames" = "160,120,426" ] || fail "viz --video: expected 160x120 and 426 frames, got $frames"
+ls "$tmp" | grep -q partial && fail "viz --video left a partial file"
+if err=$("$lesson" viz "$tmp/run" --video "$tmp/nc.mp4" 2>&1); then fail "viz --video drew NChain"; fi
+grep -q "no maze to draw" <<<"$err" || fail "viz --video error on NChain: $err"
 "$lesson" slowness "$tmp/pm" --transitions 20 --rollouts 1 | grep -q "oracle (x, y)" || fail "slowness lacks the oracle row"
 # A baseline (flat SAC) through the same run directory, eval and bench; what needs a subgoal
 # space refuses it by name.

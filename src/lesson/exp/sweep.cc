@@ -2,7 +2,6 @@
 
 #include <fcntl.h>
 #include <fmt/format.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -16,12 +15,12 @@
 #include <thread>
 
 #include "lesson/exp/guard.h"
+#include "lesson/exp/process.h"
 #include "lesson/io/atomic_file.h"
 #include "lesson/io/csv.h"
 #include "lesson/io/toml_config.h"
 #include "lesson/util/options.h"
 
-extern char** environ;
 
 namespace lesson::exp {
 namespace fs = std::filesystem;
@@ -80,31 +79,6 @@ std::string run_status(const fs::path& dir) {
   const io::CsvTable table(p);
   if (table.rows() == 0) return "starting";
   return fmt::format("{} steps", table.text(table.rows() - 1, table.column("env_steps")));
-}
-
-pid_t spawn(const fs::path& binary, const std::vector<std::string>& args, const fs::path& log) {
-  std::vector<char*> argv;
-  std::string bin = binary.string();
-  argv.push_back(bin.data());
-  std::vector<std::string> copy = args;
-  for (auto& a : copy) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-  posix_spawn_file_actions_adddup2(&actions, 1, 2);
-  // Each run in a process group of its own: a Ctrl-C at the terminal reaches the sweep only,
-  // which passes it on once (a run that got it twice would stop at once, not gracefully).
-  posix_spawnattr_t attr;
-  posix_spawnattr_init(&attr);
-  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);
-  posix_spawnattr_setpgroup(&attr, 0);
-  pid_t pid = -1;
-  const int rc = posix_spawnp(&pid, bin.c_str(), &actions, &attr, argv.data(), environ);  // PATH too
-  posix_spawnattr_destroy(&attr);
-  posix_spawn_file_actions_destroy(&actions);
-  if (rc != 0) throw std::runtime_error(fmt::format("could not start {}: {}", bin, std::strerror(rc)));
-  return pid;
 }
 
 // The arguments that start a run afresh, and those that continue it.

@@ -1,0 +1,42 @@
+#include "lesson/exp/process.h"
+
+#include <fcntl.h>
+#include <fmt/format.h>
+#include <spawn.h>
+
+#include <cstring>
+#include <stdexcept>
+
+extern char** environ;
+
+namespace lesson::exp {
+
+pid_t spawn(const std::filesystem::path& binary, const std::vector<std::string>& args,
+            const std::filesystem::path& log, const SpawnOptions& options) {
+  std::vector<char*> argv;
+  std::string bin = binary.string();
+  argv.push_back(bin.data());
+  std::vector<std::string> copy = args;
+  for (auto& a : copy) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  posix_spawn_file_actions_adddup2(&actions, 1, 2);
+  if (options.stdin_fd >= 0) posix_spawn_file_actions_adddup2(&actions, options.stdin_fd, 0);
+  if (options.close_fd >= 0) posix_spawn_file_actions_addclose(&actions, options.close_fd);
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  if (options.own_group) {
+    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);
+    posix_spawnattr_setpgroup(&attr, 0);
+  }
+  pid_t pid = -1;
+  const int rc = posix_spawnp(&pid, bin.c_str(), &actions, &attr, argv.data(), environ);  // PATH too
+  posix_spawnattr_destroy(&attr);
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc != 0) throw std::runtime_error(fmt::format("could not start {}: {}", bin, std::strerror(rc)));
+  return pid;
+}
+
+}  // namespace lesson::exp

@@ -1,0 +1,26 @@
+// Child processes started without a shell (arguments are passed as they are: no quoting, no
+// injection): the runs of a local sweep, sbatch, the ffmpeg that encodes `lesson viz --video`.
+#pragma once
+
+#include <sys/types.h>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace lesson::exp {
+
+struct SpawnOptions {
+  // A process group of its own: a Ctrl-C at the terminal reaches the parent only (a sweep
+  // passes it on to its runs once). false: the child shares the parent's group.
+  bool own_group = true;
+  int stdin_fd = -1;  // >= 0: the child's stdin (e.g. a pipe's read end)
+  int close_fd = -1;  // >= 0: closed in the child (the pipe's write end, so EOF arrives)
+};
+
+// Starts binary (searched on PATH) with args; its stdout and stderr append to log. Throws
+// std::runtime_error naming the binary when it cannot be started.
+pid_t spawn(const std::filesystem::path& binary, const std::vector<std::string>& args,
+            const std::filesystem::path& log, const SpawnOptions& options = {});
+
+}  // namespace lesson::exp
