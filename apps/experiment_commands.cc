@@ -42,6 +42,7 @@ void print_sweep_status(const std::string& dir) {
       line += fmt::format(" {:>9}/{} steps", r.env_steps, r.total_steps);
       if (!std::isnan(r.last_hard_success)) line += fmt::format("  hard success {:.2f}", r.last_hard_success);
     }
+    if (!r.slurm.empty()) line += "  slurm " + r.slurm;
     if (!r.detail.empty()) line += "  " + r.detail;
     fmt::print("{}\n", line);
   }

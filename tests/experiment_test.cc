@@ -10,11 +10,13 @@
 #include <cstdlib>
 #include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
 
 #include "error_of.h"
 #include "lesson/exp/analysis.h"
 #include "lesson/exp/guard.h"
 #include "lesson/io/archive.h"
+#include "lesson/io/atomic_file.h"
 #include "lesson/io/event_writer.h"
 #include "lesson/exp/plot.h"
 #include "lesson/exp/run.h"
@@ -63,6 +65,43 @@ TEST(Sweep, StatusReadsEachRunFromItsDirectory) {
     EXPECT_EQ(s[1].state, "pending");
   }
   EXPECT_EQ(sweep_status(d)[0].state, "stopped");  // the lock is free, nothing finished
+  fs::remove_all(d);
+}
+
+TEST(Sweep, SlurmSubmissionRecordsItsJobAndStatusAsksSlurm) {
+  const fs::path d = fs::temp_directory_path() / fmt::format("lesson_slurm_status_{}", ::getpid());
+  fs::remove_all(d);
+  fs::create_directories(d / "bin");
+  // Stand-ins for Slurm's commands: sbatch answers with a job id, sacct and squeue report its
+  // tasks (sacct's ".batch" step and another job's task must be ignored).
+  auto tool = [&](const char* name, const char* body) {
+    std::ofstream(d / "bin" / name) << "#!/bin/sh\n" << body;
+    fs::permissions(d / "bin" / name, fs::perms::owner_all);
+  };
+  tool("sbatch", "echo 'Submitted batch job 4242'\n");
+  tool("sacct", "printf '4242_2|TIMEOUT\\n4242_2.batch|CANCELLED\\n4242_0|RUNNING\\n99_1|FAILED\\n'\n");
+  tool("squeue", "printf '4242_0 RUNNING\\n4242_1 PENDING\\n'\n");
+  const std::string old_path = std::getenv("PATH");
+  setenv("PATH", (d.string() + "/bin:" + old_path).c_str(), 1);
+  exp::SweepOptions o;
+  o.preset = "nchain";
+  o.methods = {"lesson"};
+  o.seeds = {0, 1, 2};
+  o.out = d / "sweep";
+  o.lesson_binary = "/bin/true";
+  exp::submit_slurm(o, exp::SlurmOptions{});
+  const auto manifest = nlohmann::json::parse(io::read_file(o.out / "sweep.json"));
+  EXPECT_EQ(manifest.at("slurm").at("job"), "4242");
+  EXPECT_EQ(manifest.at("slurm").at("tasks"), (nlohmann::json{"lesson-s0", "lesson-s1", "lesson-s2"}));
+  const auto s = sweep_status(o.out);
+  ASSERT_EQ(s.size(), 3u);
+  EXPECT_EQ(s[0].slurm, "RUNNING");  // squeue's view wins over sacct's
+  EXPECT_EQ(s[1].slurm, "PENDING");
+  EXPECT_EQ(s[1].state, "queued");
+  EXPECT_EQ(s[2].slurm, "TIMEOUT");
+  EXPECT_EQ(s[2].state, "pending");
+  setenv("PATH", old_path.c_str(), 1);
+  EXPECT_EQ(sweep_status(o.out)[1].slurm, "") << "no Slurm here: its states are simply unknown";
   fs::remove_all(d);
 }
 

@@ -11,6 +11,8 @@
 #include <cstring>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
 #include <stdexcept>
 #include <thread>
 
@@ -104,12 +106,14 @@ std::string run_name(const SweepOptions& o, const std::string& method, unsigned 
   return fmt::format("{}{}-s{}", method, o.variant == "paper" ? "-paper" : "", seed);
 }
 
-// DIR/sweep.json: the sweep's runs, for --status (rewritten by each start of the sweep).
-void write_manifest(const SweepOptions& o) {
+// DIR/sweep.json: the sweep's runs, for --status (rewritten by each start of the sweep), and
+// for a Slurm submission its job id and the run of each array task.
+void write_manifest(const SweepOptions& o, const nlohmann::json& slurm = nullptr) {
   nlohmann::json runs = nlohmann::json::array();
   for (const auto& m : o.methods)
     for (unsigned long s : o.seeds) runs.push_back({{"name", run_name(o, m, s)}, {"method", m}, {"seed", s}});
-  const nlohmann::json j{{"preset", o.preset}, {"variant", o.variant}, {"runs", runs}};
+  nlohmann::json j{{"preset", o.preset}, {"variant", o.variant}, {"runs", runs}};
+  if (!slurm.is_null()) j["slurm"] = slurm;
   io::write_file_atomic(o.out / "sweep.json", j.dump(2) + "\n");
 }
 
@@ -225,9 +229,11 @@ std::string shell_words(const std::vector<std::string>& words) {
 }  // namespace
 
 std::string slurm_array_script(const SweepOptions& o, const SlurmOptions& slurm,
-                               SweepResult& result) {
+                               SweepResult& result, std::vector<std::string>* tasks) {
   if (o.methods.empty()) throw ConfigError("--methods: give at least one method");
   const std::vector<Job> jobs = plan(o, slurm.cpus_per_task == 1, result);
+  if (tasks)
+    for (const Job& j : jobs) tasks->push_back(j.name);
   std::string s = "#!/bin/bash\n";
   s += fmt::format("#SBATCH --job-name={}\n", shell_quote("lesson-" + fs::path(o.preset).stem().string()));
   if (!jobs.empty()) s += fmt::format("#SBATCH --array=0-{}\n", jobs.size() - 1);
@@ -262,15 +268,16 @@ std::string slurm_array_script(const SweepOptions& o, const SlurmOptions& slurm,
 
 SweepResult submit_slurm(const SweepOptions& o, const SlurmOptions& slurm) {
   SweepResult result;
-  const std::string script = slurm_array_script(o, slurm, result);
+  std::vector<std::string> tasks;
+  const std::string script = slurm_array_script(o, slurm, result, &tasks);
   fs::create_directories(o.out);
   const fs::path file = o.out / "sweep.sbatch";
   io::write_file_atomic(file, script);
   write_manifest(o);
-  const int tasks = result.runs - result.skipped;
-  if (slurm.dry_run || tasks == 0) {
+  const int n = result.runs - result.skipped;
+  if (slurm.dry_run || n == 0) {
     fmt::print("{}", script);
-    fmt::print("# wrote {} ({} tasks){}\n", file.string(), tasks, slurm.dry_run ? "; not submitted (--dry-run)" : "; nothing to submit");
+    fmt::print("# wrote {} ({} tasks){}\n", file.string(), n, slurm.dry_run ? "; not submitted (--dry-run)" : "; nothing to submit");
     return result;
   }
   const fs::path log = o.out / "sbatch.log";
@@ -281,7 +288,15 @@ SweepResult submit_slurm(const SweepOptions& o, const SlurmOptions& slurm) {
   const std::string said = io::read_file(log);
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
     throw std::runtime_error(fmt::format("sbatch {} failed: {}", file.string(), said));
-  fmt::print("{}{} tasks submitted from {}\n", said, tasks, file.string());
+  // "Submitted batch job 1234" (possibly "... on cluster c"): the job id for --status.
+  const std::string marker = "Submitted batch job ";
+  if (const size_t at = said.find(marker); at != std::string::npos) {
+    const size_t begin = at + marker.size();
+    const size_t end = said.find_first_not_of("0123456789", begin);
+    const std::string job = said.substr(begin, end - begin);
+    if (!job.empty()) write_manifest(o, {{"job", job}, {"tasks", tasks}});
+  }
+  fmt::print("{}{} tasks submitted from {}\n", said, n, file.string());
   return result;
 }
 
@@ -339,16 +354,67 @@ RunStatus read_run_status(const fs::path& sweep, const std::string& name) {
   return r;
 }
 
+// The output of a Slurm query command, or nullopt where it cannot run (no Slurm here) or fails.
+std::optional<std::string> query(const std::string& command, const std::vector<std::string>& args,
+                                 const fs::path& scratch) {
+  try {
+    io::write_file_atomic(scratch, "");
+    const pid_t pid = spawn(command, args, scratch);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    std::string out = io::read_file(scratch);
+    fs::remove(scratch);
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) return std::nullopt;
+    return out;
+  } catch (const std::exception&) {
+    std::error_code ignored;
+    fs::remove(scratch, ignored);
+    return std::nullopt;
+  }
+}
+
+// Array task index -> Slurm state: sacct's record of every task that started, then squeue's
+// view of those still queued or running (fresher, so it wins).
+std::map<int, std::string> slurm_states(const std::string& job, const fs::path& dir) {
+  std::map<int, std::string> states;
+  auto read = [&](const std::string& text, char sep) {
+    std::istringstream in(text);
+    for (std::string line; std::getline(in, line);) {
+      const size_t cut = line.find(sep);
+      if (cut == std::string::npos) continue;
+      std::string id = line.substr(0, cut), state = line.substr(cut + 1);
+      state = state.substr(0, state.find_first_of(" \t|"));  // "CANCELLED by 0" -> CANCELLED
+      const std::string prefix = job + "_";
+      if (!id.starts_with(prefix)) continue;  // the job's steps (1234_0.batch) are not tasks
+      id = id.substr(prefix.size());
+      if (id.empty() || id.find_first_not_of("0123456789") != std::string::npos) continue;
+      states[std::stoi(id)] = state;
+    }
+  };
+  if (auto acct = query("sacct", {"-n", "-P", "-X", "-j", job, "-o", "JobID,State"}, dir / ".sacct.out"))
+    read(*acct, '|');
+  if (auto queue = query("squeue", {"-h", "-r", "-j", job, "-o", "%i %T"}, dir / ".squeue.out"))
+    read(*queue, ' ');
+  return states;
+}
+
 }  // namespace
 
 std::vector<RunStatus> sweep_status(const fs::path& dir) {
   if (!fs::is_directory(dir)) throw std::runtime_error(fmt::format("{} is not a directory", dir.string()));
   std::vector<std::string> names;
+  std::map<std::string, std::string> slurm;  // run name -> its task's Slurm state
   const fs::path manifest = dir / "sweep.json";
   if (fs::exists(manifest)) {
     try {
       const nlohmann::json j = nlohmann::json::parse(io::read_file(manifest));
       for (const auto& run : j.at("runs")) names.push_back(run.at("name").get<std::string>());
+      if (j.contains("slurm")) {
+        const auto& tasks = j.at("slurm").at("tasks");
+        for (const auto& [task, state] : slurm_states(j.at("slurm").at("job").get<std::string>(), dir))
+          if (task >= 0 && static_cast<size_t>(task) < tasks.size())
+            slurm[tasks.at(task).get<std::string>()] = state;
+      }
     } catch (const nlohmann::json::exception& e) {
       throw std::runtime_error(fmt::format("{} is not a sweep manifest: {}", manifest.string(), e.what()));
     }
@@ -360,7 +426,14 @@ std::vector<RunStatus> sweep_status(const fs::path& dir) {
   if (names.empty())
     throw std::runtime_error(fmt::format("{} holds no sweep (no sweep.json and no run directories)", dir.string()));
   std::vector<RunStatus> out;
-  for (const auto& n : names) out.push_back(read_run_status(dir, n));
+  for (const auto& n : names) {
+    RunStatus r = read_run_status(dir, n);
+    if (const auto it = slurm.find(n); it != slurm.end()) {
+      r.slurm = it->second;
+      if (r.slurm == "PENDING" && (r.state == "pending" || r.state == "stopped")) r.state = "queued";
+    }
+    out.push_back(std::move(r));
+  }
   return out;
 }
 

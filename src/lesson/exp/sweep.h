@@ -43,9 +43,11 @@ struct SlurmOptions {
 // SIGUSR1 (ahead of the time limit) or SIGTERM it passes the signal to the run, which stops
 // with a checkpoint (exit 75), and then requeues the task. Arguments are single-quoted for the
 // shell, so every --set value arrives literally.
+// tasks (if given) receives the run name of each array task, in task order.
 std::string slurm_array_script(const SweepOptions& options, const SlurmOptions& slurm,
-                               SweepResult& result);
-// Writes DIR/sweep.sbatch and (unless dry_run) submits it with sbatch, run without a shell.
+                               SweepResult& result, std::vector<std::string>* tasks = nullptr);
+// Writes DIR/sweep.sbatch and (unless dry_run) submits it with sbatch, run without a shell;
+// the job id from sbatch's reply and the run of each array task go into DIR/sweep.json.
 SweepResult submit_slurm(const SweepOptions& options, const SlurmOptions& slurm);
 
 // `lesson sweep --status DIR`: every run of the sweep (from DIR/sweep.json, or each run
@@ -55,8 +57,12 @@ SweepResult submit_slurm(const SweepOptions& options, const SlurmOptions& slurm)
 //   finished - its summary.json says so
 //   failed   - its log's last line is an error (detail: that line)
 //   stopped  - neither: stopped with a checkpoint or killed; the sweep command resumes it
+// For a sweep submitted to Slurm, each run's array task is also looked up with squeue (queued
+// or running tasks) and sacct (ended ones), where those commands exist: `slurm` holds the
+// task's state (PENDING, RUNNING, COMPLETED, TIMEOUT, FAILED, CANCELLED, ...), empty if
+// unknown, and a run Slurm still holds in its queue reads "queued" rather than pending.
 struct RunStatus {
-  std::string name, state, detail;
+  std::string name, state, detail, slurm;
   long env_steps = 0, total_steps = 0;  // from its last progress.csv row and config.toml
   double last_hard_success = std::numeric_limits<double>::quiet_NaN();  // last eval.csv row
 };
