@@ -68,14 +68,13 @@ void VectorEnv::step_range(int begin, int end, const float* actions) {
 }
 
 void VectorEnv::step(const float* actions) {
-  // Contiguous shares: the caller takes the first, each worker one of the rest.
-  const int n = size(), parts = threads();
-  auto bound = [&](int p) { return static_cast<int>(static_cast<int64_t>(n) * p / parts); };
-  for (int p = 1; p < parts; ++p)
-    workers_[p - 1]->submit([this, actions, b = bound(p), e = bound(p + 1)] { step_range(b, e, actions); });
+  // Contiguous shares: the caller takes the first, each worker one of the rest. The jobs
+  // capture only (this, part), small enough for std::function to hold without allocating.
+  actions_ = actions;
+  for (int p = 1; p < threads(); ++p) workers_[p - 1]->submit([this, p] { step_part(p); });
   std::exception_ptr error;
   try {
-    step_range(0, bound(1), actions);
+    step_part(0);
   } catch (...) {
     error = std::current_exception();
   }
@@ -87,6 +86,11 @@ void VectorEnv::step(const float* actions) {
     }
   }
   if (error) std::rethrow_exception(error);
+}
+
+void VectorEnv::step_part(int part) {
+  const int64_t n = size(), parts = threads();
+  step_range(static_cast<int>(n * part / parts), static_cast<int>(n * (part + 1) / parts), actions_);
 }
 
 }  // namespace lesson::envs

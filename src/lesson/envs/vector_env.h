@@ -46,12 +46,14 @@ class VectorEnv {
   std::vector<uint8_t> terminated, truncated, success;
 
  private:
+  void step_part(int part);  // part p of threads() contiguous shares
   void step_range(int begin, int end, const float* actions);
   void copy_obs(int i, const Obs& obs);
 
   std::vector<std::unique_ptr<GoalEnv>> envs_;
   std::vector<std::unique_ptr<concurrency::Worker>> workers_;
   size_t obs_dim_, ag_dim_, dg_dim_, act_dim_;
+  const float* actions_ = nullptr;  // the current step's, for the workers' shares
 };
 
 }  // namespace lesson::envs

@@ -4,7 +4,10 @@
 #include <fmt/format.h>
 #include <spawn.h>
 
+#include "lesson/io/atomic_file.h"
+
 #include <cstring>
+#include <string_view>
 #include <stdexcept>
 
 extern char** environ;
@@ -37,6 +40,15 @@ pid_t spawn(const std::filesystem::path& binary, const std::vector<std::string>&
   posix_spawn_file_actions_destroy(&actions);
   if (rc != 0) throw std::runtime_error(fmt::format("could not start {}: {}", bin, std::strerror(rc)));
   return pid;
+}
+
+std::string last_line(const std::filesystem::path& file) {
+  if (!std::filesystem::exists(file)) return "";
+  const std::string text = io::read_file(file);
+  std::string_view rest(text);
+  while (!rest.empty() && (rest.back() == '\n' || rest.back() == '\r')) rest.remove_suffix(1);
+  const size_t start = rest.find_last_of("\r\n");
+  return std::string(start == std::string_view::npos ? rest : rest.substr(start + 1));
 }
 
 }  // namespace lesson::exp

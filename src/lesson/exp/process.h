@@ -23,4 +23,8 @@ struct SpawnOptions {
 pid_t spawn(const std::filesystem::path& binary, const std::vector<std::string>& args,
             const std::filesystem::path& log, const SpawnOptions& options = {});
 
+// The last non-empty line of a child's log ("" if none or no file); a progress line that
+// redraws itself with \r counts as its latest state.
+std::string last_line(const std::filesystem::path& log);
+
 }  // namespace lesson::exp

@@ -302,16 +302,6 @@ SweepResult submit_slurm(const SweepOptions& o, const SlurmOptions& slurm) {
 
 namespace {
 
-// The last non-empty line of a text file ("" if none); the progress line redraws with \r.
-std::string last_line(const fs::path& file) {
-  if (!fs::exists(file)) return "";
-  const std::string text = io::read_file(file);
-  std::string_view rest(text);
-  while (!rest.empty() && (rest.back() == '\n' || rest.back() == '\r')) rest.remove_suffix(1);
-  const size_t start = rest.find_last_of("\r\n");
-  return std::string(start == std::string_view::npos ? rest : rest.substr(start + 1));
-}
-
 // run.total_steps of a run's config.toml (0 where unreadable: the status shows what it can).
 long total_steps(const fs::path& config) {
   try {

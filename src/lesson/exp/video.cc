@@ -22,16 +22,10 @@ namespace maze = envs::maze;
 
 namespace {
 
-std::string last_line(const fs::path& log) {
-  std::string text;
-  try {
-    text = io::read_file(log);
-  } catch (const std::exception&) {
-    return "no output";
-  }
-  while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
-  const size_t nl = text.rfind('\n');
-  return text.empty() ? "no output" : text.substr(nl == std::string::npos ? 0 : nl + 1);
+// ffmpeg's last word, for an error message.
+std::string ffmpeg_said(const fs::path& log) {
+  const std::string line = last_line(log);
+  return line.empty() ? "no output" : line;
 }
 
 // ffmpeg reading raw RGB frames on a pipe; SIGPIPE is ignored while it lives, so that an
@@ -76,7 +70,7 @@ class Encoder {
         fd_ = -1;
         waitpid(pid_, nullptr, 0);
         pid_ = -1;
-        throw std::runtime_error(fmt::format("video: ffmpeg stopped reading frames: {}", last_line(log_)));
+        throw std::runtime_error(fmt::format("video: ffmpeg stopped reading frames: {}", ffmpeg_said(log_)));
       }
       done += static_cast<size_t>(n);
     }
@@ -89,7 +83,7 @@ class Encoder {
     waitpid(pid_, &status, 0);
     pid_ = -1;
     if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
-      throw std::runtime_error(fmt::format("video: ffmpeg failed: {}", last_line(log_)));
+      throw std::runtime_error(fmt::format("video: ffmpeg failed: {}", ffmpeg_said(log_)));
     fs::remove(log_);
   }
 
