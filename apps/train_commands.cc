@@ -1,18 +1,21 @@
 // `lesson train`, `lesson eval`, `lesson config keys|show`.
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <nlohmann/json.hpp>
 #include <optional>
 
 #include "commands.h"
+#include "lesson/exp/analysis.h"
 #include "lesson/exp/guard.h"
 #include "lesson/exp/run.h"
 #include "lesson/exp/methods.h"
 
 namespace lesson::cli {
 namespace {
+namespace fs = std::filesystem;
 
 std::string default_out(const exp::PresetRequest& r, const hrl::TrainConfig& c) {
   const std::time_t now = std::time(nullptr);
@@ -84,28 +87,69 @@ void add_train_commands(CLI::App& app) {
     });
   }
   {
-    auto* cmd = app.add_subcommand("eval", "evaluate a run's latest checkpoint");
-    static std::string dir;
+    auto* cmd = app.add_subcommand("eval", "evaluate a run's latest checkpoint, or one it kept");
+    static std::string dir, checkpoint, swap;
     static int episodes = 10;
     static bool json = false;
     cmd->add_option("DIR", dir, "run directory")->required();
+    cmd->add_option("--checkpoint", checkpoint,
+                    "a checkpoint file of the run (eval.keep_all_checkpoints keeps one per evaluation)");
+    cmd->add_option("--swap", swap,
+                    "another checkpoint of the run: evaluate every mix of the two, each part "
+                    "(phi, low, high) from either");
     cmd->add_option("--episodes", episodes, "rollouts per success rate")->check(CLI::PositiveNumber);
     cmd->add_flag("--json", json, "print JSON");
     cmd->callback([] {
-      auto trainer = exp::load_run(dir);
+      if (!swap.empty()) {
+        const fs::path a = checkpoint.empty() ? exp::RunFiles{dir}.latest() : fs::path(checkpoint);
+        const exp::SwapTable t = exp::swap_parts(dir, a, swap, episodes);
+        nlohmann::json rows = nlohmann::json::array();
+        for (const auto& r : t.rows)
+          rows.push_back({{"from_b", r.from_b},
+                          {"hard_success", r.hard.success},
+                          {"hard_final_distance", r.hard.final_distance},
+                          {"random_success", r.random.success},
+                          {"random_final_distance", r.random.final_distance}});
+        if (json) {
+          fmt::print("{}\n", nlohmann::json{{"run", dir},
+                                            {"a", a.string()},
+                                            {"b", swap},
+                                            {"a_env_steps", t.a_steps},
+                                            {"b_env_steps", t.b_steps},
+                                            {"episodes", episodes},
+                                            {"rows", rows}}
+                                 .dump(2));
+          return;
+        }
+        fmt::print("a = {} env steps ({}), b = {} env steps ({}); {} rollouts per goal kind\n",
+                   t.a_steps, a.string(), t.b_steps, swap, episodes);
+        for (const auto& p : t.parts) fmt::print("{:<6}", p);
+        fmt::print("hard success  final distance  random success\n");
+        for (const auto& r : t.rows) {
+          for (const auto& p : t.parts)
+            fmt::print("{:<6}", std::find(r.from_b.begin(), r.from_b.end(), p) != r.from_b.end() ? "b" : "a");
+          fmt::print("{:>12.2f}  {:>14.2f}  {:>14.2f}\n", r.hard.success, r.hard.final_distance,
+                     r.random.success);
+        }
+        return;
+      }
+      auto trainer = exp::load_run(dir, checkpoint);
       exp::configure_threads(trainer->config().run.threads);
-      const double hard = trainer->evaluate_success(trainer->test_env(), episodes).success;
-      const double random = trainer->evaluate_success(trainer->train_env(), episodes).success;
+      const auto hard = trainer->evaluate_success(trainer->test_env(), episodes);
+      const auto random = trainer->evaluate_success(trainer->train_env(), episodes);
       if (json) {
         fmt::print("{}\n", nlohmann::json{{"run", dir},
                                           {"episodes", episodes},
                                           {"env_steps", trainer->env_steps()},
-                                          {"hard_success", hard},
-                                          {"random_success", random}}
+                                          {"hard_success", hard.success},
+                                          {"hard_final_distance", hard.final_distance},
+                                          {"random_success", random.success},
+                                          {"random_final_distance", random.final_distance}}
                                .dump(2));
       } else {
-        fmt::print("{} at {} env steps: hard_success {:.2f}, random_success {:.2f} ({} rollouts each)\n",
-                   dir, trainer->env_steps(), hard, random, episodes);
+        fmt::print("{} at {} env steps: hard_success {:.2f} (final distance {:.2f}), random_success "
+                   "{:.2f} ({} rollouts each)\n",
+                   dir, trainer->env_steps(), hard.success, hard.final_distance, random.success, episodes);
       }
     });
   }

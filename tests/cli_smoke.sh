@@ -67,6 +67,23 @@ ls "$tmp" | grep -q partial && fail "viz --video left a partial file"
 if err=$("$lesson" viz "$tmp/run" --video "$tmp/nc.mp4" 2>&1); then fail "viz --video drew NChain"; fi
 grep -q "no maze to draw" <<<"$err" || fail "viz --video error on NChain: $err"
 "$lesson" slowness "$tmp/pm" --transitions 20 --rollouts 1 | grep -q "oracle (x, y)" || fail "slowness lacks the oracle row"
+# Kept checkpoints: evaluate one, and every mix of two checkpoints' parts (phi, low, high).
+"$lesson" train --preset point-maze --steps 600 --out "$tmp/kept" --quiet "${small[@]}" --set env.max_episode_steps=200 \
+  --set eval.interval=1 --set eval.keep_all_checkpoints=true >/dev/null
+first="$tmp/kept/checkpoints/step-0000000400.ckpt"
+[ -f "$first" ] || fail "eval.keep_all_checkpoints kept no step-400 checkpoint"
+one=$("$lesson" eval "$tmp/kept" --checkpoint "$first" --episodes 2 --json)
+swap=$("$lesson" eval "$tmp/kept" --checkpoint "$first" --swap "$tmp/kept/checkpoints/latest.ckpt" --episodes 2 --json)
+python3 -c '
+import json,sys
+one, swap = json.loads(sys.argv[1]), json.loads(sys.argv[2])
+rows = swap["rows"]
+assert one["env_steps"] == 400 and swap["a_env_steps"] == 400 and swap["b_env_steps"] == 600, (one, swap)
+assert [r["from_b"] for r in rows] == [[], ["phi"], ["low"], ["phi", "low"], ["high"], ["phi", "high"], ["low", "high"], ["phi", "low", "high"]], rows
+assert rows[0]["hard_final_distance"] == one["hard_final_distance"] and rows[0]["random_success"] == one["random_success"], (one, rows[0])
+' "$one" "$swap" || fail "eval --checkpoint / --swap"
+if err=$("$lesson" eval "$tmp/kept" --checkpoint "$tmp/kept/checkpoints/nope.ckpt" 2>&1); then fail "eval took a missing checkpoint"; fi
+grep -q "nope.ckpt does not exist" <<<"$err" || fail "eval error on a missing checkpoint: $err"
 # A baseline (flat SAC) through the same run directory, eval and bench; what needs a subgoal
 # space refuses it by name.
 "$lesson" train --preset point-maze --method sac --steps 400 --out "$tmp/flat" --quiet --set flat.hidden=32,32 \

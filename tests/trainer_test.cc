@@ -440,5 +440,36 @@ TEST(Trainer, TransferLoadsPhiAndTheLowLevel) {
   fs::remove_all(o.out);
 }
 
+
+TEST(Trainer, LoadPartTakesThatPartAndNothingElse) {
+  const auto config = small("point-maze", 2000, {"env.max_episode_steps=200", "phi.start_episode=0",
+                                                 "high.random_episodes=0", "high.batch=8"});
+  hrl::Trainer t(config);
+  t.train_episode();
+  io::Archive a, b;
+  t.save(a);
+  t.train_episode();
+  t.train_episode();
+  t.save(b);
+  EXPECT_EQ(t.parts(), (std::vector<std::string>{"phi", "low", "high"}));
+  for (const std::string part : {"phi", "low", "high"}) {
+    hrl::Trainer mixed(config);
+    mixed.load(a);
+    mixed.load_part(b, part);
+    io::Archive got;
+    mixed.save(got);
+    int from_b = 0;
+    for (const auto& key : got.keys()) {
+      const bool in_part = key.starts_with(part + ".");  // not low_replay.* or high_replay.*
+      EXPECT_EQ(got.raw(key), (in_part ? b : a).raw(key)) << part << ": " << key;
+      if (in_part && a.raw(key) != b.raw(key)) ++from_b;
+    }
+    EXPECT_GT(from_b, 0) << part << " did not change between the checkpoints: the test has no teeth";
+  }
+  const auto e = error_of([&] { t.load_part(b, "mid"); });
+  EXPECT_NE(e.find("no part 'mid'"), std::string::npos) << e;
+  EXPECT_NE(e.find("phi, low, high"), std::string::npos) << e;
+}
+
 }  // namespace
 }  // namespace lesson

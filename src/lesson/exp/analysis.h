@@ -39,6 +39,22 @@ struct DependenceRow {
 };
 std::vector<DependenceRow> phi_dependence(hrl::Trainer& trainer, int states, uint64_t seed);
 
+// Which learned part makes a checkpoint succeed or fail: the run's agent at checkpoint `a`
+// with every subset of its parts (phi, low, high) taken from checkpoint `b` instead, each
+// combination evaluated by the run's protocol from the same env state (a's), `episodes`
+// rollouts per goal kind. The first row is a itself, the last b's parts on a's env state.
+struct SwapRow {
+  std::vector<std::string> from_b;  // the parts taken from b
+  hrl::Agent::Evaluation hard, random;
+};
+struct SwapTable {
+  std::vector<std::string> parts;
+  long a_steps = 0, b_steps = 0;  // the env steps of the two checkpoints
+  std::vector<SwapRow> rows;
+};
+SwapTable swap_parts(const std::filesystem::path& run, const std::filesystem::path& a,
+                     const std::filesystem::path& b, int episodes);
+
 struct VizOptions {
   std::filesystem::path out;
   int width = 1400, height = 620;

@@ -275,11 +275,17 @@ void load_checkpoint(hrl::Agent& agent, const fs::path& file) {
   }
 }
 
-std::unique_ptr<hrl::Agent> load_run(const fs::path& dir) {
+std::unique_ptr<hrl::Agent> load_run(const fs::path& dir, const fs::path& checkpoint) {
   const RunFiles files{dir};
   if (!fs::exists(files.config()))
     throw std::runtime_error(fmt::format("{} is not a run directory (no config.toml)", dir.string()));
   auto agent = make_agent(config_from_toml_file(files.config()));
+  if (!checkpoint.empty()) {
+    if (!fs::exists(checkpoint))
+      throw std::runtime_error(fmt::format("checkpoint {} does not exist", checkpoint.string()));
+    load_checkpoint(*agent, checkpoint);
+    return agent;
+  }
   if (!fs::exists(files.latest()))
     throw std::runtime_error(fmt::format("{}: no checkpoint yet ({} is missing)", dir.string(),
                                          files.latest().string()));

@@ -72,8 +72,10 @@ struct RunFiles {
 
 // Loads a checkpoint file into the agent; every error names the file.
 void load_checkpoint(hrl::Agent& agent, const std::filesystem::path& file);
-// Loads a run's latest checkpoint into a fresh agent of its method.
-std::unique_ptr<hrl::Agent> load_run(const std::filesystem::path& dir);
+// Loads a run's latest checkpoint (or `checkpoint`, a file of it such as one that
+// eval.keep_all_checkpoints kept) into a fresh agent of its method.
+std::unique_ptr<hrl::Agent> load_run(const std::filesystem::path& dir,
+                                     const std::filesystem::path& checkpoint = {});
 // The same for a hierarchical run (it has a subgoal space); `what` names what needs one, for
 // the error a flat run gets.
 std::unique_ptr<hrl::Trainer> load_hierarchical_run(const std::filesystem::path& dir,

@@ -94,6 +94,14 @@ void Agent::load_transfer(const io::Archive&, bool) {
   throw ConfigError(fmt::format("method '{}' has no learned part to transfer (--init-from)", method()));
 }
 
+void Agent::load_part(const io::Archive&, const std::string& part) {
+  const std::vector<std::string> names = parts();
+  throw ConfigError(names.empty()
+                        ? fmt::format("method '{}' has no parts to take from another checkpoint", method())
+                        : fmt::format("method '{}' has no part '{}' (its parts: {})", method(), part,
+                                      fmt::join(names, ", ")));
+}
+
 const std::vector<float>& Agent::Policy::delta() const {
   static const std::vector<float> none;
   return none;

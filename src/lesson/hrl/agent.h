@@ -152,6 +152,11 @@ class Agent {
   // Transfer (Fig. 6): what the method carries to a new task from another run's checkpoint.
   // Methods without a transferable part refuse.
   virtual void load_transfer(const io::Archive& ar, bool with_low_critic = true);
+  // The learned parts that can be taken one at a time from another checkpoint of a run of the
+  // same configuration (`lesson eval --take`, `--swap`): for the Trainer phi, low and high.
+  // load_part replaces that part's networks and optimizer state and nothing else.
+  virtual std::vector<std::string> parts() const { return {}; }
+  virtual void load_part(const io::Archive& ar, const std::string& part);
 
  protected:
   // Makes the run's envs (training, hard-goal evaluation and, where asked, a separate

@@ -44,9 +44,13 @@ std::optional<rl::SacLosses> HighLevel::update(Rng& replay_rng, Rng& sac_rng,
   return sac_.update_from(replay_, b, replay_rng, sac_rng, sampled_, worker);
 }
 
-void HighLevel::state(rl::StateIo& io) {
+void HighLevel::learner_state(rl::StateIo& io) {
   rl::StateIo own = io.scope("high");
   sac_.state(own);
+}
+
+void HighLevel::state(rl::StateIo& io) {
+  learner_state(io);
   rl::StateIo buffer = io.scope("high_replay");
   replay_.state(buffer);
 }

@@ -41,6 +41,8 @@ class HighLevel {
 
   // Its networks and optimizers under high.*, its buffer under high_replay.*.
   void state(rl::StateIo& io);
+  // The learner alone (high.*), without the buffer.
+  void learner_state(rl::StateIo& io);
   int64_t macs_per_update() const { return int64_t{config_.batch} * sac_.macs_per_update_row(); }
   void use_raw(bool on) { sac_.use_raw(on); }
   void use_onednn(bool on) { sac_.use_onednn(on); }

@@ -407,4 +407,19 @@ void Trainer::load_transfer(const io::Archive& ar, bool with_low_critic) {
   low_->load_transfer(low, with_low_critic);
 }
 
+void Trainer::load_part(const io::Archive& ar, const std::string& part) {
+  rl::StateIo io = rl::StateIo::loading(ar);
+  if (part == "phi") {
+    rl::StateIo phi = io.scope("phi");
+    space_->state(phi);
+  } else if (part == "low") {
+    rl::StateIo low = io.scope("low");
+    low_->state(low);
+  } else if (part == "high") {
+    high_->learner_state(io);
+  } else {
+    Agent::load_part(ar, part);
+  }
+}
+
 }  // namespace lesson::hrl

@@ -54,6 +54,8 @@ class Trainer final : public Agent {
   void state(rl::StateIo& io) override;
   // Transfer (Fig. 6): phi and the low level from another run; high level stays fresh.
   void load_transfer(const io::Archive& ar, bool with_low_critic = true) override;
+  std::vector<std::string> parts() const override { return {"phi", "low", "high"}; }
+  void load_part(const io::Archive& ar, const std::string& part) override;
 
  private:
   class EpisodeRun;  // one training episode's parts (trainer.cc)
