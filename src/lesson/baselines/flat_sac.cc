@@ -25,7 +25,9 @@ FlatSac::FlatSac(hrl::TrainConfig config)
       explore_rng_(stream_seed(config_.run.seed, 2)),
       replay_rng_(stream_seed(config_.run.seed, 3)),
       sac_rng_(stream_seed(config_.run.seed, 4)),
+      bonus_rng_(stream_seed(config_.run.seed, 6)),
       sac_(obs_dim_ + goal_dim_, act_dim_, action_max_, config_.flat.sac, init_rng_),
+      bonus_(make_bonus(config_, obs_dim_, act_dim_, action_max_, init_rng_)),
       replay_(config_.flat.buffer_size, obs_dim_ + goal_dim_, act_dim_),
       x_(obs_dim_ + goal_dim_),
       next_x_(obs_dim_ + goal_dim_),
@@ -66,8 +68,15 @@ EpisodeStats FlatSac::train_episode(bool collect_only) {
     if (!collect_only && replay_.size() > f.batch) {
       t0 = LoopClock::now();
       for (int u = 0; u < f.updates_per_step; ++u) {
-        const rl::SacLosses l =
-            sac_.update_from(replay_, f.batch, replay_rng_, sac_rng_, sampled_, worker_.get());
+        rl::SacLosses l;
+        if (bonus_) {
+          replay_.sample(f.batch, replay_rng_, sampled_);
+          hrl::running_mean(st.intrinsic_reward, bonus_->reshape(sampled_, f.batch, replay_, bonus_rng_),
+                            st.low_updates);
+          l = sac_.update_sampled(sampled_, f.batch, sac_rng_, worker_.get());
+        } else {
+          l = sac_.update_from(replay_, f.batch, replay_rng_, sac_rng_, sampled_, worker_.get());
+        }
         hrl::running_mean(st.low_actor_loss, l.policy, st.low_updates);
         hrl::running_mean(st.low_critic_loss, l.critic, st.low_updates);
         hrl::running_mean(st.low_q, l.q_mean, st.low_updates);
@@ -75,6 +84,13 @@ EpisodeStats FlatSac::train_episode(bool collect_only) {
         ++timers_.low_updates;
       }
       timers_.low_update += seconds_since(t0);
+    }
+    if (bonus_ && !collect_only && replay_.size() >= bonus_->batch()) {
+      t0 = LoopClock::now();
+      hrl::running_mean(st.phi_loss, bonus_->learn(replay_, bonus_rng_).loss, st.phi_updates);
+      ++st.phi_updates;
+      ++timers_.phi_updates;
+      timers_.phi_update += seconds_since(t0);
     }
     replay_action_ = action_;
     t0 = LoopClock::now();
@@ -146,11 +162,16 @@ void FlatSac::state(rl::StateIo& io) {
   io.rng("rng.explore", explore_rng_);
   io.rng("rng.replay", replay_rng_);
   io.rng("rng.sac", sac_rng_);
+  if (bonus_) io.rng("rng.bonus", bonus_rng_);
   env_state(io);
   rl::StateIo own = io.scope("flat");
   sac_.state(own);
   rl::StateIo buffer = io.scope("flat_replay");
   replay_.state(buffer);
+  if (bonus_) {
+    rl::StateIo own_bonus = io.scope("bonus");
+    bonus_->state(own_bonus);
+  }
 }
 
 }  // namespace lesson::baselines

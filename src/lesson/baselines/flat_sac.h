@@ -4,11 +4,16 @@
 // not terminal), takes flat.updates_per_step updates per env step once its buffer holds more
 // than a batch, and acts uniformly at random for its first flat.random_steps env steps. Each
 // step runs as the reference SAC code orders it: act, update, env step, store.
+//
+// With an exploration bonus (emi.h; `--method emi`), each update's batch gets the bonus added to
+// its rewards first, and the bonus's model takes one update per env step after the SAC updates,
+// once the buffer holds its batch.
 #pragma once
 
 #include <memory>
 #include <vector>
 
+#include "lesson/baselines/emi.h"
 #include "lesson/concurrency/worker.h"
 #include "lesson/hrl/agent.h"
 #include "lesson/rl/replay.h"
@@ -27,10 +32,12 @@ class FlatSac final : public hrl::Agent {
   void greedy_action(const envs::Obs& obs, std::vector<float>& x, std::span<float> action);
   int warmup_episodes() const override;
   double update_flops() const override;
-  // flat.* (its networks and optimizers), flat_replay.*, the counters, RNGs and envs.
+  // flat.* (its networks and optimizers), flat_replay.*, the counters, RNGs and envs; a
+  // bonus's model under bonus.*.
   void state(rl::StateIo& io) override;
 
   rl::Sac& sac() { return sac_; }
+  Bonus* bonus() { return bonus_.get(); }
   const rl::TransitionReplay& replay() const { return replay_; }
 
  private:
@@ -38,8 +45,9 @@ class FlatSac final : public hrl::Agent {
 
   int obs_dim_, goal_dim_, act_dim_;
   double action_max_;
-  Rng init_rng_, explore_rng_, replay_rng_, sac_rng_;
+  Rng init_rng_, explore_rng_, replay_rng_, sac_rng_, bonus_rng_;
   rl::Sac sac_;
+  std::unique_ptr<Bonus> bonus_;  // none for plain SAC
   rl::TransitionReplay replay_;
   std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2: Q2's share there
   rl::TransitionReplay::Batch sampled_;

@@ -21,6 +21,12 @@ const Baseline kBaselines[] = {
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> {
        return std::make_unique<baselines::FlatSac>(c);
      }},
+    {"emi",
+     "EMI on flat SAC: an embedding model's prediction error as an intrinsic reward (baselines spec "
+     "5.4; flat.* and emi.* keys)",
+     [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> {
+       return std::make_unique<baselines::FlatSac>(c);
+     }},
 };
 
 }  // namespace

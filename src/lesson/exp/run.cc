@@ -146,7 +146,7 @@ const std::vector<Column<hrl::EpisodeStats>>& progress_table() {
       LESSON_COLUMN(S, subgoal_distance), LESSON_COLUMN(S, coverage),
       LESSON_COLUMN(S, subgoal_reach),    LESSON_COLUMN(S, subgoal_progress),
       LESSON_COLUMN(S, delta_norm),       LESSON_COLUMN(S, phi_norm),
-      LESSON_COLUMN(S, phi_step)};
+      LESSON_COLUMN(S, phi_step),         LESSON_COLUMN(S, intrinsic_reward)};
   return t;
 }
 

@@ -47,6 +47,9 @@ struct EpisodeStats {
   double delta_norm = kNaN;        // mean ||delta||: how far the high level asks to go
   double phi_norm = kNaN;          // mean ||phi(s_t)||: the size of phi's outputs
   double phi_step = kNaN;          // mean ||phi(s_t+1) - phi(s_t)||: motion per env step in phi
+  // An exploration bonus (EMI): the mean bonus added to the rewards of the updates' batches.
+  // Its model's loss is reported as phi_loss, its updates as phi_updates.
+  double intrinsic_reward = kNaN;
 };
 
 struct EvalStats {
@@ -82,7 +85,8 @@ struct RolloutStep {
 };
 
 // Independent RNG streams from one run seed (stream 1: initial weights, 2: exploration, 3:
-// replay sampling, 4: the SAC draws, 5: the separate random-goal env).
+// replay sampling, 4: the SAC draws, 5: the separate random-goal env, 6: an exploration
+// bonus's draws).
 uint64_t stream_seed(uint64_t seed, uint64_t stream);
 // ||achieved - desired||, where the two are comparable (mazes); NaN otherwise (NChain).
 double goal_distance(const envs::Obs& obs);

@@ -109,6 +109,27 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
   b.add("updates_per_step", &flat.updates_per_step,
         "flat SAC: updates per env step, once the buffer holds more than a batch", 0, 1 << 20);
 
+  b.set_prefix("emi.");
+  b.add("dim", &emi.dim, "EMI: dimension d of the state and action embeddings", 1, 1 << 10);
+  b.add("phi_hidden", &emi.phi_hidden, "EMI: hidden widths of the state embedding phi", 1, 1 << 16);
+  b.add("psi_hidden", &emi.psi_hidden, "EMI: hidden widths of the action embedding psi", 1, 1 << 16);
+  b.add("error_hidden", &emi.error_hidden, "EMI: hidden widths of the error model e(s, a)", 1, 1 << 16);
+  b.add("critic_hidden", &emi.critic_hidden, "EMI: hidden widths of the two MI discriminators", 1,
+        1 << 16);
+  b.add("lr", &emi.lr, "EMI: Adam learning rate of the embedding model", 0.0, 1.0);
+  b.add("batch", &emi.batch, "EMI: embedding minibatch (one update per env step)", 2, 1 << 20);
+  b.add("error_weight", &emi.error_weight, "EMI: weight of E||e(s, a)||^2", 0.0, kBig);
+  b.add("action_mi_weight", &emi.action_mi_weight, "EMI: weight of the inverse (action) MI loss", 0.0, kBig);
+  b.add("obs_mi_weight", &emi.obs_mi_weight, "EMI: weight of the forward (next-state) MI loss", 0.0, kBig);
+  b.add("kl_weight", &emi.kl_weight, "EMI: weight of psi's Gaussian prior KL", 0.0, kBig);
+  b.add("reward", &emi.reward,
+        "EMI: intrinsic reward, residual (prediction error) or diversity (to less-visited phi)",
+        {"residual", "diversity"});
+  b.add("eta", &emi.eta, "EMI: r = r_env + eta * r_int / running std of r_int", 0.0, kBig);
+  b.add("diversity_sigma", &emi.diversity_sigma, "EMI: kernel width of the diversity reward", 1e-12, kBig);
+  b.add("diversity_pool", &emi.diversity_pool, "EMI: replay states drawn for the diversity reward's kernel mean",
+        1, 1 << 24);
+
   b.set_prefix("eval.");
   b.add("interval", &eval.interval, "episodes between evaluations", 1, 1 << 30);
   b.add("episodes", &eval.episodes, "rollouts per evaluation", 1, 1 << 20);
@@ -132,7 +153,7 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
 }
 
 std::vector<std::string> TrainConfig::string_keys() {
-  return {"run.env", "env.goal_mode", "low.algo", "phi.method", "phi.loss"};
+  return {"run.env", "env.goal_mode", "low.algo", "phi.method", "phi.loss", "emi.reward"};
 }
 
 void TrainConfig::validate(int episode_length) const {

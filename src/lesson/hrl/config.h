@@ -73,6 +73,21 @@ struct FlatSection {
   int updates_per_step = 1;    // updates once the buffer holds more than a batch
 };
 
+// EMI on flat SAC (`--method emi`, baselines spec 5.4; the MuJoCo example's weights, 5.5).
+struct EmiSection {
+  int dim = 2;  // d of phi(s) and psi(a)
+  std::vector<int> phi_hidden{64, 32}, psi_hidden{64}, error_hidden{256}, critic_hidden{64, 64};
+  double lr = 1e-3;
+  int batch = 512;            // embedding minibatch, one update per env step
+  double error_weight = 1e4;  // lambda_e on E||e(s, a)||^2
+  double action_mi_weight = 5e-2, obs_mi_weight = 5e-2;  // lambda_a, lambda_o
+  double kl_weight = 0.1;                                // lambda_kl on psi's Gaussian prior
+  std::string reward = "residual";  // residual (prediction error) or diversity [AMBIGUOUS 5.2]
+  double eta = 0.1;                 // r = r_env + eta * r_int / running std(r_int) [ASSUMPTION]
+  double diversity_sigma = 5.0;     // the kernel width of the diversity reward
+  int diversity_pool = 1024;        // states drawn from the replay for its kbar [ASSUMPTION]
+};
+
 struct EvalSection {
   int interval = 50;  // episodes
   int episodes = 10;
@@ -94,6 +109,7 @@ struct TrainConfig {
   LowSection low;
   PhiSection phi;
   FlatSection flat;
+  EmiSection emi;
   EvalSection eval;
 
   // methods: the names phi.method accepts (exp::method_names(): the hierarchical ones of

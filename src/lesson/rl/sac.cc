@@ -92,6 +92,10 @@ void Sac::act(std::span<const float> obs, std::span<float> action, bool determin
 SacLosses Sac::update_from(const TransitionReplay& replay, int b, Rng& replay_rng, Rng& rng,
                            TransitionReplay::Batch& scratch, concurrency::Worker* worker) {
   replay.sample(b, replay_rng, scratch);
+  return update_sampled(scratch, b, rng, worker);
+}
+
+SacLosses Sac::update_sampled(TransitionReplay::Batch& scratch, int b, Rng& rng, concurrency::Worker* worker) {
   if (raw_)
     return update_raw({scratch.obs.data(), scratch.action.data(), scratch.reward.data(),
                        scratch.next_obs.data(), scratch.mask.data(), b},

@@ -72,6 +72,10 @@ class Sac {
   // use_raw(true), update otherwise.
   SacLosses update_from(const TransitionReplay& replay, int batch, Rng& replay_rng, Rng& rng,
                         TransitionReplay::Batch& scratch, concurrency::Worker* worker = nullptr);
+  // The same update on `batch` transitions already drawn into scratch (whose rewards a bonus
+  // may have reshaped).
+  SacLosses update_sampled(TransitionReplay::Batch& scratch, int batch, Rng& rng,
+                           concurrency::Worker* worker = nullptr);
   // act() and update_from() by hand-written passes instead of LibTorch.
   void use_raw(bool on) { raw_ = on; }
 
