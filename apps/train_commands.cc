@@ -90,7 +90,7 @@ void add_train_commands(CLI::App& app) {
     auto* cmd = app.add_subcommand("eval", "evaluate a run's latest checkpoint, or one it kept");
     static std::string dir, checkpoint, swap;
     static int episodes = 10;
-    static bool json = false;
+    static bool json = false, hard_only = false;
     cmd->add_option("DIR", dir, "run directory")->required();
     cmd->add_option("--checkpoint", checkpoint,
                     "a checkpoint file of the run (eval.keep_all_checkpoints keeps one per evaluation)");
@@ -98,11 +98,12 @@ void add_train_commands(CLI::App& app) {
                     "another checkpoint of the run: evaluate every mix of the two, each part "
                     "(phi, low, high) from either");
     cmd->add_option("--episodes", episodes, "rollouts per success rate")->check(CLI::PositiveNumber);
+    cmd->add_flag("--hard-only", hard_only, "with --swap: the hard goal only (half the rollouts)");
     cmd->add_flag("--json", json, "print JSON");
     cmd->callback([] {
       if (!swap.empty()) {
         const fs::path a = checkpoint.empty() ? exp::RunFiles{dir}.latest() : fs::path(checkpoint);
-        const exp::SwapTable t = exp::swap_parts(dir, a, swap, episodes);
+        const exp::SwapTable t = exp::swap_parts(dir, a, swap, episodes, hard_only);
         nlohmann::json rows = nlohmann::json::array();
         for (const auto& r : t.rows)
           rows.push_back({{"from_b", r.from_b},

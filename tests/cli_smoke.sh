@@ -82,6 +82,8 @@ assert one["env_steps"] == 400 and swap["a_env_steps"] == 400 and swap["b_env_st
 assert [r["from_b"] for r in rows] == [[], ["phi"], ["low"], ["phi", "low"], ["high"], ["phi", "high"], ["low", "high"], ["phi", "low", "high"]], rows
 assert rows[0]["hard_final_distance"] == one["hard_final_distance"] and rows[0]["random_success"] == one["random_success"], (one, rows[0])
 ' "$one" "$swap" || fail "eval --checkpoint / --swap"
+"$lesson" eval "$tmp/kept" --checkpoint "$first" --swap "$tmp/kept/checkpoints/latest.ckpt" --episodes 1 --hard-only \
+  | grep -c "nan$" | grep -q "^8$" || fail "eval --swap --hard-only should leave random success out"
 if err=$("$lesson" eval "$tmp/kept" --checkpoint "$tmp/kept/checkpoints/nope.ckpt" 2>&1); then fail "eval took a missing checkpoint"; fi
 grep -q "nope.ckpt does not exist" <<<"$err" || fail "eval error on a missing checkpoint: $err"
 # A baseline (flat SAC) through the same run directory, eval and bench; what needs a subgoal

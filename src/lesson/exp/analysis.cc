@@ -258,7 +258,8 @@ std::string maze_objects(const envs::maze::Layout& l) {
 
 }  // namespace
 
-SwapTable swap_parts(const fs::path& run, const fs::path& a, const fs::path& b, int episodes) {
+SwapTable swap_parts(const fs::path& run, const fs::path& a, const fs::path& b, int episodes,
+                     bool hard_only) {
   auto agent = load_run(run, a);
   configure_threads(agent->config().run.threads);
   SwapTable table;
@@ -280,7 +281,10 @@ SwapTable swap_parts(const fs::path& run, const fs::path& a, const fs::path& b, 
         row.from_b.push_back(table.parts[i]);
       }
     row.hard = agent->evaluate_success(agent->test_env(), episodes);
-    row.random = agent->evaluate_success(agent->train_env(), episodes);
+    if (hard_only)
+      row.random = {hrl::kNaN, hrl::kNaN};
+    else
+      row.random = agent->evaluate_success(agent->train_env(), episodes);
     table.rows.push_back(std::move(row));
   }
   return table;

@@ -42,7 +42,8 @@ std::vector<DependenceRow> phi_dependence(hrl::Trainer& trainer, int states, uin
 // Which learned part makes a checkpoint succeed or fail: the run's agent at checkpoint `a`
 // with every subset of its parts (phi, low, high) taken from checkpoint `b` instead, each
 // combination evaluated by the run's protocol from the same env state (a's), `episodes`
-// rollouts per goal kind. The first row is a itself, the last b's parts on a's env state.
+// rollouts per goal kind (hard_only: the hard goal alone; random stays NaN). The first row is
+// a itself, the last b's parts on a's env state.
 struct SwapRow {
   std::vector<std::string> from_b;  // the parts taken from b
   hrl::Agent::Evaluation hard, random;
@@ -53,7 +54,7 @@ struct SwapTable {
   std::vector<SwapRow> rows;
 };
 SwapTable swap_parts(const std::filesystem::path& run, const std::filesystem::path& a,
-                     const std::filesystem::path& b, int episodes);
+                     const std::filesystem::path& b, int episodes, bool hard_only = false);
 
 struct VizOptions {
   std::filesystem::path out;
