@@ -13,11 +13,13 @@ std::vector<int> mlp_dims(int in, const std::vector<int>& hidden, int out) {
   return d;
 }
 
-Mlp::Mlp(ParamBuffer& params, std::vector<int> dims, Init init)
+Mlp::Mlp(ParamBuffer& params, std::vector<int> dims, Init init) : Mlp(params, std::move(dims), init, init) {}
+
+Mlp::Mlp(ParamBuffer& params, std::vector<int> dims, Init hidden, Init output)
     : params_(&params), dims_(std::move(dims)) {
   if (dims_.size() < 2) throw std::invalid_argument("Mlp needs at least input and output dims");
   for (size_t i = 0; i + 1 < dims_.size(); ++i)
-    layers_.push_back(params.add_linear(dims_[i], dims_[i + 1], init));
+    layers_.push_back(params.add_linear(dims_[i], dims_[i + 1], i + 2 == dims_.size() ? output : hidden));
 }
 
 torch::Tensor Mlp::trunk(const torch::Tensor& x) const {

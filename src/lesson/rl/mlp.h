@@ -19,6 +19,8 @@ class Mlp {
   Mlp() = default;
   // dims = {input, hidden..., output}. Declares the layers; they exist once params is finalized.
   Mlp(ParamBuffer& params, std::vector<int> dims, Init init);
+  // The same with the output layer initialised its own way (efficient-hrl: small uniform).
+  Mlp(ParamBuffer& params, std::vector<int> dims, Init hidden, Init output);
 
   // ReLU after every layer but the last; no output activation.
   torch::Tensor forward(const torch::Tensor& x) const;

@@ -57,7 +57,9 @@ void ParamBuffer::finalize(Rng& rng) {
       const double bound = 1.0 / std::sqrt(static_cast<double>(d.in));
       for (int64_t i = 0; i < nw + d.out; ++i) p[offset + i] = static_cast<float>(rng.uniform(-bound, bound));
     } else {
-      const double bound = std::sqrt(6.0 / (d.in + d.out));
+      const double bound = d.init == Init::kXavier       ? std::sqrt(6.0 / (d.in + d.out))
+                           : d.init == Init::kFanInUniform ? 1.0 / std::sqrt(static_cast<double>(d.in))
+                                                           : 0.003;
       for (int64_t i = 0; i < nw; ++i) p[offset + i] = static_cast<float>(rng.uniform(-bound, bound));
       for (int64_t i = 0; i < d.out; ++i) p[offset + nw + i] = 0.f;
     }

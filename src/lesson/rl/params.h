@@ -16,6 +16,10 @@ namespace lesson::rl {
 enum class Init {
   kTorchDefault,  // nn.Linear's default: W, b ~ U(-1/sqrt(fan_in), 1/sqrt(fan_in))
   kXavier,        // W ~ U(-sqrt(6/(fan_in+fan_out)), +...), b = 0
+  // TensorFlow's variance_scaling(1/3, fan_in, uniform), as efficient-hrl's hidden layers (NOR):
+  // W ~ U(-1/sqrt(fan_in), 1/sqrt(fan_in)), b = 0.
+  kFanInUniform,
+  kSmallUniform,  // efficient-hrl's output layers: W ~ U(-0.003, 0.003), b = 0
 };
 
 struct Linear {

@@ -1,0 +1,163 @@
+// NOR's representation (baselines spec 3.2): the horizon distribution, the distance, the
+// negative memory and the loss against hand-computed values (both stop-gradients included), and
+// that an update makes each inverse-goal prediction pick out its own target (a sign or gradient
+// error does not).
+#include "lesson/baselines/nor_repr.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "lesson/io/archive.h"
+
+namespace lesson {
+namespace {
+
+using baselines::MetaBatch;
+using baselines::NorRepresentation;
+
+torch::Tensor col(std::vector<float> v) {
+  return torch::tensor(v).view({static_cast<int64_t>(v.size()), 1});
+}
+
+TEST(NorRepr, HorizonsWeighGammaToTheKWithTheTailOnTheLast) {
+  const auto p = baselines::nor_horizon_probs(10, 0.99);
+  ASSERT_EQ(p.size(), 10u);
+  // gamma^k for k < c-1 and gamma^(c-1) / (1 - gamma) for the last sum to 1 / (1 - gamma): so
+  // P(k) = (1 - gamma) gamma^k and P(c - 1) = gamma^(c - 1), about 91% (spec 3.2).
+  for (int k = 0; k < 9; ++k) EXPECT_NEAR(p[k], 0.01 * std::pow(0.99, k), 1e-12) << k;
+  EXPECT_NEAR(p[9], std::pow(0.99, 9), 1e-12);
+}
+
+TEST(NorRepr, DistanceIsTauTimesTheSummedHuber) {
+  // h(0.05) = 0.05^2 / (2 * 0.1) = 0.0125 (inside kappa); h(1) = 1 - 0.05 (outside).
+  const auto d = baselines::nor_distance(torch::tensor({0.f, 0.f}), torch::tensor({0.05f, 1.f}), 2.0, 0.1);
+  EXPECT_NEAR(d.item<double>(), 2 * (0.0125 + 0.95), 1e-6);
+  // Rows against rows broadcast to a [B, M] table.
+  const auto t = baselines::nor_distance(torch::zeros({3, 1, 2}), torch::ones({1, 4, 2}), 1.0, 0.1);
+  EXPECT_EQ(t.sizes(), (c10::IntArrayRef{3, 4}));
+}
+
+TEST(NorRepr, MemoryKeepsTheMostRecentRowsAndStartsAtZero) {
+  baselines::NegativeMemory m(3, 1);
+  EXPECT_TRUE(m.rows().equal(torch::zeros({3, 1})));
+  m.push(col({1, 2}));
+  EXPECT_TRUE(m.rows().equal(col({1, 2, 0})));
+  m.push(col({3, 4}));  // 1 is the oldest: overwritten
+  EXPECT_TRUE(m.rows().equal(col({4, 2, 3})));
+}
+
+// B = 2, d = 1, tau = 1, kappa = 1 (h(u) = u^2 / 2 inside 1, |u| - 1/2 outside); p = (0, 1),
+// targets (0.5, 1), memory (0, 0.5).
+TEST(NorRepr, LossAndItsGradientByHand) {
+  torch::Tensor p = col({0, 1}).requires_grad_(true);
+  const auto l = baselines::nor_loss(p, col({0.5, 1}), col({0, 0.5}), 1.0, 1.0);
+  // close: (D(0, 0.5) + D(1, 1)) / 2 = (0.125 + 0) / 2.
+  EXPECT_NEAR(l.close.item<double>(), 0.0625, 1e-6);
+  // log Z_0 = log((e^0 + e^-0.125) / 2); log Z_1 = log((e^-0.5 + e^-0.125) / 2).
+  const double log_z0 = std::log((1 + std::exp(-0.125)) / 2), log_z1 = std::log((std::exp(-0.5) + std::exp(-0.125)) / 2);
+  EXPECT_NEAR(l.log_z[0].item<double>(), log_z0, 1e-6);
+  EXPECT_NEAR(l.log_z[1].item<double>(), log_z1, 1e-6);
+  // far: only b = 1, against the previous sample's target 0.5: exp(-D(1, 0.5) - log Z_1).
+  const double far = std::exp(-0.125 - log_z1);
+  EXPECT_NEAR(l.far.item<double>(), far, 1e-6);
+  EXPECT_NEAR(l.total.item<double>(), 0.0625 + far, 1e-6);
+  l.total.backward();
+  // dp_0: close only, (p_0 - 0.5) / 2. dp_1: close 0, far * -(p_1 - 0.5); with no gradient
+  // through log Z (a gradient there would add far * 0.7037 to it).
+  EXPECT_NEAR(p.grad()[0][0].item<double>(), -0.25, 1e-6);
+  EXPECT_NEAR(p.grad()[1][0].item<double>(), -0.5 * far, 1e-6);
+}
+
+// A toy chain of meta-transitions: 2-D states moved by 0.3 * a each step, c = 4.
+MetaBatch walks(int n, int c, Rng& rng, bool short_last = false) {
+  MetaBatch b;
+  b.n = n;
+  for (int i = 0; i < n; ++i) {
+    float s[2] = {static_cast<float>(rng.uniform(-2, 2)), static_cast<float>(rng.uniform(-2, 2))};
+    b.start.insert(b.start.end(), s, s + 2);
+    const int len = short_last && i == n - 1 ? 2 : c;
+    for (int t = 0; t < c; ++t) {
+      const bool live = t < len;
+      b.states.insert(b.states.end(), s, s + 2);
+      for (int j = 0; j < 2; ++j) {
+        const float a = live ? static_cast<float>(rng.uniform(-1, 1)) : 0.f;
+        b.actions.push_back(a);
+        s[j] += 0.3f * a;
+      }
+    }
+    b.end.insert(b.end.end(), s, s + 2);
+    b.length.push_back(len);
+  }
+  return b;
+}
+
+baselines::NorReprConfig tiny(int c) {
+  baselines::NorReprConfig cfg;
+  cfg.c = c;
+  cfg.f_hidden = {32, 32};
+  cfg.psi_hidden = {64, 64};
+  cfg.lr = 1e-3;
+  cfg.batch = 64;
+  cfg.memory = 256;
+  return cfg;
+}
+
+TEST(NorRepr, TargetsAreTheStateAfterTheHorizonOrTheEndState) {
+  Rng rng(1), init(2);
+  NorRepresentation r(2, 2, tiny(4), init);
+  const MetaBatch b = walks(3, 4, rng, /*short_last=*/true);
+  auto f = [&](const float* s) { return r.f(torch::from_blob(const_cast<float*>(s), {1, 2})); };
+  const auto z = r.targets(b, {0, 3, 3});
+  EXPECT_TRUE(z[0].equal(f(b.states.data() + (0 * 4 + 1) * 2)[0]));  // k = 0: s_t+1
+  EXPECT_TRUE(z[1].equal(f(b.end.data() + 1 * 2)[0]));               // k = c - 1: the end state
+  EXPECT_TRUE(z[2].equal(f(b.end.data() + 2 * 2)[0]));               // length 2: clipped to the end
+}
+
+// The learning check: after 400 updates, each prediction phi(s, A) is nearer its own target than
+// another row's in 9 of 10 pairs or more (0.64 before). (The loss itself need not fall: from
+// an f near zero, close ~ 0 and far ~ 1, and both grow as z spreads out.)
+TEST(NorRepr, LearnsToPredictWhereTheActionsLead) {
+  Rng rng(3), init(4);
+  NorRepresentation r(2, 2, tiny(4), init);
+  const MetaBatch held_out = walks(256, 4, rng);
+  auto retrieval = [&] {
+    const auto p = r.predict(torch::from_blob(const_cast<float*>(held_out.start.data()), {256, 2}),
+                             torch::from_blob(const_cast<float*>(held_out.actions.data()), {256, 8}));
+    const auto z = r.targets(held_out, std::vector<int>(256, 3));
+    const auto own = baselines::nor_distance(p, z, 2.0, 0.1);
+    const auto other = baselines::nor_distance(p, torch::roll(z, {1}, {0}), 2.0, 0.1);
+    return (own < other).to(torch::kFloat32).mean().item<double>();
+  };
+  const double before = retrieval();
+  double first = 0, last = 0;
+  for (int i = 0; i < 400; ++i) {
+    const double l = r.learn(walks(64, 4, rng), rng).loss;
+    if (i < 40) first += l / 40;
+    if (i >= 360) last += l / 40;
+  }
+  const double after = retrieval();
+  std::printf("retrieval %.2f -> %.2f; loss %.3f -> %.3f\n", before, after, first, last);
+  EXPECT_LT(before, 0.8);
+  EXPECT_GE(after, 0.9);
+}
+
+TEST(NorRepr, StateRoundTripsTheMemory) {
+  Rng rng(5), init(6), init2(7);
+  NorRepresentation a(2, 2, tiny(4), init), b(2, 2, tiny(4), init2);
+  for (int i = 0; i < 3; ++i) a.learn(walks(64, 4, rng), rng);
+  io::Archive ar;
+  rl::StateIo out = rl::StateIo::saving(ar);
+  a.state(out);
+  rl::StateIo in = rl::StateIo::loading(ar);
+  b.state(in);
+  EXPECT_TRUE(a.memory().rows().equal(b.memory().rows()));
+  EXPECT_FALSE(a.memory().rows().equal(torch::zeros({256, 2})));
+  const MetaBatch probe = walks(8, 4, rng);
+  Rng r1(9), r2(9);
+  EXPECT_EQ(a.learn(probe, r1).loss, b.learn(probe, r2).loss);
+}
+
+}  // namespace
+}  // namespace lesson
