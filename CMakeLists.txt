@@ -90,6 +90,7 @@ add_library(lesson_agent STATIC
   src/lesson/rl/fast/sac_raw.cc
   src/lesson/rl/fast/ddpg_raw.cc
   src/lesson/rl/sac.cc
+  src/lesson/rl/td3.cc
   src/lesson/rl/ddpg.cc
   src/lesson/rl/replay.cc
   src/lesson/rl/state.cc

@@ -12,6 +12,7 @@
 #include "lesson/rl/ddpg.h"
 #include "lesson/rl/mlp.h"
 #include "lesson/rl/sac.h"
+#include "lesson/rl/td3.h"
 #include "lesson/rl/tensor_util.h"
 #include "lesson/subgoal/slowness.h"
 
@@ -253,6 +254,56 @@ TEST_F(Learners, SacLearnsGoalConditionedBandit) {
     worst = std::max<double>(worst, std::abs(action[0] - g));
   }
   EXPECT_LT(worst, 0.15);
+}
+
+TEST_F(Learners, Td3LearnsGoalConditionedBandit) {
+  Rng rng(5);
+  Td3 td3(1, 1, 1.0, Td3Config{.hidden = {64, 64}, .actor_lr = 1e-3, .critic_lr = 1e-3}, rng);
+  const int64_t b = 128;
+  for (int it = 0; it < 1500; ++it) {
+    auto g = (torch::rand({b, 1}) * 1.6 - 0.8);
+    auto a = torch::rand({b, 1}) * 2 - 1;
+    auto r = -(a - g).pow(2) * 10;
+    td3.update({g, a, r, g, torch::zeros({b, 1})}, rng);
+  }
+  double worst = 0;
+  for (float g : {-0.7f, -0.3f, 0.f, 0.4f, 0.7f}) {
+    std::vector<float> obs{g}, action(1);
+    td3.act(obs, action);
+    worst = std::max<double>(worst, std::abs(action[0] - g));
+  }
+  EXPECT_LT(worst, 0.15);
+}
+
+// The critics regress onto r where mask = 0 (Huber: exact at the fixed point); the actor and the
+// targets move on every second update only; the actor's output stays in the action box.
+TEST_F(Learners, Td3DelaysTheActorAndTargetsAndRegressesOntoTheReward) {
+  Rng rng(6);
+  Td3 td3(2, 1, 2.0, Td3Config{.hidden = {32, 32}, .critic_lr = 3e-3}, rng);
+  const auto obs = torch::tensor({{0.f, 1.f}, {1.f, 0.f}});
+  const auto act = torch::tensor({{0.5f}, {-0.5f}});
+  const auto r = torch::tensor({{-2.f}, {3.f}});
+  const Td3Batch batch{obs, act, r, obs, torch::zeros({2, 1})};
+  const torch::Tensor actor0 = td3.actor(obs).detach().clone(), target0 = td3.actor(obs, true).detach().clone();
+  const torch::Tensor q_target0 = td3.twin_q(obs, act, true).first.detach().clone();
+  const auto first = td3.update(batch, rng);
+  EXPECT_FALSE(first.actor_step);
+  EXPECT_TRUE(std::isnan(first.actor));
+  EXPECT_TRUE(td3.actor(obs).equal(actor0));
+  EXPECT_TRUE(td3.actor(obs, true).equal(target0));
+  EXPECT_TRUE(td3.twin_q(obs, act, true).first.equal(q_target0));
+  EXPECT_FALSE(td3.twin_q(obs, act).first.equal(q_target0));  // the online critic did move
+  const auto second = td3.update(batch, rng);
+  EXPECT_TRUE(second.actor_step);
+  EXPECT_FALSE(td3.actor(obs).equal(actor0));
+  EXPECT_FALSE(td3.actor(obs, true).equal(target0));
+  EXPECT_FALSE(td3.twin_q(obs, act, true).first.equal(q_target0));
+  EXPECT_EQ(td3.updates(), 2);
+  for (int it = 0; it < 600; ++it) td3.update(batch, rng);
+  auto [q1, q2] = td3.twin_q(obs, act);
+  EXPECT_TRUE(torch::allclose(q1, r, 0, 0.05)) << q1;
+  EXPECT_TRUE(torch::allclose(q2, r, 0, 0.05)) << q2;
+  EXPECT_LE(td3.actor(torch::randn({64, 2}) * 100).abs().max().item<double>(), 2.0);
 }
 
 TEST_F(Learners, SacTargetWithoutBootstrapIsTheReward) {
