@@ -128,41 +128,74 @@ void EpisodeReplay::state(StateIo& io) {
   io.floats("pos", pos_.data(), n * (l.T + 1) * l.pos_dim);
 }
 
-TransitionReplay::TransitionReplay(int capacity, int obs_dim, int act_dim)
-    : capacity_(capacity), obs_dim_(obs_dim), act_dim_(act_dim), width_(2 * obs_dim + act_dim + 2) {}
+RowRing::RowRing(int capacity, int width) : capacity_(capacity), width_(width) {
+  if (capacity_ < 1) throw std::invalid_argument("RowRing: capacity must be positive");
+}
 
-void TransitionReplay::push(std::span<const float> obs, std::span<const float> action,
-                            float reward, std::span<const float> next_obs, float mask) {
+float* RowRing::push() {
   const size_t need = static_cast<size_t>(position_ + 1) * width_;
   if (data_.size() < need) data_.resize(std::min<size_t>(std::max(need, 2 * data_.size()),
                                                          static_cast<size_t>(capacity_) * width_));
   float* row = data_.data() + static_cast<size_t>(position_) * width_;
-  row = std::copy(obs.begin(), obs.end(), row);
-  row = std::copy(action.begin(), action.end(), row);
-  *row++ = reward;
-  row = std::copy(next_obs.begin(), next_obs.end(), row);
-  *row = mask;
   position_ = (position_ + 1) % capacity_;
   size_ = std::min(size_ + 1, capacity_);
+  return row;
 }
 
-void TransitionReplay::sample(int batch, Rng& rng, Batch& out) const {
-  if (batch > size_) throw std::logic_error("TransitionReplay: batch larger than the buffer");
-  out.obs.resize(static_cast<size_t>(batch) * obs_dim_);
-  out.action.resize(static_cast<size_t>(batch) * act_dim_);
-  out.reward.resize(batch);
-  out.next_obs.resize(static_cast<size_t>(batch) * obs_dim_);
-  out.mask.resize(batch);
+void RowRing::sample(int batch, Rng& rng, std::vector<int>& picked) const {
+  if (batch > size_) throw std::logic_error("replay: batch larger than the buffer");
   // Floyd's algorithm: `batch` distinct indices, uniform without replacement.
-  std::vector<int> picked;
+  picked.clear();
   picked.reserve(batch);
   for (int j = size_ - batch; j < size_; ++j) {
     const int r = static_cast<int>(rng.below(j + 1));
     if (std::find(picked.begin(), picked.end(), r) == picked.end()) picked.push_back(r);
     else picked.push_back(j);
   }
+}
+
+void RowRing::restore_counters(int size, int position) {
+  if (size < 0 || size > capacity_ || position < 0 || position >= capacity_)
+    throw std::invalid_argument("replay: counters out of range");
+  size_ = size;
+  position_ = position;
+  data_.resize(static_cast<size_t>(size) * width_);
+}
+
+void RowRing::state(StateIo& io) {
+  int64_t size = size_, position = position_;
+  io.counters("counters", size, position);
+  io.check_range("counters", "the transition count", size, 0, capacity_);
+  // Until the buffer is full, the next write goes right after the last one.
+  io.check_range("counters", "the write position", position, size < capacity_ ? size : 0,
+                 size < capacity_ ? size : capacity_ - 1);
+  if (io.loading()) restore_counters(static_cast<int>(size), static_cast<int>(position));
+  io.floats("data", data_.data(), static_cast<size_t>(size_) * width_);
+}
+
+TransitionReplay::TransitionReplay(int capacity, int obs_dim, int act_dim)
+    : obs_dim_(obs_dim), act_dim_(act_dim), rows_(capacity, 2 * obs_dim + act_dim + 2) {}
+
+void TransitionReplay::push(std::span<const float> obs, std::span<const float> action,
+                            float reward, std::span<const float> next_obs, float mask) {
+  float* row = rows_.push();
+  row = std::copy(obs.begin(), obs.end(), row);
+  row = std::copy(action.begin(), action.end(), row);
+  *row++ = reward;
+  row = std::copy(next_obs.begin(), next_obs.end(), row);
+  *row = mask;
+}
+
+void TransitionReplay::sample(int batch, Rng& rng, Batch& out) const {
+  std::vector<int> picked;
+  rows_.sample(batch, rng, picked);
+  out.obs.resize(static_cast<size_t>(batch) * obs_dim_);
+  out.action.resize(static_cast<size_t>(batch) * act_dim_);
+  out.reward.resize(batch);
+  out.next_obs.resize(static_cast<size_t>(batch) * obs_dim_);
+  out.mask.resize(batch);
   for (int i = 0; i < batch; ++i) {
-    const float* row = data_.data() + static_cast<size_t>(picked[i]) * width_;
+    const float* row = rows_.row(picked[i]);
     std::copy_n(row, obs_dim_, out.obs.begin() + i * obs_dim_);
     row += obs_dim_;
     std::copy_n(row, act_dim_, out.action.begin() + i * act_dim_);
@@ -172,25 +205,6 @@ void TransitionReplay::sample(int batch, Rng& rng, Batch& out) const {
     row += obs_dim_;
     out.mask[i] = *row;
   }
-}
-
-void TransitionReplay::restore_counters(int size, int position) {
-  if (size < 0 || size > capacity_ || position < 0 || position >= capacity_)
-    throw std::invalid_argument("TransitionReplay: counters out of range");
-  size_ = size;
-  position_ = position;
-  data_.resize(static_cast<size_t>(size) * width_);
-}
-
-void TransitionReplay::state(StateIo& io) {
-  int64_t size = size_, position = position_;
-  io.counters("counters", size, position);
-  io.check_range("counters", "the transition count", size, 0, capacity_);
-  // Until the buffer is full, the next write goes right after the last one.
-  io.check_range("counters", "the write position", position, size < capacity_ ? size : 0,
-                 size < capacity_ ? size : capacity_ - 1);
-  if (io.loading()) restore_counters(static_cast<int>(size), static_cast<int>(position));
-  io.floats("data", data_.data(), static_cast<size_t>(size_) * width_);
 }
 
 }  // namespace lesson::rl

@@ -70,14 +70,39 @@ class EpisodeReplay {
   std::vector<float> obs_, ag_, goal_, action_, pos_;
 };
 
+// A FIFO ring of fixed-width float rows, its storage grown on demand up to capacity, sampled
+// without replacement: the storage under TransitionReplay, and under buffers whose rows hold
+// more than one transition (NOR's meta-transitions).
+class RowRing {
+ public:
+  RowRing(int capacity, int width);
+  // Appends a row (overwriting the oldest once full); returns where to write its width floats.
+  float* push();
+  const float* row(int i) const { return data_.data() + static_cast<size_t>(i) * width_; }
+  int size() const { return size_; }
+  int position() const { return position_; }
+  int width() const { return width_; }
+  // `batch` distinct row indices, uniformly (Floyd's algorithm, as Python's random.sample).
+  void sample(int batch, Rng& rng, std::vector<int>& out) const;
+  // Checkpoint: the counters and the stored rows.
+  void state(StateIo& io);
+
+ private:
+  void restore_counters(int size, int position);
+
+  int capacity_, width_;
+  int size_ = 0, position_ = 0;
+  std::vector<float> data_;
+};
+
 class TransitionReplay {
  public:
   TransitionReplay(int capacity, int obs_dim, int act_dim);
 
   void push(std::span<const float> obs, std::span<const float> action, float reward,
             std::span<const float> next_obs, float mask);
-  int size() const { return size_; }
-  int position() const { return position_; }
+  int size() const { return rows_.size(); }
+  int position() const { return rows_.position(); }
 
   struct Batch {
     std::vector<float> obs, action, reward, next_obs, mask;
@@ -86,14 +111,11 @@ class TransitionReplay {
   void sample(int batch, Rng& rng, Batch& out) const;
 
   // Checkpoint (state.h): the counters and the stored rows only.
-  void state(StateIo& io);
+  void state(StateIo& io) { rows_.state(io); }
 
  private:
-  void restore_counters(int size, int position);
-
-  int capacity_, obs_dim_, act_dim_, width_;
-  int size_ = 0, position_ = 0;
-  std::vector<float> data_;  // rows of [obs, action, reward, next_obs, mask], grown on demand
+  int obs_dim_, act_dim_;
+  RowRing rows_;  // rows of [obs, action, reward, next_obs, mask]
 };
 
 }  // namespace lesson::rl
