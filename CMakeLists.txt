@@ -107,6 +107,7 @@ add_library(lesson_agent STATIC
   src/lesson/hrl/trainer.cc
   src/lesson/baselines/emi.cc
   src/lesson/baselines/nor_repr.cc
+  src/lesson/baselines/nor.cc
   src/lesson/baselines/flat_sac.cc
 )
 target_include_directories(lesson_agent PUBLIC src)

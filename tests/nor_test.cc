@@ -9,7 +9,10 @@
 #include <cmath>
 #include <cstdio>
 
+#include "lesson/baselines/nor.h"
+#include "lesson/exp/run.h"
 #include "lesson/io/archive.h"
+#include "run_util.h"
 
 namespace lesson {
 namespace {
@@ -157,6 +160,126 @@ TEST(NorRepr, StateRoundTripsTheMemory) {
   const MetaBatch probe = walks(8, 4, rng);
   Rng r1(9), r2(9);
   EXPECT_EQ(a.learn(probe, r1).loss, b.learn(probe, r2).loss);
+}
+
+
+// ---- the NOR agent -----------------------------------------------------------------------------
+
+hrl::TrainConfig nor_run(long steps, std::vector<std::string> sets = {}, uint64_t seed = 1) {
+  sets.insert(sets.begin(), {"phi.method=nor", "nor.batch=16", "nor.initial_episodes=1", "nor.low_hidden=16,16",
+                             "nor.high_hidden=16,16", "nor.f_hidden=16", "nor.psi_hidden=16",
+                             "nor.repr_memory=64", "env.max_episode_steps=60"});
+  return test::small("point-maze", steps, sets, seed);
+}
+
+TEST(Nor, CarriedContextKeepsTheAbsoluteTargetAndRewardsUseTheCurrentF) {
+  baselines::Nor agent(nor_run(100000));
+  agent.train_episode();
+  agent.train_episode();
+  ASSERT_GT(agent.low_replay().size(), 100);
+  // The low level's reward of stored transitions, recomputed with the current f.
+  rl::TransitionReplay::Batch all;
+  Rng rng(2);
+  agent.low_replay().sample(agent.low_replay().size(), rng, all);
+  std::vector<float> rewards;
+  const int n = agent.low_replay().size();
+  agent.low_rewards(all.obs, all.next_obs, n, rewards);
+  const int obs_dim = static_cast<int>(agent.train_env().spec().observation.dim()), x = obs_dim + 2;
+  for (int i = 0; i < n; i += 37) {
+    float z[2], z_next[2];
+    agent.representation().encode(all.obs.data() + i * x, 1, z);
+    agent.representation().encode(all.next_obs.data() + i * x, 1, z_next);
+    const float* g = all.obs.data() + i * x + obs_dim;
+    const double d2 = std::pow(z_next[0] - z[0] - g[0], 2) + std::pow(z_next[1] - z[1] - g[1], 2);
+    EXPECT_NEAR(rewards[i], -std::sqrt(d2 + 1e-10), 1e-4) << i;
+  }
+  // Collected with f fixed: every stored step carries its context (f(s') + g' = f(s) + g) but the
+  // first (zero context, then the first meta action) and the 5 that end a period of c = 10.
+  baselines::Nor fixed(nor_run(100000));
+  fixed.train_episode(/*collect_only=*/true);
+  ASSERT_EQ(fixed.low_replay().size(), 60);
+  fixed.low_replay().sample(60, rng, all);
+  int carried = 0;
+  for (int i = 0; i < 60; ++i) {
+    float z[2], z_next[2];
+    fixed.representation().encode(all.obs.data() + i * x, 1, z);
+    fixed.representation().encode(all.next_obs.data() + i * x, 1, z_next);
+    const float* g = all.obs.data() + i * x + obs_dim;
+    const float* g_next = all.next_obs.data() + i * x + obs_dim;
+    if (std::abs(z_next[0] + g_next[0] - z[0] - g[0]) < 1e-5 && std::abs(z_next[1] + g_next[1] - z[1] - g[1]) < 1e-5)
+      ++carried;
+  }
+  EXPECT_EQ(carried, 60 - 1 - 5);
+  std::vector<float> g{1.f, -2.f};
+  const std::vector<float> zs{0.5f, 0.5f}, zn{1.5f, -0.5f};
+  baselines::Nor::carry(g, zs, zn);
+  EXPECT_EQ(g, (std::vector<float>{0.f, -1.f}));  // f(s') + g' = f(s) + g
+}
+
+// With the low actor's own actions under the stored goal, the stored goal scores best (zero
+// error) against every other candidate.
+TEST(Nor, OffPolicyCorrectionKeepsAGoalThatExplainsTheActions) {
+  baselines::Nor agent(nor_run(100000, {"nor.low_noise=0"}));
+  agent.train_episode();
+  agent.train_episode();  // updates ran: the low actor depends on its context
+  const int c = agent.c(), obs_dim = static_cast<int>(agent.train_env().spec().observation.dim());
+  MetaBatch b;
+  b.n = 2;
+  Rng rng(4);
+  std::vector<float> goals{3.f, -4.f, -6.f, 2.f};
+  for (int i = 0; i < 2; ++i) {
+    std::vector<float> s(obs_dim);
+    for (float& v : s) v = static_cast<float>(rng.uniform(-1, 1));
+    b.start.insert(b.start.end(), s.begin(), s.end());
+    float z0[2];
+    agent.representation().encode(s.data(), 1, z0);
+    for (int t = 0; t < c; ++t) {
+      std::vector<float> st(s);
+      for (float& v : st) v += 0.05f * t;
+      float zt[2];
+      agent.representation().encode(st.data(), 1, zt);
+      std::vector<float> x(st);
+      x.push_back(goals[2 * i] + z0[0] - zt[0]);
+      x.push_back(goals[2 * i + 1] + z0[1] - zt[1]);
+      std::vector<float> a(2);
+      agent.low().act(x, a);
+      b.states.insert(b.states.end(), st.begin(), st.end());
+      b.actions.insert(b.actions.end(), a.begin(), a.end());
+    }
+    std::vector<float> end(s);
+    for (float& v : end) v += 0.05f * c;
+    b.end.insert(b.end.end(), end.begin(), end.end());
+    b.length.push_back(c);
+  }
+  std::vector<float> corrected = goals;
+  agent.correct_goals(b, corrected, rng);
+  EXPECT_EQ(corrected, goals);
+  // A goal that explains nothing is replaced.
+  std::vector<float> wrong{-9.f, 9.f, 9.f, -9.f};
+  agent.correct_goals(b, wrong, rng);
+  EXPECT_NE(wrong, (std::vector<float>{-9.f, 9.f, 9.f, -9.f}));
+}
+
+TEST(Nor, SameSeedSameRunAndAResumeContinuesExactly) {
+  const auto config = nor_run(60 * 9);
+  const auto a = test::fresh_dir("nor_a"), b = test::fresh_dir("nor_b"), c = test::fresh_dir("nor_c");
+  test::run(config, a);
+  test::run(nor_run(60 * 9, {}, 2), c);
+  EXPECT_FALSE(test::run(config, b, 5).finished);  // killed after 5 episodes
+  exp::TrainOptions o;
+  o.out = b;
+  o.resume = true;
+  o.progress = false;
+  EXPECT_TRUE(exp::train_run(hrl::TrainConfig{}, o).finished);
+  EXPECT_EQ(test::comparable(a / "progress.csv"), test::comparable(b / "progress.csv"));
+  EXPECT_EQ(test::comparable(a / "eval.csv"), test::comparable(b / "eval.csv"));
+  EXPECT_NE(test::comparable(a / "progress.csv"), test::comparable(c / "progress.csv"));
+  const io::Archive ca = io::Archive::load(exp::RunFiles{a}.latest());
+  const io::Archive cb = io::Archive::load(exp::RunFiles{b}.latest());
+  ASSERT_EQ(ca.keys(), cb.keys());
+  EXPECT_TRUE(ca.has("nor.meta_replay.data") && ca.has("nor.repr.memory.rows"));
+  for (const auto& k : ca.keys()) EXPECT_EQ(ca.raw(k), cb.raw(k)) << k;
+  for (const auto& d : {a, b, c}) std::filesystem::remove_all(d);
 }
 
 }  // namespace

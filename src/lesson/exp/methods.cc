@@ -4,6 +4,7 @@
 #include <fmt/ranges.h>
 
 #include "lesson/baselines/flat_sac.h"
+#include "lesson/baselines/nor.h"
 #include "lesson/hrl/methods.h"
 #include "lesson/hrl/trainer.h"
 
@@ -27,6 +28,10 @@ const Baseline kBaselines[] = {
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> {
        return std::make_unique<baselines::FlatSac>(c);
      }},
+    {"nor",
+     "NOR: efficient-hrl's TD3 hierarchy with goals relative to a learned f(s), c = 10 (baselines "
+     "spec 3.7; nor.* keys)",
+     [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> { return std::make_unique<baselines::Nor>(c); }},
 };
 
 }  // namespace
