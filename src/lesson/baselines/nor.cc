@@ -191,18 +191,24 @@ void Nor::correct_goals(const MetaBatch& b, std::vector<float>& meta_actions, Rn
           out[(i * candidates + j) * k + d] = static_cast<float>(v);
         }
   }
-  // The contexts each candidate gives along the period: g_i = g + f(s_start) - f(s_i).
-  const torch::Tensor contexts =
-      cand.unsqueeze(2) + (z_start.view({n, 1, 1, k}) - z_states.view({n, 1, c, k}));  // [n, m, c, k]
-  const torch::Tensor states = view(b.states, n, static_cast<int64_t>(c) * obs_dim_).view({n, 1, c, obs_dim_})
-                                   .expand({n, candidates, c, obs_dim_});
-  const torch::Tensor x = torch::cat({states, contexts}, 3).reshape({-1, obs_dim_ + k});
-  const torch::Tensor predicted = low_.actor(x).view({n, candidates, c, act_dim_});
-  const torch::Tensor taken = view(b.actions, n, static_cast<int64_t>(c) * act_dim_).view({n, 1, c, act_dim_});
-  // Only the period's own steps count.
-  torch::Tensor live = torch::zeros({n, 1, c, 1});
-  for (int i = 0; i < n; ++i) live[i].narrow(1, 0, b.length[i]).fill_(1.f);
-  const torch::Tensor score = -((taken - predicted).pow(2) * live).sum({2, 3});  // [n, m]
+  // Each candidate's contexts along the period, g_i = g + f(s_start) - f(s_i), and the squared
+  // error of the low actor's actions under them against the actions taken, over the period's
+  // own steps. One candidate at a time keeps the actor's activations small (n * c rows).
+  const torch::Tensor offsets = z_start.view({n, 1, k}) - z_states;  // [n, c, k]
+  const torch::Tensor states = view(b.states, static_cast<int64_t>(n) * c, obs_dim_);
+  const torch::Tensor taken = view(b.actions, n, static_cast<int64_t>(c) * act_dim_).view({n, c, act_dim_});
+  torch::Tensor live = torch::zeros({n, c, 1});
+  {
+    float* l = live.data_ptr<float>();
+    for (int i = 0; i < n; ++i) std::fill_n(l + i * c, b.length[i], 1.f);
+  }
+  torch::Tensor score = torch::empty({n, candidates});
+  for (int j = 0; j < candidates; ++j) {
+    const torch::Tensor contexts = cand.select(1, j).view({n, 1, k}) + offsets;
+    const torch::Tensor x = torch::cat({states, contexts.reshape({-1, k})}, 1);
+    const torch::Tensor predicted = low_.actor(x).view({n, c, act_dim_});
+    score.select(1, j).copy_(-((taken - predicted).pow(2) * live).sum({1, 2}));
+  }
   const torch::Tensor best = score.argmax(1);
   const int64_t* pick = best.data_ptr<int64_t>();
   const float* cands = cand.data_ptr<float>();
