@@ -153,10 +153,18 @@ void add_analysis_commands(CLI::App& app) {
         ->check(CLI::PositiveNumber);
     cmd->add_flag("--json", json, "print JSON");
     cmd->callback([] {
-      auto trainer = exp::load_hierarchical_run(dir, "slowness");
+      auto trainer = exp::load_run(dir);
+      if (!trainer->representation())
+        throw std::runtime_error(fmt::format(
+            "slowness needs a run with a learned representation (a hierarchical method, nor or emi); {} "
+            "is a run of method '{}'",
+            dir, trainer->method()));
       exp::configure_threads(trainer->config().run.threads);
       const auto rows = exp::slowness_table(*trainer, transitions, rollouts, seed);
-      const auto follows = exp::phi_dependence(*trainer, states, seed);
+      // What phi follows, from the episode buffer that hierarchical runs keep.
+      auto* hierarchical = dynamic_cast<hrl::Trainer*>(trainer.get());
+      const auto follows = hierarchical ? exp::phi_dependence(*hierarchical, states, seed)
+                                        : std::vector<exp::DependenceRow>{};
       if (json) {
         nlohmann::json j = nlohmann::json::array(), d = nlohmann::json::array();
         for (const auto& r : rows)
@@ -173,7 +181,9 @@ void add_analysis_commands(CLI::App& app) {
       fmt::print("  {:<20} {:>10} {:>10}   {}\n", "representation", "slowness", "/ spread", "");
       for (const auto& r : rows)
         fmt::print("  {:<20} {:10.4f} {:10.4f}   {}\n", r.representation, r.slowness, r.relative, r.detail);
-      fmt::print("what {} follows: R^2 of an affine fit over {} replay states\n", trainer->space().name(), states);
+      if (follows.empty()) return;
+      fmt::print("what {} follows: R^2 of an affine fit over {} replay states\n", trainer->representation()->name(),
+                 states);
       const size_t shown = std::min<size_t>(follows.size(), 8);
       for (size_t i = 0; i < shown; ++i) fmt::print("  {:<20} {:10.3f}\n", follows[i].feature, follows[i].r2);
     });

@@ -93,7 +93,7 @@ grep -q "nope.ckpt does not exist" <<<"$err" || fail "eval error on a missing ch
 grep -q '"method": "sac"' "$tmp/flat/summary.json" || fail "flat sac: summary.json lacks its method"
 "$lesson" eval "$tmp/flat" --episodes 2 --json | grep -q hard_success || fail "flat sac: eval"
 if err=$("$lesson" slowness "$tmp/flat" 2>&1); then fail "slowness accepted a flat run"; fi
-grep -q "needs a hierarchical run" <<<"$err" || fail "slowness error on a flat run: $err"
+grep -q "needs a run with a learned representation" <<<"$err" || fail "slowness error on a flat run: $err"
 json=$("$lesson" bench train --preset point-maze --method sac --episodes 1 --set flat.hidden=32,32 --json)
 python3 -c 'import json,sys; j=json.loads(sys.argv[1]); assert j["method"]=="sac" and j["low_updates_per_episode"]==500 and j["gflop_per_s"]>0, j' "$json" \
   || fail "bench train --method sac"

@@ -177,9 +177,12 @@ TEST(Emi, IsFlatSacWithTheBonusAndUpdatesOncePerStep) {
   EXPECT_EQ(second.phi_updates, 120 - 64);  // global steps 64-119, each with 64+ stored
   EXPECT_TRUE(std::isfinite(second.phi_loss));
   EXPECT_GT(second.intrinsic_reward, 0);
-  // Plain SAC has none.
+  // Its phi is the run's representation for `lesson slowness`; plain SAC has none.
+  ASSERT_NE(agent->representation(), nullptr);
+  EXPECT_EQ(agent->representation()->name(), "emi phi");
   auto sac = exp::make_agent(small("point-maze", 1000, {"phi.method=sac"}));
   EXPECT_EQ(dynamic_cast<baselines::FlatSac*>(sac.get())->bonus(), nullptr);
+  EXPECT_EQ(sac->representation(), nullptr);
 }
 
 TEST(Emi, SameSeedSameRunAndAResumeContinuesExactly) {

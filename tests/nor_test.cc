@@ -10,6 +10,7 @@
 #include <cstdio>
 
 #include "lesson/baselines/nor.h"
+#include "lesson/exp/analysis.h"
 #include "lesson/exp/run.h"
 #include "lesson/io/archive.h"
 #include "run_util.h"
@@ -258,6 +259,16 @@ TEST(Nor, OffPolicyCorrectionKeepsAGoalThatExplainsTheActions) {
   std::vector<float> wrong{-9.f, 9.f, 9.f, -9.f};
   agent.correct_goals(b, wrong, rng);
   EXPECT_NE(wrong, (std::vector<float>{-9.f, 9.f, 9.f, -9.f}));
+}
+
+// Table 1 across methods: `lesson slowness` measures NOR's f like LESSON's phi.
+TEST(Nor, SlownessTableMeasuresItsF) {
+  baselines::Nor agent(nor_run(100000));
+  agent.train_episode();
+  const auto rows = exp::slowness_table(agent, 20, 1, 0);
+  ASSERT_FALSE(rows.empty());
+  EXPECT_EQ(rows[0].representation, "nor f");
+  EXPECT_GT(rows[0].slowness, 0);
 }
 
 TEST(Nor, SameSeedSameRunAndAResumeContinuesExactly) {

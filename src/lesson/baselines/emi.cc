@@ -52,6 +52,28 @@ double RunningMoments::std() const {
   return s > 0 ? s : 1.0;
 }
 
+namespace {
+
+// EMI's state embedding phi, seen as a representation.
+class EmiSpace final : public subgoal::Space {
+ public:
+  EmiSpace(const rl::Mlp& phi, int obs_dim) : phi_(phi), obs_dim_(obs_dim) {}
+  std::string name() const override { return "emi phi"; }
+  int dim() const override { return phi_.out_dim(); }
+  void encode(const float* obs, int n, float* out) const override {
+    c10::InferenceMode guard;
+    const torch::Tensor z =
+        phi_.forward(torch::from_blob(const_cast<float*>(obs), {n, obs_dim_}, torch::kFloat32)).contiguous();
+    std::copy_n(z.data_ptr<float>(), static_cast<size_t>(n) * dim(), out);
+  }
+
+ private:
+  const rl::Mlp& phi_;
+  int obs_dim_;
+};
+
+}  // namespace
+
 Emi::Emi(int obs_dim, int act_dim, double action_max, const hrl::EmiSection& config, Rng& init_rng)
     : config_(config),
       obs_dim_(obs_dim),
@@ -67,6 +89,7 @@ Emi::Emi(int obs_dim, int act_dim, double action_max, const hrl::EmiSection& con
   t_action_ = rl::Mlp(params_, mlp_dims(3 * d, config.critic_hidden, 1), Init::kTorchDefault);
   t_obs_ = rl::Mlp(params_, mlp_dims(3 * d, config.critic_hidden, 1), Init::kTorchDefault);
   params_.finalize(init_rng);
+  space_ = std::make_unique<EmiSpace>(phi_, obs_dim);
 }
 
 Emi::Embedded Emi::embed(const torch::Tensor& s, const torch::Tensor& a, const torch::Tensor& next) const {

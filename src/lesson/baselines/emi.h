@@ -17,6 +17,7 @@
 #include "lesson/rl/mlp.h"
 #include "lesson/rl/replay.h"
 #include "lesson/rl/state.h"
+#include "lesson/subgoal/space.h"
 
 namespace lesson::baselines {
 
@@ -37,6 +38,8 @@ class Bonus {
   virtual void state(rl::StateIo& io) = 0;
   // Env steps before learn() starts (the replay must hold a batch).
   virtual int batch() const = 0;
+  // Its state representation, if it learns one.
+  virtual const subgoal::Space* representation() const { return nullptr; }
 };
 
 // The terms of the EMI loss (spec 5.1) for one batch, each a scalar tensor; total is the
@@ -76,6 +79,7 @@ class Emi final : public Bonus {
                  Rng& rng) override;
   void state(rl::StateIo& io) override;
   int batch() const override { return config_.batch; }
+  const subgoal::Space* representation() const override { return space_.get(); }
 
   // The embeddings of n transitions (row-major s [n, obs_dim], a [n, act_dim], s'), actions
   // clipped to the action box first.
@@ -104,6 +108,7 @@ class Emi final : public Bonus {
   rl::FlatAdam adam_;
   RunningMoments moments_;
   rl::TransitionReplay::Batch scratch_, pool_;
+  std::unique_ptr<subgoal::Space> space_;  // phi as a subgoal::Space, for `lesson slowness`
 };
 
 // The bonus that config.phi.method names, or none (plain flat SAC).

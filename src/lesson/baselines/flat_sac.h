@@ -38,6 +38,7 @@ class FlatSac final : public hrl::Agent {
 
   rl::Sac& sac() { return sac_; }
   Bonus* bonus() { return bonus_.get(); }
+  const subgoal::Space* representation() const override { return bonus_ ? bonus_->representation() : nullptr; }
   const rl::TransitionReplay& replay() const { return replay_; }
 
  private:

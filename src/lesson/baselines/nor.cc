@@ -36,6 +36,18 @@ torch::Tensor view(const std::vector<float>& v, int64_t rows, int64_t width) {
   return torch::from_blob(const_cast<float*>(v.data()), {rows, width}, torch::kFloat32);
 }
 
+// NOR's f, seen as a representation.
+class NorSpace final : public subgoal::Space {
+ public:
+  explicit NorSpace(const NorRepresentation& r) : r_(r) {}
+  std::string name() const override { return "nor f"; }
+  int dim() const override { return r_.config().dim; }
+  void encode(const float* obs, int n, float* out) const override { r_.encode(obs, n, out); }
+
+ private:
+  const NorRepresentation& r_;
+};
+
 }  // namespace
 
 // ---- meta-transitions ----------------------------------------------------------------------
@@ -127,6 +139,7 @@ Nor::Nor(hrl::TrainConfig config)
     throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
   const int T = train_env_->spec().max_episode_steps;
   if (c_ >= T) throw ConfigError(fmt::format("nor.c = {} must be below the episode length {}", c_, T));
+  space_ = std::make_unique<NorSpace>(repr_);
 }
 
 Nor::~Nor() = default;

@@ -20,6 +20,7 @@
 #include "lesson/hrl/agent.h"
 #include "lesson/rl/replay.h"
 #include "lesson/rl/td3.h"
+#include "lesson/subgoal/space.h"
 
 namespace lesson::baselines {
 
@@ -58,6 +59,7 @@ class Nor final : public hrl::Agent {
   void state(rl::StateIo& io) override;
 
   NorRepresentation& representation() { return repr_; }
+  const subgoal::Space* representation() const override { return space_.get(); }
   rl::Td3& low() { return low_; }
   rl::Td3& high() { return high_; }
   const rl::TransitionReplay& low_replay() const { return low_replay_; }
@@ -91,6 +93,7 @@ class Nor final : public hrl::Agent {
   rl::TransitionReplay::Batch low_batch_, high_batch_;
   MetaBatch meta_batch_;
   std::vector<float> meta_actions_;
+  std::unique_ptr<subgoal::Space> space_;  // f as a subgoal::Space, for `lesson slowness`
   int low_actor_steps_ = 0, high_actor_steps_ = 0;  // actor steps this episode (for the loss means)
   std::vector<double> last_actor_losses_{hrl::kNaN, hrl::kNaN};  // low, high: the last logged
 };

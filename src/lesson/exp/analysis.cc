@@ -122,8 +122,9 @@ double mean_slowness(const subgoal::Space& f,
   return sum / pairs.size();
 }
 
-std::vector<SlownessRow> slowness_table(hrl::Trainer& trainer, int transitions, int rollouts,
-                                        uint64_t seed) {
+std::vector<SlownessRow> slowness_table(hrl::Agent& trainer, int transitions, int rollouts, uint64_t seed) {
+  if (!trainer.representation())
+    throw std::runtime_error(fmt::format("slowness: method '{}' learns no state representation", trainer.method()));
   std::vector<Transition> all;
   for (int r = 0; r < rollouts; ++r) {
     std::vector<std::vector<float>> obs, pos;
@@ -141,16 +142,17 @@ std::vector<SlownessRow> slowness_table(hrl::Trainer& trainer, int transitions, 
   if (static_cast<int>(all.size()) > transitions) all.resize(transitions);
 
   std::vector<SlownessRow> rows;
-  const subgoal::Space& own = trainer.space();
+  const subgoal::Space& own = *trainer.representation();
   const int k = own.dim();
   const int obs_dim = static_cast<int>(all[0].obs.size());
-  rows.push_back(slowness_row(own, all, own.name(), "the run's subgoal space"));
+  rows.push_back(slowness_row(own, all, own.name(), "the run's representation"));
 
   Rng init(seed + 1);
   subgoal::SlownessConfig cfg = trainer.config().phi.slowness;
   cfg.c = trainer.config().high.c;
+  cfg.dim = k;
   const subgoal::Slowness random_phi(obs_dim, cfg, init);
-  rows.push_back(slowness_row(random_phi, all, "random-init phi", "same network, untrained"));
+  rows.push_back(slowness_row(random_phi, all, "random-init phi", "LESSON's phi network, untrained"));
 
   std::vector<int> coords;
   while (static_cast<int>(coords.size()) < std::min(k, obs_dim)) {

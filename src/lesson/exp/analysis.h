@@ -27,8 +27,8 @@ struct SlownessRow {
 // `transitions` of them sampled (the same ones for every representation). Compared: the run's
 // own subgoal space, a randomly initialised phi, k raw coordinates chosen at random and, in
 // mazes, the oracle (x, y).
-std::vector<SlownessRow> slowness_table(hrl::Trainer& trainer, int transitions, int rollouts,
-                                        uint64_t seed);
+// The agent must have a representation (hrl::Agent::representation).
+std::vector<SlownessRow> slowness_table(hrl::Agent& agent, int transitions, int rollouts, uint64_t seed);
 
 // What the run's phi follows: over `states` states drawn from its replay buffer, the share of
 // phi's variance (all k dimensions together) that a least-squares affine fit explains from the

@@ -22,6 +22,9 @@
 namespace lesson::io {
 class Archive;
 }
+namespace lesson::subgoal {
+class Space;
+}
 
 namespace lesson::hrl {
 
@@ -160,6 +163,9 @@ class Agent {
   // same configuration (`lesson eval --take`, `--swap`): for the Trainer phi, low and high.
   // load_part replaces that part's networks and optimizer state and nothing else.
   virtual std::vector<std::string> parts() const { return {}; }
+  // The method's learned state representation, where it has one (LESSON's phi, NOR's f, EMI's
+  // state embedding): what `lesson slowness` measures (Table 1). Null for flat SAC.
+  virtual const subgoal::Space* representation() const { return nullptr; }
   virtual void load_part(const io::Archive& ar, const std::string& part);
 
  protected:

@@ -55,6 +55,7 @@ class Trainer final : public Agent {
   // Transfer (Fig. 6): phi and the low level from another run; high level stays fresh.
   void load_transfer(const io::Archive& ar, bool with_low_critic = true) override;
   std::vector<std::string> parts() const override { return {"phi", "low", "high"}; }
+  const subgoal::Space* representation() const override { return space_.get(); }
   void load_part(const io::Archive& ar, const std::string& part) override;
 
  private:
