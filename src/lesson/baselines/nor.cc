@@ -19,7 +19,7 @@ namespace {
 
 NorReprConfig repr_config(const hrl::NorSection& n) {
   NorReprConfig r;
-  r.dim = 2;
+  r.dim = n.dim;
   r.c = n.c;
   r.f_hidden = n.f_hidden;
   r.psi_hidden = n.psi_hidden;
@@ -30,6 +30,12 @@ NorReprConfig repr_config(const hrl::NorSection& n) {
   r.memory = n.repr_memory;
   r.horizon_gamma = n.repr_horizon_gamma;
   return r;
+}
+
+double norm(const std::vector<float>& v) {
+  double s = 0;
+  for (float x : v) s += static_cast<double>(x) * x;
+  return std::sqrt(s);
 }
 
 torch::Tensor view(const std::vector<float>& v, int64_t rows, int64_t width) {
@@ -124,6 +130,7 @@ Nor::Nor(hrl::TrainConfig config)
       goal_dim_(static_cast<int>(train_env_->spec().desired_goal.dim())),
       act_dim_(static_cast<int>(train_env_->spec().action.dim())),
       c_(config_.nor.c),
+      k_(config_.nor.dim),
       action_max_(train_env_->spec().action_max),
       init_rng_(stream_seed(config_.run.seed, 1)),
       explore_rng_(stream_seed(config_.run.seed, 2)),
@@ -308,7 +315,7 @@ EpisodeStats Nor::train_episode(bool collect_only) {
   high_input(obs, x_hi);
   meta_action(x_hi, /*explore=*/true, pending);
   begin_period(obs, pending);
-  delta_sum += std::hypot(pending[0], pending[1]);
+  delta_sum += norm(pending);
   ++decisions;
   repr_.encode(obs.observation.data(), 1, z.data());
   for (int t = 0;; ++t) {
@@ -341,7 +348,7 @@ EpisodeStats Nor::train_episode(bool collect_only) {
       high_input(*s.obs, x_hi);
       meta_action(x_hi, /*explore=*/true, next_g);
       begin_period(*s.obs, next_g);
-      delta_sum += std::hypot(next_g[0], next_g[1]);
+      delta_sum += norm(next_g);
       ++decisions;
     } else if (t == 0) {
       next_g = pending;

@@ -82,7 +82,7 @@ class Nor final : public hrl::Agent {
   void meta_action(std::span<const float> x, bool explore, std::span<float> g);
   void update(hrl::EpisodeStats& st, bool high_due);
 
-  int obs_dim_, goal_dim_, act_dim_, c_, k_ = 2;
+  int obs_dim_, goal_dim_, act_dim_, c_, k_;  // k: the dimension of z = f(s)
   double action_max_;
   Rng init_rng_, explore_rng_, replay_rng_, learn_rng_, repr_rng_;
   NorRepresentation repr_;

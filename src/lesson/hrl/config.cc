@@ -148,6 +148,7 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
   bind_td3(b, nor.low, "NOR low level: ");
   b.set_prefix("nor.");
   b.add("c", &nor.c, "NOR: env steps per meta action", 1, 1 << 20);
+  b.add("dim", &nor.dim, "NOR: dimension of the goal space z = f(s)", 1, 1 << 10);
   b.add("high_range", &nor.high_range, "NOR: meta actions (goals in z) lie in +-this per dimension", 0.0, kBig);
   b.add("high_noise", &nor.high_noise, "NOR: Gaussian sigma on the meta action while training", 0.0, kBig);
   b.add("low_noise", &nor.low_noise, "NOR: Gaussian sigma on the low-level action, relative to its bound", 0.0, kBig);

@@ -95,6 +95,7 @@ struct EmiSection {
 // level is rewarded -||f(s') - f(s) - g|| with the current f.
 struct NorSection {
   int c = 10;                 // meta period, as NOR ran it (LESSON's c is a variant)
+  int dim = 2;                // of z = f(s), the goal space (NChain's Fig. 2b: 1)
   double high_range = 10;     // the meta action box +-range
   double high_noise = 5;      // N(0, sigma^2) on the meta action, clipped to the box
   double low_noise = 1.0 / 30;  // low-level N(0, sigma^2), sigma relative to the action bound
