@@ -90,7 +90,7 @@ void add_train_commands(CLI::App& app) {
     auto* cmd = app.add_subcommand("eval", "evaluate a run's latest checkpoint, or one it kept");
     static std::string dir, checkpoint, swap;
     static int episodes = 10;
-    static bool json = false, hard_only = false;
+    static bool json = false, hard_only = false, low_target = false;
     cmd->add_option("DIR", dir, "run directory")->required();
     cmd->add_option("--checkpoint", checkpoint,
                     "a checkpoint file of the run (eval.keep_all_checkpoints keeps one per evaluation)");
@@ -98,6 +98,9 @@ void add_train_commands(CLI::App& app) {
                     "another checkpoint of the run: evaluate every mix of the two, each part "
                     "(phi, low, high) from either");
     cmd->add_option("--episodes", episodes, "rollouts per success rate")->check(CLI::PositiveNumber);
+    cmd->add_flag("--low-target-actor", low_target,
+                  "act with the low level's target (Polyak-averaged) actor instead of its online one "
+                  "(DDPG low levels; a diagnostic)");
     cmd->add_flag("--hard-only", hard_only, "with --swap: the hard goal only (half the rollouts)");
     cmd->add_flag("--json", json, "print JSON");
     cmd->callback([] {
@@ -136,6 +139,14 @@ void add_train_commands(CLI::App& app) {
       }
       auto trainer = exp::load_run(dir, checkpoint);
       exp::configure_threads(trainer->config().run.threads);
+      if (low_target) {
+        auto* t = dynamic_cast<hrl::Trainer*>(trainer.get());
+        auto* ddpg = t ? dynamic_cast<hrl::DdpgLowLevel*>(&t->low()) : nullptr;
+        if (!ddpg)
+          throw ConfigError(fmt::format("--low-target-actor needs a hierarchical run with a DDPG low level "
+                                        "(low.algo = ddpg); {} has none", dir));
+        ddpg->ddpg().actor_params().copy_from(ddpg->ddpg().actor_target_params());
+      }
       const auto hard = trainer->evaluate_success(trainer->test_env(), episodes);
       const auto random = trainer->evaluate_success(trainer->train_env(), episodes);
       if (json) {

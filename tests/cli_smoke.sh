@@ -84,6 +84,7 @@ assert rows[0]["hard_final_distance"] == one["hard_final_distance"] and rows[0][
 ' "$one" "$swap" || fail "eval --checkpoint / --swap"
 "$lesson" eval "$tmp/kept" --checkpoint "$first" --swap "$tmp/kept/checkpoints/latest.ckpt" --episodes 1 --hard-only \
   | grep -c "nan$" | grep -q "^8$" || fail "eval --swap --hard-only should leave random success out"
+"$lesson" eval "$tmp/kept" --episodes 1 --low-target-actor | grep -q "hard_success" || fail "eval --low-target-actor"
 if err=$("$lesson" eval "$tmp/kept" --checkpoint "$tmp/kept/checkpoints/nope.ckpt" 2>&1); then fail "eval took a missing checkpoint"; fi
 grep -q "nope.ckpt does not exist" <<<"$err" || fail "eval error on a missing checkpoint: $err"
 # A baseline (flat SAC) through the same run directory, eval and bench; what needs a subgoal
@@ -92,6 +93,8 @@ grep -q "nope.ckpt does not exist" <<<"$err" || fail "eval error on a missing ch
   --set flat.random_steps=100 --set env.max_episode_steps=200 --set eval.episodes=2 >/dev/null
 grep -q '"method": "sac"' "$tmp/flat/summary.json" || fail "flat sac: summary.json lacks its method"
 "$lesson" eval "$tmp/flat" --episodes 2 --json | grep -q hard_success || fail "flat sac: eval"
+if err=$("$lesson" eval "$tmp/flat" --low-target-actor 2>&1); then fail "eval --low-target-actor took a flat run"; fi
+grep -q "needs a hierarchical run with a DDPG low level" <<<"$err" || fail "eval --low-target-actor error: $err"
 if err=$("$lesson" slowness "$tmp/flat" 2>&1); then fail "slowness accepted a flat run"; fi
 grep -q "needs a run with a learned representation" <<<"$err" || fail "slowness error on a flat run: $err"
 json=$("$lesson" bench train --preset point-maze --method sac --episodes 1 --set flat.hidden=32,32 --json)
