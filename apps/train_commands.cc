@@ -104,6 +104,8 @@ void add_train_commands(CLI::App& app) {
     cmd->add_flag("--hard-only", hard_only, "with --swap: the hard goal only (half the rollouts)");
     cmd->add_flag("--json", json, "print JSON");
     cmd->callback([] {
+      if (!swap.empty() && low_target) throw ConfigError("--low-target-actor does not combine with --swap");
+      if (swap.empty() && hard_only) throw ConfigError("--hard-only goes with --swap");
       if (!swap.empty()) {
         const fs::path a = checkpoint.empty() ? exp::RunFiles{dir}.latest() : fs::path(checkpoint);
         const exp::SwapTable t = exp::swap_parts(dir, a, swap, episodes, hard_only);
@@ -148,7 +150,7 @@ void add_train_commands(CLI::App& app) {
         ddpg->ddpg().actor_params().copy_from(ddpg->ddpg().actor_target_params());
       }
       const auto hard = trainer->evaluate_success(trainer->test_env(), episodes);
-      const auto random = trainer->evaluate_success(trainer->train_env(), episodes);
+      const auto random = trainer->evaluate_success(trainer->random_goal_env(), episodes);
       if (json) {
         fmt::print("{}\n", nlohmann::json{{"run", dir},
                                           {"episodes", episodes},

@@ -85,6 +85,7 @@ assert rows[0]["hard_final_distance"] == one["hard_final_distance"] and rows[0][
 "$lesson" eval "$tmp/kept" --checkpoint "$first" --swap "$tmp/kept/checkpoints/latest.ckpt" --episodes 1 --hard-only \
   | grep -c "nan$" | grep -q "^8$" || fail "eval --swap --hard-only should leave random success out"
 "$lesson" eval "$tmp/kept" --episodes 1 --low-target-actor | grep -q "hard_success" || fail "eval --low-target-actor"
+if "$lesson" eval "$tmp/kept" --hard-only >/dev/null 2>&1; then fail "eval --hard-only without --swap accepted"; fi
 if err=$("$lesson" eval "$tmp/kept" --checkpoint "$tmp/kept/checkpoints/nope.ckpt" 2>&1); then fail "eval took a missing checkpoint"; fi
 grep -q "nope.ckpt does not exist" <<<"$err" || fail "eval error on a missing checkpoint: $err"
 # A baseline (flat SAC) through the same run directory, eval and bench; what needs a subgoal

@@ -13,6 +13,7 @@
 #include "lesson/exp/analysis.h"
 #include "lesson/exp/run.h"
 #include "lesson/io/archive.h"
+#include "error_of.h"
 #include "run_util.h"
 
 namespace lesson {
@@ -259,6 +260,13 @@ TEST(Nor, OffPolicyCorrectionKeepsAGoalThatExplainsTheActions) {
   std::vector<float> wrong{-9.f, 9.f, 9.f, -9.f};
   agent.correct_goals(b, wrong, rng);
   EXPECT_NE(wrong, (std::vector<float>{-9.f, 9.f, 9.f, -9.f}));
+}
+
+TEST(Nor, BadConfigurationsNameTheirKey) {
+  auto e = test::error_of([] { baselines::Nor agent(nor_run(1000, {"nor.low_hidden=16"})); });
+  EXPECT_NE(e.find("nor.low_hidden"), std::string::npos) << e;
+  e = test::error_of([] { baselines::Nor agent(nor_run(1000, {"nor.c=60"})); });
+  EXPECT_NE(e.find("nor.c = 60"), std::string::npos) << e;
 }
 
 // Table 1 across methods: `lesson slowness` measures NOR's f like LESSON's phi.

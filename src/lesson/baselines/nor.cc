@@ -104,7 +104,10 @@ void MetaReplay::sample(int n, Rng& rng, MetaBatch& b, rl::TransitionReplay::Bat
     const float reward = g[k_];
     const float* end = g + k_ + 1;
     const float mask = end[obs_dim_];
-    const int length = static_cast<int>(end[obs_dim_ + 1]);
+    const float stored = end[obs_dim_ + 1];
+    if (!(stored >= 1 && stored <= c_))
+      throw rl::CorruptState(fmt::format("nor.meta_replay: a period of length {} (c = {})", stored, c_));
+    const int length = static_cast<int>(stored);
     const float* states = end + obs_dim_ + 2;
     const float* actions = states + c_ * obs_dim_;
     std::copy_n(start, obs_dim_, b.start.begin() + i * obs_dim_);
@@ -124,8 +127,20 @@ void MetaReplay::sample(int n, Rng& rng, MetaBatch& b, rl::TransitionReplay::Bat
 
 // ---- the agent -----------------------------------------------------------------------------
 
+namespace {
+
+const hrl::TrainConfig& checked(const hrl::TrainConfig& c) {
+  for (const auto& [key, hidden] : {std::pair{"nor.low_hidden", &c.nor.low.hidden}, std::pair{"nor.high_hidden", &c.nor.high.hidden}})
+    if (hidden->size() < 2)
+      throw ConfigError(fmt::format("{}: TD3's critics need two hidden layers or more (the action enters the "
+                                    "first two); got {}", key, hidden->size()));
+  return c;
+}
+
+}  // namespace
+
 Nor::Nor(hrl::TrainConfig config)
-    : Agent(std::move(config)),
+    : Agent(checked(config)),
       obs_dim_(static_cast<int>(train_env_->spec().observation.dim())),
       goal_dim_(static_cast<int>(train_env_->spec().desired_goal.dim())),
       act_dim_(static_cast<int>(train_env_->spec().action.dim())),
@@ -194,7 +209,7 @@ void Nor::correct_goals(const MetaBatch& b, std::vector<float>& meta_actions, Rn
   const torch::Tensor z_start = repr_.f(view(b.start, n, obs_dim_));
   const torch::Tensor z_end = repr_.f(view(b.end, n, obs_dim_));
   const torch::Tensor z_states = repr_.f(view(b.states, static_cast<int64_t>(n) * c, obs_dim_)).view({n, c, k});
-  // Candidates [n, m, k]: draws around the mean, the mean (both clipped), the original.
+  // Candidates [n, m, k]: the original, the mean and draws around it (both clipped).
   const torch::Tensor mean = z_end - z_start;
   torch::Tensor cand = torch::empty({n, candidates, k});
   {
@@ -203,11 +218,12 @@ void Nor::correct_goals(const MetaBatch& b, std::vector<float>& meta_actions, Rn
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < candidates; ++j)
         for (int d = 0; d < k; ++d) {
+          // The original first, so that it wins ties (argmax keeps the first maximum).
           double v;
-          if (j < candidates - 2) v = mu[i * k + d] + sigma * rng.normal();
-          else if (j == candidates - 2) v = mu[i * k + d];
-          else v = meta_actions[i * k + d];
-          if (j < candidates - 1) v = std::clamp(v, -range, range);
+          if (j == 0) v = meta_actions[i * k + d];
+          else if (j == 1) v = mu[i * k + d];
+          else v = mu[i * k + d] + sigma * rng.normal();
+          if (j > 0) v = std::clamp(v, -range, range);
           out[(i * candidates + j) * k + d] = static_cast<float>(v);
         }
   }
@@ -293,7 +309,7 @@ EpisodeStats Nor::train_episode(bool collect_only) {
   timers_.env += seconds_since(t0);
   const bool success_ends = train_env_->spec().success_ends_episode;
   std::vector<float> x_hi, x_lo, next_x_lo, action(act_dim_), g(k_, 0.f), next_g(k_), z(k_), z_next(k_);
-  std::vector<float> pending(k_);
+  std::vector<float> pending(k_), pair(2 * static_cast<size_t>(obs_dim_)), zz(2 * static_cast<size_t>(k_));
   MetaReplay::Period period;
   auto begin_period = [&](const envs::Obs& o, std::span<const float> meta) {
     period.start = o.observation;
@@ -317,7 +333,6 @@ EpisodeStats Nor::train_episode(bool collect_only) {
   begin_period(obs, pending);
   delta_sum += norm(pending);
   ++decisions;
-  repr_.encode(obs.observation.data(), 1, z.data());
   for (int t = 0;; ++t) {
     t0 = LoopClock::now();
     low_input(obs.observation, g, x_lo);
@@ -339,7 +354,12 @@ EpisodeStats Nor::train_episode(bool collect_only) {
     if (s.success) st.train_success = 1;
     const bool done = s.success && success_ends;
     const bool over = done || s.truncated;
-    repr_.encode(s.obs->observation.data(), 1, z_next.data());
+    // f(s_t) and f(s_t+1) with the same f (the one collecting), for the carried context.
+    std::copy(obs.observation.begin(), obs.observation.end(), pair.begin());
+    std::copy(s.obs->observation.begin(), s.obs->observation.end(), pair.begin() + obs_dim_);
+    repr_.encode(pair.data(), 2, zz.data());
+    std::copy_n(zz.begin(), k_, z.begin());
+    std::copy_n(zz.begin() + k_, k_, z_next.begin());
     // The next step's context: a new meta action at a period's end, the first one after step 0,
     // otherwise the carried one.
     const bool decision = !over && (t + 1) % c_ == 0;
@@ -362,7 +382,6 @@ EpisodeStats Nor::train_episode(bool collect_only) {
     if (learning) update(st, env_steps_ % n.high_update_every == 0);
     obs = *s.obs;
     g = next_g;
-    z = z_next;
     if (over) break;
   }
   timers_.stepping += seconds_since(started);
@@ -439,7 +458,7 @@ double Nor::update_flops() const {
 }
 
 void Nor::state(rl::StateIo& io) {
-  io.dims("nor.dims", "obs/goal/action/c", {obs_dim_, goal_dim_, act_dim_, c_});
+  io.dims("nor.dims", "obs/goal/action/c/k", {obs_dim_, goal_dim_, act_dim_, c_, k_});
   io.counters("nor.counters", episode_, env_steps_);
   constexpr int64_t kMany = int64_t{1} << 50;
   io.check_range("nor.counters", "the episode count", episode_, 0, kMany);

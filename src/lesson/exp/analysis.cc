@@ -286,7 +286,7 @@ SwapTable swap_parts(const fs::path& run, const fs::path& a, const fs::path& b, 
     if (hard_only)
       row.random = {hrl::kNaN, hrl::kNaN};
     else
-      row.random = agent->evaluate_success(agent->train_env(), episodes);
+      row.random = agent->evaluate_success(agent->random_goal_env(), episodes);
     table.rows.push_back(std::move(row));
   }
   return table;

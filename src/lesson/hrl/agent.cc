@@ -61,8 +61,7 @@ EvalStats Agent::evaluate() {
   e.episode = episode_ - 1;  // the episode after which it ran
   e.env_steps = env_steps_;
   const Evaluation hard = evaluate_success(*test_env_, config_.eval.episodes);
-  const Evaluation random =
-      evaluate_success(random_env_ ? *random_env_ : *train_env_, config_.eval.episodes);
+  const Evaluation random = evaluate_success(random_goal_env(), config_.eval.episodes);
   e.hard_success = hard.success;
   e.hard_final_distance = hard.final_distance;
   e.random_success = random.success;

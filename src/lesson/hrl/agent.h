@@ -146,6 +146,8 @@ class Agent {
   const TrainConfig& config() const { return config_; }
   envs::GoalEnv& train_env() { return *train_env_; }
   envs::GoalEnv& test_env() { return *test_env_; }
+  // Where the protocol's random-goal rollouts run: the training env (Quirk A25) or its own.
+  envs::GoalEnv& random_goal_env() { return random_env_ ? *random_env_ : *train_env_; }
   LoopTimers& timers() { return timers_; }
   // Episodes to collect before the updates run at their steady-state size (benchmarks).
   virtual int warmup_episodes() const = 0;
