@@ -284,21 +284,25 @@ TEST_F(Learners, Td3DelaysTheActorAndTargetsAndRegressesOntoTheReward) {
   const auto act = torch::tensor({{0.5f}, {-0.5f}});
   const auto r = torch::tensor({{-2.f}, {3.f}});
   const Td3Batch batch{obs, act, r, obs, torch::zeros({2, 1})};
-  const torch::Tensor actor0 = td3.actor(obs).detach().clone(), target0 = td3.actor(obs, true).detach().clone();
-  const torch::Tensor q_target0 = td3.twin_q(obs, act, true).first.detach().clone();
-  const auto first = td3.update(batch, rng);
-  EXPECT_FALSE(first.actor_step);
-  EXPECT_TRUE(std::isnan(first.actor));
-  EXPECT_TRUE(td3.actor(obs).equal(actor0));
-  EXPECT_TRUE(td3.actor(obs, true).equal(target0));
-  EXPECT_TRUE(td3.twin_q(obs, act, true).first.equal(q_target0));
-  EXPECT_FALSE(td3.twin_q(obs, act).first.equal(q_target0));  // the online critic did move
-  const auto second = td3.update(batch, rng);
-  EXPECT_TRUE(second.actor_step);
-  EXPECT_FALSE(td3.actor(obs).equal(actor0));
-  EXPECT_FALSE(td3.actor(obs, true).equal(target0));
-  EXPECT_FALSE(td3.twin_q(obs, act, true).first.equal(q_target0));
-  EXPECT_EQ(td3.updates(), 2);
+  const auto first = td3.update(batch, rng);  // update 0: the critic, then the actor and targets
+  EXPECT_TRUE(first.actor_step);
+  EXPECT_TRUE(std::isfinite(first.actor));
+  const torch::Tensor actor1 = td3.actor(obs).detach().clone(), target1 = td3.actor(obs, true).detach().clone();
+  const torch::Tensor q_target1 = td3.twin_q(obs, act, true).first.detach().clone();
+  const torch::Tensor q1_before = td3.twin_q(obs, act).first.detach().clone();
+  const auto second = td3.update(batch, rng);  // update 1: the critic only
+  EXPECT_FALSE(second.actor_step);
+  EXPECT_TRUE(std::isnan(second.actor));
+  EXPECT_TRUE(td3.actor(obs).equal(actor1));
+  EXPECT_TRUE(td3.actor(obs, true).equal(target1));
+  EXPECT_TRUE(td3.twin_q(obs, act, true).first.equal(q_target1));
+  EXPECT_FALSE(td3.twin_q(obs, act).first.equal(q1_before));  // the online critic did move
+  const auto third = td3.update(batch, rng);
+  EXPECT_TRUE(third.actor_step);
+  EXPECT_FALSE(td3.actor(obs).equal(actor1));
+  EXPECT_FALSE(td3.actor(obs, true).equal(target1));
+  EXPECT_FALSE(td3.twin_q(obs, act, true).first.equal(q_target1));
+  EXPECT_EQ(td3.updates(), 3);
   for (int it = 0; it < 600; ++it) td3.update(batch, rng);
   auto [q1, q2] = td3.twin_q(obs, act);
   EXPECT_TRUE(torch::allclose(q1, r, 0, 0.05)) << q1;

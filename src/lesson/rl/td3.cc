@@ -105,8 +105,11 @@ Td3Losses Td3::update(const Td3Batch& b, Rng& rng) {
   out.critic = critic_loss.item<double>();
   out.q_mean = q1.mean().item<double>();
   out.actor = std::numeric_limits<double>::quiet_NaN();
+  // The actor and targets on updates 0, d, 2d, ... (as TD3's `it % policy_freq == 0`), so that
+  // the first update has an actor step.
+  const bool actor_due = updates_ % config_.policy_delay == 0;
   ++updates_;
-  if (updates_ % config_.policy_delay == 0) {
+  if (actor_due) {
     critic_params_.set_requires_grad(false);
     const torch::Tensor actor_loss = -q(critic_params_, q1_, b.obs, actor(b.obs)).mean();
     actor_params_.zero_grad();

@@ -46,7 +46,8 @@ class Td3 {
   void act(std::span<const float> obs, std::span<float> action) const;
   // One update. y = r + gamma * mask * min(Q1', Q2')(x', clip(mu'(x') + clip(eps, +-c), box)),
   // eps ~ N(0, sigma^2) from rng; both critics' Huber losses summed, one Adam step; on every
-  // policy_delay-th update then the actor's step on -Q1(x, mu(x)) and the targets' soft update.
+  // policy_delay-th update (the first included) then the actor's step on -Q1(x, mu(x)) and the
+  // targets' soft update.
   Td3Losses update(const Td3Batch& batch, Rng& rng);
 
   torch::Tensor actor(const torch::Tensor& obs, bool target = false) const;
