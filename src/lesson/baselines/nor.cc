@@ -32,6 +32,19 @@ NorReprConfig repr_config(const hrl::NorSection& n) {
   return r;
 }
 
+// One TD3 update's losses into an episode's running means (the actor's over its actor steps
+// only, the last of which is kept for episodes without one).
+void record(const rl::Td3Losses& l, double& actor, double& critic, double& q, int& updates, int& actor_steps,
+            double& last_actor) {
+  if (l.actor_step) {
+    hrl::running_mean(actor, l.actor, actor_steps++);
+    last_actor = actor;
+  }
+  hrl::running_mean(critic, l.critic, updates);
+  hrl::running_mean(q, l.q_mean, updates);
+  ++updates;
+}
+
 double norm(const std::vector<float>& v) {
   double s = 0;
   for (float x : v) s += static_cast<double>(x) * x;
@@ -263,11 +276,8 @@ void Nor::update(EpisodeStats& st, bool high_due) {
                                          view(low_batch_.reward, n.batch, 1), view(low_batch_.next_obs, n.batch, w),
                                          view(low_batch_.mask, n.batch, 1)},
                                         learn_rng_);
-    if (l.actor_step) hrl::running_mean(st.low_actor_loss, l.actor, low_actor_steps_++);
-    if (l.actor_step) last_actor_losses_[0] = st.low_actor_loss;
-    hrl::running_mean(st.low_critic_loss, l.critic, st.low_updates);
-    hrl::running_mean(st.low_q, l.q_mean, st.low_updates);
-    ++st.low_updates;
+    record(l, st.low_actor_loss, st.low_critic_loss, st.low_q, st.low_updates, low_actor_steps_,
+           last_actor_losses_[0]);
     ++timers_.low_updates;
   }
   timers_.low_update += seconds_since(t0);
@@ -288,11 +298,8 @@ void Nor::update(EpisodeStats& st, bool high_due) {
                                         view(high_batch_.reward, n.batch, 1), view(high_batch_.next_obs, n.batch, x),
                                         view(high_batch_.mask, n.batch, 1)},
                                        learn_rng_);
-  if (l.actor_step) hrl::running_mean(st.high_policy_loss, l.actor, high_actor_steps_++);
-  if (l.actor_step) last_actor_losses_[1] = st.high_policy_loss;
-  hrl::running_mean(st.high_critic_loss, l.critic, st.high_updates);
-  hrl::running_mean(st.high_q, l.q_mean, st.high_updates);
-  ++st.high_updates;
+  record(l, st.high_policy_loss, st.high_critic_loss, st.high_q, st.high_updates, high_actor_steps_,
+         last_actor_losses_[1]);
   ++timers_.high_updates;
   timers_.high_update += seconds_since(t0);
 }
