@@ -15,6 +15,67 @@ using hrl::seconds_since;
 using hrl::stream_seed;
 
 
+FlatLearner::FlatLearner(int obs_dim, int goal_dim, int act_dim, double action_max, const hrl::TrainConfig& config,
+                         Rng& init_rng)
+    : config_(config.flat),
+      obs_dim_(obs_dim),
+      action_max_(action_max),
+      sac_(obs_dim + goal_dim, act_dim, action_max, config.flat.sac, init_rng),
+      replay_(config.flat.buffer_size, obs_dim + goal_dim, act_dim) {
+  sac_.use_onednn(config.run.onednn);
+  sac_.use_raw(config.run.raw_passes);
+}
+
+void FlatLearner::input(const envs::Obs& obs, std::vector<float>& x) const {
+  std::copy(obs.observation.begin(), obs.observation.end(), x.begin());
+  std::copy(obs.desired_goal.begin(), obs.desired_goal.end(), x.begin() + obs_dim_);
+}
+
+void FlatLearner::explore(std::span<const float> x, long env_steps, std::span<float> action, Rng& explore_rng,
+                          Rng& sac_rng) const {
+  if (env_steps < config_.random_steps) {
+    for (auto& a : action) a = static_cast<float>(explore_rng.uniform(-action_max_, action_max_));
+  } else {
+    sac_.act(x, action, /*deterministic=*/false, sac_rng);
+  }
+}
+
+void FlatLearner::update(EpisodeStats& st, hrl::LoopTimers& timers, Rng& replay_rng, Rng& sac_rng,
+                         concurrency::Worker* worker, Bonus* bonus, Rng* bonus_rng) {
+  if (replay_.size() <= config_.batch) return;
+  const auto t0 = LoopClock::now();
+  for (int u = 0; u < config_.updates_per_step; ++u) {
+    rl::SacLosses l;
+    if (bonus) {
+      replay_.sample(config_.batch, replay_rng, sampled_);
+      hrl::running_mean(st.intrinsic_reward, bonus->reshape(sampled_, config_.batch, replay_, *bonus_rng),
+                        st.low_updates);
+      l = sac_.update_sampled(sampled_, config_.batch, sac_rng, worker);
+    } else {
+      l = sac_.update_from(replay_, config_.batch, replay_rng, sac_rng, sampled_, worker);
+    }
+    hrl::running_mean(st.low_actor_loss, l.policy, st.low_updates);
+    hrl::running_mean(st.low_critic_loss, l.critic, st.low_updates);
+    hrl::running_mean(st.low_q, l.q_mean, st.low_updates);
+    ++st.low_updates;
+    ++timers.low_updates;
+  }
+  timers.low_update += seconds_since(t0);
+}
+
+void FlatLearner::state(rl::StateIo& io) {
+  rl::StateIo own = io.scope("flat");
+  sac_.state(own);
+  rl::StateIo buffer = io.scope("flat_replay");
+  replay_.state(buffer);
+}
+
+std::unique_ptr<concurrency::Worker> learner_worker(const hrl::RunSection& run) {
+  if (run.learner_threads >= 2 && std::thread::hardware_concurrency() >= 2)
+    return std::make_unique<concurrency::Worker>();
+  return nullptr;
+}
+
 FlatSac::FlatSac(hrl::TrainConfig config)
     : Agent(std::move(config)),
       obs_dim_(static_cast<int>(train_env_->spec().observation.dim())),
@@ -26,68 +87,35 @@ FlatSac::FlatSac(hrl::TrainConfig config)
       replay_rng_(stream_seed(config_.run.seed, 3)),
       sac_rng_(stream_seed(config_.run.seed, 4)),
       bonus_rng_(stream_seed(config_.run.seed, 6)),
-      sac_(obs_dim_ + goal_dim_, act_dim_, action_max_, config_.flat.sac, init_rng_),
+      flat_(obs_dim_, goal_dim_, act_dim_, action_max_, config_, init_rng_),
       bonus_(make_bonus(config_, obs_dim_, act_dim_, action_max_, init_rng_)),
-      replay_(config_.flat.buffer_size, obs_dim_ + goal_dim_, act_dim_),
       x_(obs_dim_ + goal_dim_),
       next_x_(obs_dim_ + goal_dim_),
       action_(act_dim_),
       replay_action_(act_dim_) {
   if (config_.env.goal_mode != "train")
     throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
-  if (config_.run.learner_threads >= 2 && std::thread::hardware_concurrency() >= 2)
-    worker_ = std::make_unique<concurrency::Worker>();
-  sac_.use_onednn(config_.run.onednn);
-  sac_.use_raw(config_.run.raw_passes);
+  worker_ = learner_worker(config_.run);
 }
 
 FlatSac::~FlatSac() = default;
-
-void FlatSac::input(const envs::Obs& obs, std::vector<float>& x) const {
-  std::copy(obs.observation.begin(), obs.observation.end(), x.begin());
-  std::copy(obs.desired_goal.begin(), obs.desired_goal.end(), x.begin() + obs_dim_);
-}
 
 EpisodeStats FlatSac::train_episode(bool collect_only) {
   EpisodeStats st;
   st.episode = episode_;
   const auto started = LoopClock::now();
   auto t0 = LoopClock::now();
-  input(train_env_->reset(), x_);
+  flat_.input(train_env_->reset(), x_);
   timers_.env += seconds_since(t0);
   const bool success_ends = train_env_->spec().success_ends_episode;
-  const hrl::FlatSection& f = config_.flat;
   for (;;) {
     t0 = LoopClock::now();
-    if (env_steps_ < f.random_steps) {
-      for (auto& a : action_) a = static_cast<float>(explore_rng_.uniform(-action_max_, action_max_));
-    } else {
-      sac_.act(x_, action_, /*deterministic=*/false, sac_rng_);
-    }
+    flat_.explore(x_, env_steps_, action_, explore_rng_, sac_rng_);
     timers_.act += seconds_since(t0);
-    if (!collect_only && replay_.size() > f.batch) {
+    if (!collect_only) flat_.update(st, timers_, replay_rng_, sac_rng_, worker_.get(), bonus_.get(), &bonus_rng_);
+    if (bonus_ && !collect_only && flat_.replay().size() >= bonus_->batch()) {
       t0 = LoopClock::now();
-      for (int u = 0; u < f.updates_per_step; ++u) {
-        rl::SacLosses l;
-        if (bonus_) {
-          replay_.sample(f.batch, replay_rng_, sampled_);
-          hrl::running_mean(st.intrinsic_reward, bonus_->reshape(sampled_, f.batch, replay_, bonus_rng_),
-                            st.low_updates);
-          l = sac_.update_sampled(sampled_, f.batch, sac_rng_, worker_.get());
-        } else {
-          l = sac_.update_from(replay_, f.batch, replay_rng_, sac_rng_, sampled_, worker_.get());
-        }
-        hrl::running_mean(st.low_actor_loss, l.policy, st.low_updates);
-        hrl::running_mean(st.low_critic_loss, l.critic, st.low_updates);
-        hrl::running_mean(st.low_q, l.q_mean, st.low_updates);
-        ++st.low_updates;
-        ++timers_.low_updates;
-      }
-      timers_.low_update += seconds_since(t0);
-    }
-    if (bonus_ && !collect_only && replay_.size() >= bonus_->batch()) {
-      t0 = LoopClock::now();
-      hrl::running_mean(st.phi_loss, bonus_->learn(replay_, bonus_rng_).loss, st.phi_updates);
+      hrl::running_mean(st.phi_loss, bonus_->learn(flat_.replay(), bonus_rng_).loss, st.phi_updates);
       ++st.phi_updates;
       ++timers_.phi_updates;
       timers_.phi_update += seconds_since(t0);
@@ -99,9 +127,9 @@ EpisodeStats FlatSac::train_episode(bool collect_only) {
     train_env_->to_replay_action(replay_action_);  // Quirk E2 (Point)
     ++env_steps_;
     ++timers_.steps;
-    input(*s.obs, next_x_);
+    flat_.input(*s.obs, next_x_);
     const bool done = s.success && success_ends;
-    replay_.push(x_, replay_action_, static_cast<float>(s.reward), next_x_, done ? 0.f : 1.f);
+    flat_.replay().push(x_, replay_action_, static_cast<float>(s.reward), next_x_, done ? 0.f : 1.f);
     st.high_reward += s.reward;
     if (s.success) st.train_success = 1;
     std::swap(x_, next_x_);
@@ -138,8 +166,8 @@ std::unique_ptr<hrl::Agent::Policy> FlatSac::greedy_policy() {
 }
 
 void FlatSac::greedy_action(const envs::Obs& obs, std::vector<float>& x, std::span<float> action) {
-  input(obs, x);
-  sac_.act(x, action, /*deterministic=*/true, sac_rng_);
+  flat_.input(obs, x);
+  flat_.sac().act(x, action, /*deterministic=*/true, sac_rng_);
 }
 
 int FlatSac::warmup_episodes() const {
@@ -148,7 +176,7 @@ int FlatSac::warmup_episodes() const {
 }
 
 double FlatSac::update_flops() const {
-  return 2.0 * static_cast<double>(config_.flat.batch) * static_cast<double>(sac_.macs_per_update_row()) *
+  return 2.0 * static_cast<double>(config_.flat.batch) * static_cast<double>(flat_.sac().macs_per_update_row()) *
          static_cast<double>(timers_.low_updates);
 }
 
@@ -164,10 +192,7 @@ void FlatSac::state(rl::StateIo& io) {
   io.rng("rng.sac", sac_rng_);
   if (bonus_) io.rng("rng.bonus", bonus_rng_);
   env_state(io);
-  rl::StateIo own = io.scope("flat");
-  sac_.state(own);
-  rl::StateIo buffer = io.scope("flat_replay");
-  replay_.state(buffer);
+  flat_.state(io);
   if (bonus_) {
     rl::StateIo own_bonus = io.scope("bonus");
     bonus_->state(own_bonus);

@@ -21,6 +21,43 @@
 
 namespace lesson::baselines {
 
+// The flat learner itself, shared by FlatSac and DCO's primitive option (dco.h): the SAC over
+// x = s ⊕ G, its replay of env transitions, its exploration rule and its update schedule. The
+// agent around it owns the RNG streams, the env loop and the worker.
+class FlatLearner {
+ public:
+  FlatLearner(int obs_dim, int goal_dim, int act_dim, double action_max, const hrl::TrainConfig& config,
+              Rng& init_rng);
+
+  // x = s ⊕ G.
+  void input(const envs::Obs& obs, std::vector<float>& x) const;
+  // The exploring action at x: uniform in the action box for the first flat.random_steps env
+  // steps, a SAC draw after.
+  void explore(std::span<const float> x, long env_steps, std::span<float> action, Rng& explore_rng, Rng& sac_rng) const;
+  // flat.updates_per_step updates once the replay holds more than a batch, a bonus reshaping
+  // each batch's rewards first; their losses into st's low_* columns and timers.
+  void update(hrl::EpisodeStats& st, hrl::LoopTimers& timers, Rng& replay_rng, Rng& sac_rng,
+              concurrency::Worker* worker, Bonus* bonus = nullptr, Rng* bonus_rng = nullptr);
+  // flat.* (the networks and optimizers) and flat_replay.*.
+  void state(rl::StateIo& io);
+
+  rl::Sac& sac() { return sac_; }
+  const rl::Sac& sac() const { return sac_; }
+  rl::TransitionReplay& replay() { return replay_; }
+  const rl::TransitionReplay& replay() const { return replay_; }
+
+ private:
+  hrl::FlatSection config_;
+  int obs_dim_;
+  double action_max_;
+  rl::Sac sac_;
+  rl::TransitionReplay replay_;
+  rl::TransitionReplay::Batch sampled_;
+};
+
+// The second thread of run.learner_threads = 2, where the machine has a second core; else none.
+std::unique_ptr<concurrency::Worker> learner_worker(const hrl::RunSection& run);
+
 class FlatSac final : public hrl::Agent {
  public:
   explicit FlatSac(hrl::TrainConfig config);
@@ -36,22 +73,18 @@ class FlatSac final : public hrl::Agent {
   // bonus's model under bonus.*.
   void state(rl::StateIo& io) override;
 
-  rl::Sac& sac() { return sac_; }
+  rl::Sac& sac() { return flat_.sac(); }
   Bonus* bonus() { return bonus_.get(); }
   const subgoal::Space* representation() const override { return bonus_ ? bonus_->representation() : nullptr; }
-  const rl::TransitionReplay& replay() const { return replay_; }
+  const rl::TransitionReplay& replay() const { return flat_.replay(); }
 
  private:
-  void input(const envs::Obs& obs, std::vector<float>& x) const;  // s ⊕ G
-
   int obs_dim_, goal_dim_, act_dim_;
   double action_max_;
   Rng init_rng_, explore_rng_, replay_rng_, sac_rng_, bonus_rng_;
-  rl::Sac sac_;
+  FlatLearner flat_;
   std::unique_ptr<Bonus> bonus_;  // none for plain SAC
-  rl::TransitionReplay replay_;
   std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2: Q2's share there
-  rl::TransitionReplay::Batch sampled_;
   std::vector<float> x_, next_x_, action_, replay_action_;
 };
 

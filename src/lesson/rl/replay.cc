@@ -189,6 +189,20 @@ void TransitionReplay::push(std::span<const float> obs, std::span<const float> a
 void TransitionReplay::sample(int batch, Rng& rng, Batch& out) const {
   std::vector<int> picked;
   rows_.sample(batch, rng, picked);
+  gather(picked, out);
+}
+
+void TransitionReplay::recent(int n, Batch& out) const {
+  const int size = rows_.size();
+  n = std::min(n, size);
+  // The ring's next slot is the oldest row once full, one past the newest before.
+  std::vector<int> rows(n);
+  for (int k = 0; k < n; ++k) rows[k] = ((rows_.position() - n + k) % size + size) % size;
+  gather(rows, out);
+}
+
+void TransitionReplay::gather(const std::vector<int>& picked, Batch& out) const {
+  const int batch = static_cast<int>(picked.size());
   out.obs.resize(static_cast<size_t>(batch) * obs_dim_);
   out.action.resize(static_cast<size_t>(batch) * act_dim_);
   out.reward.resize(batch);

@@ -109,11 +109,16 @@ class TransitionReplay {
   };
   // `batch` distinct transitions, uniformly (as Python's random.sample).
   void sample(int batch, Rng& rng, Batch& out) const;
+  // The n most recent transitions (all, when fewer are stored), oldest first (DCO's window for
+  // its eigenfunctions).
+  void recent(int n, Batch& out) const;
 
   // Checkpoint (state.h): the counters and the stored rows only.
   void state(StateIo& io) { rows_.state(io); }
 
  private:
+  void gather(const std::vector<int>& rows, Batch& out) const;
+
   int obs_dim_, act_dim_;
   RowRing rows_;  // rows of [obs, action, reward, next_obs, mask]
 };
