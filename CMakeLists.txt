@@ -109,6 +109,8 @@ add_library(lesson_agent STATIC
   src/lesson/baselines/nor_repr.cc
   src/lesson/baselines/nor.cc
   src/lesson/baselines/flat_sac.cc
+  src/lesson/baselines/dco_eigenfunction.cc
+  src/lesson/baselines/dco.cc
 )
 target_include_directories(lesson_agent PUBLIC src)
 # The learners' hot loops: vectorise (sqrt without errno), IEEE arithmetic otherwise.
@@ -162,7 +164,7 @@ target_compile_definitions(lesson_io_tests PRIVATE LESSON_SOURCE_CONFIGS="${CMAK
 gtest_discover_tests(lesson_io_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast TIMEOUT 60)
 add_executable(lesson_agent_tests tests/learners_test.cc tests/fast_path_test.cc tests/replay_test.cc tests/trainer_test.cc
   tests/experiment_test.cc tests/fuzz_agent_test.cc tests/flat_sac_test.cc tests/emi_test.cc
-  tests/nor_test.cc)
+  tests/nor_test.cc tests/dco_test.cc)
 target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
 gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS agent TIMEOUT 300)
 add_executable(lesson_render_tests tests/render_test.cc)

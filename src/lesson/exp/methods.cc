@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "lesson/baselines/dco.h"
 #include "lesson/baselines/flat_sac.h"
 #include "lesson/baselines/nor.h"
 #include "lesson/hrl/methods.h"
@@ -32,6 +33,10 @@ const Baseline kBaselines[] = {
      "NOR: efficient-hrl's TD3 hierarchy with goals relative to a learned f(s), c = 10 (baselines "
      "spec 3.7; nor.* keys)",
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> { return std::make_unique<baselines::Nor>(c); }},
+    {"dco",
+     "online DCO: a DQN over the primitive flat SAC and covering options that descend learned Laplacian "
+     "eigenfunctions (baselines spec 4.5; flat.* and dco.* keys)",
+     [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> { return std::make_unique<baselines::Dco>(c); }},
 };
 
 }  // namespace

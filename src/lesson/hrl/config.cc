@@ -170,6 +170,53 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
   b.add("repr_horizon_gamma", &nor.repr_horizon_gamma, "NOR: horizon k drawn with P(k) ~ gamma^k (tail on k = c - 1)",
         0.0, 0.999999);
 
+  b.set_prefix("dco.option_");
+  bind_sac(b, dco.option, "DCO covering options: ");
+  b.set_prefix("dco.");
+  constexpr long kSteps = 10'000'000'000L;
+  b.add("num_options", &dco.num_options, "DCO: covering options created (besides the primitive o0)", 0, 64);
+  b.add("first_option_steps", &dco.first_option_steps, "DCO: env steps before the first covering option", 1, kSteps);
+  b.add("option_every_steps", &dco.option_every_steps, "DCO: env steps between covering options", 1, kSteps);
+  b.add("max_option_steps", &dco.max_option_steps, "DCO: a covering option runs at most this many env steps", 1,
+        1 << 20);
+  b.add("f_hidden", &dco.f_hidden, "DCO: hidden widths of each eigenfunction f_i", 1, 1 << 16);
+  b.add("f_loss", &dco.f_loss,
+        "DCO: eigenfunction loss: laplacian (Wu et al.'s objective for (1, f): E f = 0, E f^2 = delta), paper (spec "
+        "4.2's display; its minimiser is a constant) or code (Jinnai's, y = f(s') fixed)",
+        {"laplacian", "paper", "code"});
+  b.add("f_lr", &dco.f_lr, "DCO: Adam learning rate of f_i", 0.0, 1.0);
+  b.add("f_window", &dco.f_window, "DCO: f_i trains on this many most recent low-level transitions", 2, 1 << 30);
+  b.add("f_batches", &dco.f_batches, "DCO: minibatches f_i trains on (once, at its creation)", 1, 1 << 24);
+  b.add("f_batch", &dco.f_batch, "DCO: eigenfunction minibatch", 1, 1 << 20);
+  b.add("f_beta", &dco.f_beta, "DCO: weight beta of the repulsive (orthonormality) term", 0.0, kBig);
+  b.add("f_delta", &dco.f_delta, "DCO: delta of the repulsive term", 0.0, kBig);
+  b.add("threshold_states", &dco.threshold_states, "DCO: most recent states the f_i percentiles are taken over", 1,
+        1 << 30);
+  b.add("lower_quantile", &dco.lower_quantile, "DCO: an option terminates where f_i(s) < this quantile of f_i", 0.0,
+        1.0);
+  b.add("upper_quantile", &dco.upper_quantile, "DCO: the upper quantile of f_i (recorded; init_all ignores it)", 0.0,
+        1.0);
+  b.add("option_batch", &dco.option_batch, "DCO: covering options' SAC minibatch", 1, 1 << 20);
+  b.add("option_update_every", &dco.option_update_every, "DCO: env steps per SAC update of each covering option", 1,
+        1 << 20);
+  b.add("option_initial_updates", &dco.option_initial_updates,
+        "DCO: SAC updates a covering option takes on the replay at its creation", 0, 1 << 24);
+  b.add("add_env_reward", &dco.add_env_reward, "DCO: covering options' reward f(s) - f(s') + r_env (the code form)");
+  b.add("option_done_at_termination", &dco.option_done_at_termination,
+        "DCO: covering options' targets do not bootstrap past their termination set (mask 0 where f(s') < lower)");
+  b.add("high_hidden", &dco.high_hidden, "DCO: hidden widths of the DQN over options", 1, 1 << 16);
+  b.add("high_lr", &dco.high_lr, "DCO: DQN Adam learning rate", 0.0, 1.0);
+  b.add("high_gamma", &dco.high_gamma, "DCO: DQN discount per env step (gamma^n over an n-step option)", 0.0, 1.0);
+  b.add("high_tau", &dco.high_tau, "DCO: DQN target-network smoothing per update", 0.0, 1.0);
+  b.add("high_batch", &dco.high_batch, "DCO: DQN minibatch of option-level transitions", 1, 1 << 20);
+  b.add("high_buffer", &dco.high_buffer, "DCO: option-level replay capacity", 1, 1 << 30);
+  b.add("high_update_every", &dco.high_update_every, "DCO: env steps per DQN update", 1, 1 << 20);
+  b.add("high_loss", &dco.high_loss, "DCO: DQN regression loss, huber (delta 1) or mse", {"huber", "mse"});
+  b.add("epsilon_start", &dco.epsilon_start, "DCO: epsilon of the epsilon-greedy choice of option at step 0", 0.0,
+        1.0);
+  b.add("epsilon_end", &dco.epsilon_end, "DCO: epsilon after epsilon_steps", 0.0, 1.0);
+  b.add("epsilon_steps", &dco.epsilon_steps, "DCO: env steps of the linear epsilon decay", 1, kSteps);
+
   b.set_prefix("eval.");
   b.add("interval", &eval.interval, "episodes between evaluations", 1, 1 << 30);
   b.add("episodes", &eval.episodes, "rollouts per evaluation", 1, 1 << 20);
@@ -193,7 +240,8 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
 }
 
 std::vector<std::string> TrainConfig::string_keys() {
-  return {"run.env", "env.goal_mode", "low.algo", "phi.method", "phi.loss", "emi.reward"};
+  return {"run.env", "env.goal_mode", "low.algo", "phi.method", "phi.loss", "emi.reward", "dco.f_loss",
+          "dco.high_loss"};
 }
 
 void TrainConfig::validate(int episode_length) const {

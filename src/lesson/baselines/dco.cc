@@ -1,0 +1,473 @@
+#include "lesson/baselines/dco.h"
+
+#include <c10/core/InferenceMode.h>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "lesson/envs/nchain.h"
+
+namespace lesson::baselines {
+using hrl::EpisodeStats;
+using hrl::LoopClock;
+using hrl::seconds_since;
+using hrl::stream_seed;
+
+torch::Tensor smdp_target(const torch::Tensor& reward, const torch::Tensor& steps, const torch::Tensor& mask,
+                          const torch::Tensor& q_next, const torch::Tensor& applicable, double gamma) {
+  const torch::Tensor best =
+      std::get<0>(q_next.masked_fill(applicable.logical_not(), -std::numeric_limits<float>::infinity()).max(1));
+  return reward + mask * torch::pow(gamma, steps) * best;
+}
+
+double option_epsilon(long t, double start, double end, long steps) {
+  const double progress = std::min(1.0, static_cast<double>(t) / static_cast<double>(steps));
+  return start + (end - start) * progress;
+}
+
+// ---- option-level transitions ------------------------------------------------------------
+
+OptionReplay::OptionReplay(int capacity, int obs_dim, int goal_dim)
+    : obs_dim_(obs_dim), goal_dim_(goal_dim), rows_(capacity, 2 * obs_dim + goal_dim + 4) {}
+
+void OptionReplay::push(const Transition& t) {
+  float* row = rows_.push();
+  row = std::copy(t.start.begin(), t.start.end(), row);
+  row = std::copy(t.goal.begin(), t.goal.end(), row);
+  *row++ = static_cast<float>(t.option);
+  *row++ = t.reward;
+  row = std::copy(t.end.begin(), t.end.end(), row);
+  *row++ = static_cast<float>(t.steps);
+  *row = t.mask;
+}
+
+void OptionReplay::sample(int n, Rng& rng, Batch& b) const {
+  std::vector<int> picked;
+  rows_.sample(n, rng, picked);
+  const int x = obs_dim_ + goal_dim_;
+  b.x.resize(static_cast<size_t>(n) * x);
+  b.next_x.resize(static_cast<size_t>(n) * x);
+  b.reward.resize(n);
+  b.steps.resize(n);
+  b.mask.resize(n);
+  b.option.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const float* start = rows_.row(picked[i]);
+    const float* goal = start + obs_dim_;
+    const float* rest = goal + goal_dim_;
+    const float* end = rest + 2;
+    std::copy_n(start, x, b.x.begin() + i * x);  // s_start, G
+    std::copy_n(end, obs_dim_, b.next_x.begin() + i * x);
+    std::copy_n(goal, goal_dim_, b.next_x.begin() + i * x + obs_dim_);
+    b.option[i] = static_cast<int64_t>(rest[0]);
+    b.reward[i] = rest[1];
+    b.steps[i] = end[obs_dim_];
+    b.mask[i] = end[obs_dim_ + 1];
+  }
+}
+
+// ---- the agent -----------------------------------------------------------------------------
+
+namespace {
+
+EigenConfig eigen_config(const hrl::DcoSection& d) {
+  EigenConfig e;
+  e.hidden = d.f_hidden;
+  e.loss = d.f_loss;
+  e.lr = d.f_lr;
+  e.batches = d.f_batches;
+  e.batch = d.f_batch;
+  e.beta = d.f_beta;
+  e.delta = d.f_delta;
+  e.lower_quantile = d.lower_quantile;
+  e.upper_quantile = d.upper_quantile;
+  return e;
+}
+
+const hrl::TrainConfig& checked(const hrl::TrainConfig& c) {
+  const hrl::DcoSection& d = c.dco;
+  if (d.high_batch > d.high_buffer)
+    throw ConfigError(fmt::format("dco.high_batch = {} must fit in dco.high_buffer = {}", d.high_batch, d.high_buffer));
+  if (d.option_batch > c.flat.buffer_size)
+    throw ConfigError(fmt::format("dco.option_batch = {} must fit in the shared replay (flat.buffer_size = {})",
+                                  d.option_batch, c.flat.buffer_size));
+  if (d.lower_quantile > d.upper_quantile)
+    throw ConfigError(fmt::format("dco.lower_quantile = {} must not exceed dco.upper_quantile = {}", d.lower_quantile,
+                                  d.upper_quantile));
+  return c;
+}
+
+// The states (first obs_dim columns) of n rows of width w.
+void states_of(const std::vector<float>& rows, int n, int w, int obs_dim, std::vector<float>& out) {
+  out.resize(static_cast<size_t>(n) * obs_dim);
+  for (int i = 0; i < n; ++i)
+    std::copy_n(rows.begin() + static_cast<size_t>(i) * w, obs_dim, out.begin() + static_cast<size_t>(i) * obs_dim);
+}
+
+// The created f_i as one representation: z = (f_1(s), ..., f_m(s)).
+class DcoSpace final : public subgoal::Space {
+ public:
+  explicit DcoSpace(const Dco& agent) : a_(agent) {}
+  std::string name() const override { return "dco f"; }
+  int dim() const override { return a_.options_created(); }
+  void encode(const float* obs, int n, float* out) const override {
+    const int m = dim();
+    std::vector<float> f(n);
+    for (int i = 1; i <= m; ++i) {
+      a_.eigenfunction(i).encode(obs, n, f.data());
+      for (int r = 0; r < n; ++r) out[r * m + i - 1] = f[r];
+    }
+  }
+
+ private:
+  const Dco& a_;
+};
+
+}  // namespace
+
+Dco::Dco(hrl::TrainConfig config)
+    : Agent(checked(config)),
+      obs_dim_(static_cast<int>(train_env_->spec().observation.dim())),
+      goal_dim_(static_cast<int>(train_env_->spec().desired_goal.dim())),
+      act_dim_(static_cast<int>(train_env_->spec().action.dim())),
+      x_dim_(obs_dim_ + goal_dim_),
+      action_max_(train_env_->spec().action_max),
+      init_rng_(stream_seed(config_.run.seed, 1)),
+      explore_rng_(stream_seed(config_.run.seed, 2)),
+      replay_rng_(stream_seed(config_.run.seed, 3)),
+      sac_rng_(stream_seed(config_.run.seed, 4)),
+      flat_(obs_dim_, goal_dim_, act_dim_, action_max_, config_, init_rng_),
+      q_adam_(q_params_, {.lr = config_.dco.high_lr}),
+      option_replay_(config_.dco.high_buffer, obs_dim_, goal_dim_),
+      x_(x_dim_),
+      next_x_(x_dim_),
+      action_(act_dim_),
+      replay_action_(act_dim_) {
+  if (config_.env.goal_mode != "train")
+    throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
+  const hrl::DcoSection& d = config_.dco;
+  // Every option's networks now, from the init stream: creating an option later draws nothing.
+  for (int i = 0; i < d.num_options; ++i) {
+    Covering c;
+    c.f = std::make_unique<Eigenfunction>(obs_dim_, eigen_config(d), init_rng_);
+    c.sac = std::make_unique<rl::Sac>(obs_dim_, act_dim_, action_max_, d.option, init_rng_);
+    c.sac->use_onednn(config_.run.onednn);
+    c.sac->use_raw(config_.run.raw_passes);
+    covering_.push_back(std::move(c));
+  }
+  const std::vector<int> dims = rl::mlp_dims(x_dim_, d.high_hidden, num_options());
+  q_ = rl::Mlp(q_params_, dims, rl::Init::kTorchDefault);
+  q_target_ = rl::Mlp(q_target_params_, dims, rl::Init::kTorchDefault);
+  q_params_.finalize(init_rng_);
+  q_target_params_.finalize(init_rng_);
+  q_target_params_.copy_from(q_params_);
+  worker_ = learner_worker(config_.run);
+  space_ = std::make_unique<DcoSpace>(*this);
+}
+
+Dco::~Dco() = default;
+
+long Dco::creation_step(int i) const {
+  return config_.dco.first_option_steps + static_cast<long>(i - 1) * config_.dco.option_every_steps;
+}
+
+bool Dco::applicable(int option, std::span<const float> s) const {
+  if (option == 0) return true;
+  if (option > created_) return false;
+  const Eigenfunction& f = *covering_[option - 1].f;
+  return !f.terminal(f.value(s.data()));  // init_all: anywhere outside the termination set
+}
+
+bool Dco::option_ends(int option, int steps, std::span<const float> s) const {
+  if (option == 0 || steps >= config_.dco.max_option_steps) return true;
+  const Eigenfunction& f = *covering_[option - 1].f;
+  return f.terminal(f.value(s.data()));
+}
+
+void Dco::q_values(std::span<const float> x, std::vector<float>& out) const {
+  const float* q = q_pass_.forward(q_, x.data(), 1);
+  out.assign(q, q + num_options());
+}
+
+int Dco::choose(std::span<const float> x, double epsilon, Rng* rng) const {
+  const std::span<const float> s = x.first(obs_dim_);
+  const int m = num_options();
+  if (rng && rng->uniform() < epsilon) {
+    int count = 0;
+    for (int o = 0; o < m; ++o) count += applicable(o, s);
+    int pick = static_cast<int>(rng->below(count));
+    for (int o = 0; o < m; ++o)
+      if (applicable(o, s) && pick-- == 0) return o;
+  }
+  q_values(x, q_scratch_);
+  int best = 0;
+  for (int o = 1; o < m; ++o)
+    if (applicable(o, s) && q_scratch_[o] > q_scratch_[best]) best = o;
+  return best;
+}
+
+void Dco::option_action(int option, std::span<const float> x, bool deterministic, std::span<float> action) {
+  if (option > 0) {
+    covering_[option - 1].sac->act(x.first(obs_dim_), action, deterministic, sac_rng_);
+  } else if (deterministic) {
+    flat_.sac().act(x, action, /*deterministic=*/true, sac_rng_);
+  } else {
+    flat_.explore(x, env_steps_, action, explore_rng_, sac_rng_);
+  }
+}
+
+void Dco::option_rewards(int i, const rl::TransitionReplay::Batch& batch, int n, std::vector<float>& states,
+                         std::vector<float>& next_states, std::vector<float>& reward, std::vector<float>& mask) const {
+  const Eigenfunction& f = *covering_[i - 1].f;
+  states_of(batch.obs, n, x_dim_, obs_dim_, states);
+  states_of(batch.next_obs, n, x_dim_, obs_dim_, next_states);
+  std::vector<float> f_next(n);
+  reward.resize(n);
+  mask.resize(n);
+  f.encode(states.data(), n, reward.data());
+  f.encode(next_states.data(), n, f_next.data());
+  const hrl::DcoSection& d = config_.dco;
+  for (int r = 0; r < n; ++r) {
+    reward[r] -= f_next[r];  // f(s) - f(s'): down the eigenfunction
+    if (d.add_env_reward) reward[r] += batch.reward[r];
+    mask[r] = d.option_done_at_termination && f.terminal(f_next[r]) ? 0.f : 1.f;
+  }
+}
+
+rl::SacLosses Dco::update_option(int i) {
+  const int n = config_.dco.option_batch;
+  flat_.replay().sample(n, replay_rng_, sampled_);
+  option_rewards(i, sampled_, n, option_batch_.obs, option_batch_.next_obs, option_batch_.reward, option_batch_.mask);
+  option_batch_.action = sampled_.action;
+  ++option_updates_timed_;
+  return covering_[i - 1].sac->update_sampled(option_batch_, n, sac_rng_, worker_.get());
+}
+
+Dco::HighLosses Dco::update_high() {
+  const hrl::DcoSection& d = config_.dco;
+  const int n = d.high_batch, m = num_options();
+  option_replay_.sample(n, replay_rng_, high_batch_);
+  auto view = [n](std::vector<float>& v, int64_t w) { return torch::from_blob(v.data(), {n, w}, torch::kFloat32); };
+  const torch::Tensor x = view(high_batch_.x, x_dim_), next_x = view(high_batch_.next_x, x_dim_);
+  // Which options may start at each row's state: o0, and the created ones outside their
+  // termination sets.
+  auto applicable_at = [&](const torch::Tensor& rows) {
+    torch::Tensor a = torch::zeros({n, m}, torch::kBool);
+    a.select(1, 0).fill_(true);
+    const torch::Tensor s = rows.narrow(1, 0, obs_dim_).contiguous();
+    for (int i = 1; i <= created_; ++i) {
+      const Eigenfunction& f = *covering_[i - 1].f;
+      a.select(1, i).copy_(f.f(s).squeeze(1) >= f.lower());
+    }
+    return a;
+  };
+  torch::Tensor y;
+  double greedy_q = 0;
+  {
+    at::NoGradGuard no_grad;  // not InferenceMode: the loss's backward keeps y
+    y = smdp_target(torch::from_blob(high_batch_.reward.data(), {n}), torch::from_blob(high_batch_.steps.data(), {n}),
+                    torch::from_blob(high_batch_.mask.data(), {n}), q_target_.forward(next_x), applicable_at(next_x),
+                    d.high_gamma);
+    // For the log: the greedy policy's value at the start states, max over applicable options.
+    greedy_q = std::get<0>(q_.forward(x).masked_fill(applicable_at(x).logical_not(), -1e30f).max(1))
+                   .mean()
+                   .item<double>();
+  }
+  const torch::Tensor option = torch::from_blob(high_batch_.option.data(), {n, 1}, torch::kInt64);
+  const torch::Tensor q = q_.forward(x).gather(1, option).squeeze(1);
+  const torch::Tensor loss =
+      d.high_loss == "huber" ? torch::huber_loss(q, y, at::Reduction::Mean, 1.0) : (q - y).pow(2).mean();
+  q_params_.zero_grad();
+  loss.backward();
+  q_adam_.step();
+  q_target_params_.soft_update_from(q_params_, 1.0 - d.high_tau);
+  return {loss.item<double>(), q.mean().item<double>(), -greedy_q};
+}
+
+Eigenfunction::Stats Dco::create_option() {
+  const hrl::DcoSection& d = config_.dco;
+  Covering& c = covering_[created_];
+  std::vector<float> s, next;
+  flat_.replay().recent(d.f_window, sampled_);
+  const int w = static_cast<int>(sampled_.reward.size());
+  states_of(sampled_.obs, w, x_dim_, obs_dim_, s);
+  states_of(sampled_.next_obs, w, x_dim_, obs_dim_, next);
+  const Eigenfunction::Stats st = c.f->train(s, next, replay_rng_);
+  flat_.replay().recent(d.threshold_states, sampled_);
+  states_of(sampled_.obs, static_cast<int>(sampled_.reward.size()), x_dim_, obs_dim_, s);
+  c.f->set_thresholds(s);
+  ++created_;
+  if (flat_.replay().size() >= d.option_batch)
+    for (int u = 0; u < d.option_initial_updates; ++u) update_option(created_);
+  return st;
+}
+
+EpisodeStats Dco::train_episode(bool collect_only) {
+  EpisodeStats st;
+  st.episode = episode_;
+  const auto started = LoopClock::now();
+  const hrl::DcoSection& d = config_.dco;
+  auto t0 = LoopClock::now();
+  flat_.input(train_env_->reset(), x_);
+  timers_.env += seconds_since(t0);
+  const bool success_ends = train_env_->spec().success_ends_episode;
+  // The running option: which, its start state (x = s + G), its steps and discounted return.
+  int option = -1, steps = 0;
+  double ret = 0, discount = 1;
+  std::vector<float> start(x_dim_);
+  int covering_runs = 0, reached = 0;
+  for (;;) {
+    t0 = LoopClock::now();
+    if (option < 0) {
+      option = choose(x_, option_epsilon(env_steps_, d.epsilon_start, d.epsilon_end, d.epsilon_steps), &explore_rng_);
+      std::copy(x_.begin(), x_.end(), start.begin());
+      steps = 0;
+      ret = 0;
+      discount = 1;
+    }
+    option_action(option, x_, /*deterministic=*/false, action_);
+    timers_.act += seconds_since(t0);
+    if (!collect_only) {
+      flat_.update(st, timers_, replay_rng_, sac_rng_, worker_.get());
+      if (created_ > 0 && env_steps_ % d.option_update_every == 0 && flat_.replay().size() >= d.option_batch) {
+        t0 = LoopClock::now();
+        for (int i = 1; i <= created_; ++i) update_option(i);
+        timers_.low_update += seconds_since(t0);
+      }
+      if (env_steps_ % d.high_update_every == 0 && option_replay_.size() >= d.high_batch) {
+        t0 = LoopClock::now();
+        const HighLosses l = update_high();
+        hrl::running_mean(st.high_critic_loss, l.loss, st.high_updates);
+        hrl::running_mean(st.high_q, l.q_mean, st.high_updates);
+        hrl::running_mean(st.high_policy_loss, l.policy, st.high_updates);
+        ++st.high_updates;
+        ++timers_.high_updates;
+        timers_.high_update += seconds_since(t0);
+      }
+    }
+    replay_action_ = action_;
+    t0 = LoopClock::now();
+    const envs::Step s = train_env_->step(action_);
+    timers_.env += seconds_since(t0);
+    train_env_->to_replay_action(replay_action_);  // Quirk E2 (Point)
+    ++env_steps_;
+    ++timers_.steps;
+    flat_.input(*s.obs, next_x_);
+    const bool done = s.success && success_ends;
+    flat_.replay().push(x_, replay_action_, static_cast<float>(s.reward), next_x_, done ? 0.f : 1.f);
+    st.high_reward += s.reward;
+    if (s.success) st.train_success = 1;
+    ret += discount * s.reward;  // R = sum_i gamma^i r_i (not the code's R + gamma^n + r, spec 4.4)
+    discount *= d.high_gamma;
+    ++steps;
+    const bool over = done || s.truncated;
+    const std::span<const float> s_next(next_x_.data(), obs_dim_);
+    if (over || option_ends(option, steps, s_next)) {
+      if (option > 0) {
+        ++covering_runs;
+        reached += eigenfunction(option).terminal(eigenfunction(option).value(s_next.data()));
+      }
+      option_replay_.push({.start = std::span<const float>(start.data(), obs_dim_),
+                           .goal = std::span<const float>(start.data() + obs_dim_, goal_dim_),
+                           .end = s_next,
+                           .option = option,
+                           .steps = steps,
+                           .reward = static_cast<float>(ret),
+                           .mask = done ? 0.f : 1.f});
+      option = -1;
+    }
+    if (!collect_only && created_ < d.num_options && env_steps_ >= creation_step(created_ + 1)) {
+      t0 = LoopClock::now();
+      const Eigenfunction::Stats f = create_option();
+      st.phi_loss = f.loss;
+      st.phi_slowness = f.smoothness;
+      st.phi_push = f.repulsion;
+      st.phi_updates += d.f_batches;
+      timers_.phi_updates += d.f_batches;
+      timers_.phi_update += seconds_since(t0);
+    }
+    std::swap(x_, next_x_);
+    if (over) break;
+  }
+  timers_.stepping += seconds_since(started);
+  if (covering_runs > 0) st.subgoal_reach = static_cast<double>(reached) / covering_runs;
+  st.final_distance = hrl::goal_distance(train_env_->obs());
+  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) st.coverage = chain->coverage();
+  ++episode_;
+  st.env_steps = env_steps_;
+  return st;
+}
+
+// ---- evaluation ----------------------------------------------------------------------------
+
+// The greedy hierarchy: the DQN's argmax over the applicable options, the option's mean action,
+// the training run's termination rules.
+class DcoPolicy final : public hrl::Agent::Policy {
+ public:
+  explicit DcoPolicy(Dco& agent) : a_(agent), x_(agent.x_dim_) {}
+  void reset() override { option_ = -1; }
+  bool act(const envs::Obs& obs, std::span<float> action) override {
+    a_.flat_.input(obs, x_);
+    if (option_ >= 0 && a_.option_ends(option_, steps_, obs.observation)) option_ = -1;
+    const bool decision = option_ < 0;
+    if (decision) {
+      option_ = a_.choose(x_, 0.0, nullptr);
+      steps_ = 0;
+    }
+    a_.option_action(option_, x_, /*deterministic=*/true, action);
+    ++steps_;
+    return decision;
+  }
+
+ private:
+  Dco& a_;
+  std::vector<float> x_;
+  int option_ = -1, steps_ = 0;
+};
+
+std::unique_ptr<hrl::Agent::Policy> Dco::greedy_policy() { return std::make_unique<DcoPolicy>(*this); }
+
+int Dco::warmup_episodes() const { return config_.flat.batch / train_env_->spec().max_episode_steps + 2; }
+
+double Dco::update_flops() const {
+  const hrl::DcoSection& d = config_.dco;
+  const double option_macs =
+      covering_.empty() ? 0.0 : static_cast<double>(covering_[0].sac->macs_per_update_row());
+  // A DQN update: the online and target forward passes and the online backward (twice the forward).
+  return 2.0 * (static_cast<double>(config_.flat.batch) * static_cast<double>(flat_.sac().macs_per_update_row()) *
+                    static_cast<double>(timers_.low_updates) +
+                static_cast<double>(d.option_batch) * option_macs * static_cast<double>(option_updates_timed_) +
+                static_cast<double>(d.high_batch) * 4.0 * static_cast<double>(q_.macs()) *
+                    static_cast<double>(timers_.high_updates));
+}
+
+void Dco::state(rl::StateIo& io) {
+  io.dims("dco.dims", "obs/goal/action/options", {obs_dim_, goal_dim_, act_dim_, num_options()});
+  io.counters("dco.counters", episode_, env_steps_, created_);
+  constexpr int64_t kMany = int64_t{1} << 50;
+  io.check_range("dco.counters", "the episode count", episode_, 0, kMany);
+  io.check_range("dco.counters", "the env step count", env_steps_, 0, kMany);
+  io.check_range("dco.counters", "the covering options created", created_, 0, config_.dco.num_options);
+  io.rng("rng.init", init_rng_);
+  io.rng("rng.explore", explore_rng_);
+  io.rng("rng.replay", replay_rng_);
+  io.rng("rng.sac", sac_rng_);
+  env_state(io);
+  flat_.state(io);
+  for (int i = 1; i <= created_; ++i) {
+    rl::StateIo f = io.scope(fmt::format("dco.option{}.f", i));
+    covering_[i - 1].f->state(f);
+    rl::StateIo sac = io.scope(fmt::format("dco.option{}.sac", i));
+    covering_[i - 1].sac->state(sac);
+  }
+  rl::StateIo high = io.scope("dco.high");
+  high.params("q", q_params_);
+  high.params("q_target", q_target_params_);
+  high.adam("adam", q_adam_);
+  rl::StateIo options = io.scope("dco.option_replay");
+  option_replay_.state(options);
+}
+
+}  // namespace lesson::baselines
