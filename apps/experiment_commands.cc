@@ -156,7 +156,7 @@ void add_analysis_commands(CLI::App& app) {
       auto trainer = exp::load_run(dir);
       if (!trainer->representation())
         throw std::runtime_error(fmt::format(
-            "slowness needs a run with a learned representation (a hierarchical method, nor or emi); {} "
+            "slowness needs a run with a learned representation (a hierarchical method, nor, emi or dco); {} "
             "is a run of method '{}'",
             dir, trainer->method()));
       exp::configure_threads(trainer->config().run.threads);

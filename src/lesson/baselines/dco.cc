@@ -143,8 +143,7 @@ Dco::Dco(hrl::TrainConfig config)
       option_replay_(config_.dco.high_buffer, obs_dim_, goal_dim_),
       x_(x_dim_),
       next_x_(x_dim_),
-      action_(act_dim_),
-      replay_action_(act_dim_) {
+      action_(act_dim_) {
   if (config_.env.goal_mode != "train")
     throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
   const hrl::DcoSection& d = config_.dco;
@@ -312,7 +311,6 @@ EpisodeStats Dco::train_episode(bool collect_only) {
   auto t0 = LoopClock::now();
   flat_.input(train_env_->reset(), x_);
   timers_.env += seconds_since(t0);
-  const bool success_ends = train_env_->spec().success_ends_episode;
   // The running option: which, its start state (x = s + G), its steps and discounted return.
   int option = -1, steps = 0;
   double ret = 0, discount = 1;
@@ -347,18 +345,8 @@ EpisodeStats Dco::train_episode(bool collect_only) {
         timers_.high_update += seconds_since(t0);
       }
     }
-    replay_action_ = action_;
-    t0 = LoopClock::now();
-    const envs::Step s = train_env_->step(action_);
-    timers_.env += seconds_since(t0);
-    train_env_->to_replay_action(replay_action_);  // Quirk E2 (Point)
+    const auto [s, done] = flat_.step(*train_env_, x_, action_, next_x_, st, timers_);
     ++env_steps_;
-    ++timers_.steps;
-    flat_.input(*s.obs, next_x_);
-    const bool done = s.success && success_ends;
-    flat_.replay().push(x_, replay_action_, static_cast<float>(s.reward), next_x_, done ? 0.f : 1.f);
-    st.high_reward += s.reward;
-    if (s.success) st.train_success = 1;
     ret += discount * s.reward;  // R = sum_i gamma^i r_i (not the code's R + gamma^n + r, spec 4.4)
     discount *= d.high_gamma;
     ++steps;

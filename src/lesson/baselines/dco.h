@@ -191,7 +191,7 @@ class Dco final : public hrl::Agent {
   mutable std::vector<float> q_scratch_;
   rl::TransitionReplay::Batch sampled_, option_batch_;
   OptionReplay::Batch high_batch_;
-  std::vector<float> x_, next_x_, action_, replay_action_;
+  std::vector<float> x_, next_x_, action_;
   long option_updates_timed_ = 0;  // covering options' SAC updates (for update_flops, like timers_)
 };
 

@@ -63,6 +63,22 @@ void FlatLearner::update(EpisodeStats& st, hrl::LoopTimers& timers, Rng& replay_
   timers.low_update += seconds_since(t0);
 }
 
+FlatLearner::Stepped FlatLearner::step(envs::GoalEnv& env, std::span<const float> x, std::span<const float> action,
+                                       std::vector<float>& next_x, EpisodeStats& st, hrl::LoopTimers& timers) {
+  replay_action_.assign(action.begin(), action.end());
+  const auto t0 = LoopClock::now();
+  Stepped out{env.step(action)};
+  timers.env += seconds_since(t0);
+  env.to_replay_action(replay_action_);  // Quirk E2 (Point)
+  ++timers.steps;
+  input(*out.step.obs, next_x);
+  out.done = out.step.success && env.spec().success_ends_episode;
+  replay_.push(x, replay_action_, static_cast<float>(out.step.reward), next_x, out.done ? 0.f : 1.f);
+  st.high_reward += out.step.reward;
+  if (out.step.success) st.train_success = 1;
+  return out;
+}
+
 void FlatLearner::state(rl::StateIo& io) {
   rl::StateIo own = io.scope("flat");
   sac_.state(own);
@@ -91,8 +107,7 @@ FlatSac::FlatSac(hrl::TrainConfig config)
       bonus_(make_bonus(config_, obs_dim_, act_dim_, action_max_, init_rng_)),
       x_(obs_dim_ + goal_dim_),
       next_x_(obs_dim_ + goal_dim_),
-      action_(act_dim_),
-      replay_action_(act_dim_) {
+      action_(act_dim_) {
   if (config_.env.goal_mode != "train")
     throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
   worker_ = learner_worker(config_.run);
@@ -107,7 +122,6 @@ EpisodeStats FlatSac::train_episode(bool collect_only) {
   auto t0 = LoopClock::now();
   flat_.input(train_env_->reset(), x_);
   timers_.env += seconds_since(t0);
-  const bool success_ends = train_env_->spec().success_ends_episode;
   for (;;) {
     t0 = LoopClock::now();
     flat_.explore(x_, env_steps_, action_, explore_rng_, sac_rng_);
@@ -120,18 +134,8 @@ EpisodeStats FlatSac::train_episode(bool collect_only) {
       ++timers_.phi_updates;
       timers_.phi_update += seconds_since(t0);
     }
-    replay_action_ = action_;
-    t0 = LoopClock::now();
-    const envs::Step s = train_env_->step(action_);
-    timers_.env += seconds_since(t0);
-    train_env_->to_replay_action(replay_action_);  // Quirk E2 (Point)
+    const auto [s, done] = flat_.step(*train_env_, x_, action_, next_x_, st, timers_);
     ++env_steps_;
-    ++timers_.steps;
-    flat_.input(*s.obs, next_x_);
-    const bool done = s.success && success_ends;
-    flat_.replay().push(x_, replay_action_, static_cast<float>(s.reward), next_x_, done ? 0.f : 1.f);
-    st.high_reward += s.reward;
-    if (s.success) st.train_success = 1;
     std::swap(x_, next_x_);
     if (done || s.truncated) break;
   }

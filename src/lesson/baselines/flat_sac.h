@@ -38,6 +38,15 @@ class FlatLearner {
   // each batch's rewards first; their losses into st's low_* columns and timers.
   void update(hrl::EpisodeStats& st, hrl::LoopTimers& timers, Rng& replay_rng, Rng& sac_rng,
               concurrency::Worker* worker, Bonus* bonus = nullptr, Rng* bonus_rng = nullptr);
+  // One env step with action at x, as FlatSac takes it: the step (timed), its transition
+  // stored (the action in the env's replay form, Quirk E2; mask 0 at a success that ends the
+  // episode), its reward and success into st; next_x = s' ⊕ G. The caller counts the step.
+  struct Stepped {
+    envs::Step step;
+    bool done = false;  // a success that ends the episode
+  };
+  Stepped step(envs::GoalEnv& env, std::span<const float> x, std::span<const float> action,
+               std::vector<float>& next_x, hrl::EpisodeStats& st, hrl::LoopTimers& timers);
   // flat.* (the networks and optimizers) and flat_replay.*.
   void state(rl::StateIo& io);
 
@@ -53,6 +62,7 @@ class FlatLearner {
   rl::Sac sac_;
   rl::TransitionReplay replay_;
   rl::TransitionReplay::Batch sampled_;
+  std::vector<float> replay_action_;
 };
 
 // The second thread of run.learner_threads = 2, where the machine has a second core; else none.
@@ -85,7 +95,7 @@ class FlatSac final : public hrl::Agent {
   FlatLearner flat_;
   std::unique_ptr<Bonus> bonus_;  // none for plain SAC
   std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2: Q2's share there
-  std::vector<float> x_, next_x_, action_, replay_action_;
+  std::vector<float> x_, next_x_, action_;
 };
 
 }  // namespace lesson::baselines
