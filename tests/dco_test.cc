@@ -280,29 +280,11 @@ TEST(Dco, OptionsEndInTheirTerminationSetOrAtTheCap) {
   EXPECT_TRUE(std::isfinite(eval.final_distance));
 }
 
+// Killed after 5 episodes: the last checkpoint is the evaluation after episode 3 (240 steps, one
+// option made); the resumed run makes the second.
 TEST(Dco, SameSeedSameRunAndAResumeContinuesExactly) {
-  const auto config = dco_run(60 * 9);
-  const auto a = test::fresh_dir("dco_a"), b = test::fresh_dir("dco_b"), c = test::fresh_dir("dco_c");
-  test::run(config, a);
-  test::run(dco_run(60 * 9, {}, 2), c);
-  // Killed after 5 episodes: the last checkpoint is the evaluation after episode 3 (240 steps,
-  // one option made); the resumed run makes the second.
-  EXPECT_FALSE(test::run(config, b, 5).finished);
-  exp::TrainOptions o;
-  o.out = b;
-  o.resume = true;
-  o.progress = false;
-  EXPECT_TRUE(exp::train_run(hrl::TrainConfig{}, o).finished);
-  EXPECT_EQ(test::comparable(a / "progress.csv"), test::comparable(b / "progress.csv"));
-  EXPECT_EQ(test::comparable(a / "eval.csv"), test::comparable(b / "eval.csv"));
-  EXPECT_NE(test::comparable(a / "progress.csv"), test::comparable(c / "progress.csv"));
-  const io::Archive ca = io::Archive::load(exp::RunFiles{a}.latest());
-  const io::Archive cb = io::Archive::load(exp::RunFiles{b}.latest());
-  ASSERT_EQ(ca.keys(), cb.keys());
-  EXPECT_TRUE(ca.has("dco.option2.f.thresholds") && ca.has("dco.option_replay.data") && ca.has("dco.high.adam.m"))
-      << "keys";
-  for (const auto& k : ca.keys()) EXPECT_EQ(ca.raw(k), cb.raw(k)) << k;
-  for (const auto& d : {a, b, c}) std::filesystem::remove_all(d);
+  const io::Archive ca = test::expect_resume_continues_exactly(dco_run(60 * 9), dco_run(60 * 9, {}, 2), "dco");
+  EXPECT_TRUE(ca.has("dco.option2.f.thresholds") && ca.has("dco.option_replay.data") && ca.has("dco.high.adam.m"));
 }
 
 }  // namespace

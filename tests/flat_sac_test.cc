@@ -15,7 +15,6 @@
 namespace lesson {
 namespace {
 
-using test::comparable;
 using test::fresh_dir;
 using test::run;
 using test::small;
@@ -61,26 +60,10 @@ TEST(FlatSac, StoresTheEnvTransitionAndUpdatesOncePerStep) {
   EXPECT_NEAR(first.high_reward + second.high_reward, reward_sum, 1e-3);
 }
 
+// Killed after 5 episodes: the last checkpoint is the evaluation after episode 3.
 TEST(FlatSac, SameSeedSameRunAndAResumeContinuesExactly) {
-  const auto config = flat(60 * 9, {"env.max_episode_steps=60"});
-  const auto a = fresh_dir("flat_a"), b = fresh_dir("flat_b"), c = fresh_dir("flat_c");
-  run(config, a);
-  run(flat(60 * 9, {"env.max_episode_steps=60"}, 2), c);
-  // Killed after 5 episodes: the last checkpoint is the evaluation after episode 3.
-  EXPECT_FALSE(run(config, b, 5).finished);
-  exp::TrainOptions o;
-  o.out = b;
-  o.resume = true;
-  o.progress = false;
-  EXPECT_TRUE(exp::train_run(hrl::TrainConfig{}, o).finished);
-  EXPECT_EQ(comparable(a / "progress.csv"), comparable(b / "progress.csv"));
-  EXPECT_EQ(comparable(a / "eval.csv"), comparable(b / "eval.csv"));
-  EXPECT_NE(comparable(a / "progress.csv"), comparable(c / "progress.csv"));
-  const io::Archive ca = io::Archive::load(exp::RunFiles{a}.latest());
-  const io::Archive cb = io::Archive::load(exp::RunFiles{b}.latest());
-  ASSERT_EQ(ca.keys(), cb.keys());
-  for (const auto& k : ca.keys()) EXPECT_EQ(ca.raw(k), cb.raw(k)) << k;
-  for (const auto& d : {a, b, c}) std::filesystem::remove_all(d);
+  test::expect_resume_continues_exactly(flat(60 * 9, {"env.max_episode_steps=60"}),
+                                        flat(60 * 9, {"env.max_episode_steps=60"}, 2), "flat");
 }
 
 TEST(FlatSac, RefusesWhatNeedsASubgoalSpace) {

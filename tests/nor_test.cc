@@ -280,25 +280,8 @@ TEST(Nor, SlownessTableMeasuresItsF) {
 }
 
 TEST(Nor, SameSeedSameRunAndAResumeContinuesExactly) {
-  const auto config = nor_run(60 * 9);
-  const auto a = test::fresh_dir("nor_a"), b = test::fresh_dir("nor_b"), c = test::fresh_dir("nor_c");
-  test::run(config, a);
-  test::run(nor_run(60 * 9, {}, 2), c);
-  EXPECT_FALSE(test::run(config, b, 5).finished);  // killed after 5 episodes
-  exp::TrainOptions o;
-  o.out = b;
-  o.resume = true;
-  o.progress = false;
-  EXPECT_TRUE(exp::train_run(hrl::TrainConfig{}, o).finished);
-  EXPECT_EQ(test::comparable(a / "progress.csv"), test::comparable(b / "progress.csv"));
-  EXPECT_EQ(test::comparable(a / "eval.csv"), test::comparable(b / "eval.csv"));
-  EXPECT_NE(test::comparable(a / "progress.csv"), test::comparable(c / "progress.csv"));
-  const io::Archive ca = io::Archive::load(exp::RunFiles{a}.latest());
-  const io::Archive cb = io::Archive::load(exp::RunFiles{b}.latest());
-  ASSERT_EQ(ca.keys(), cb.keys());
+  const io::Archive ca = test::expect_resume_continues_exactly(nor_run(60 * 9), nor_run(60 * 9, {}, 2), "nor");
   EXPECT_TRUE(ca.has("nor.meta_replay.data") && ca.has("nor.repr.memory.rows"));
-  for (const auto& k : ca.keys()) EXPECT_EQ(ca.raw(k), cb.raw(k)) << k;
-  for (const auto& d : {a, b, c}) std::filesystem::remove_all(d);
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 // CSV logs without their wall-clock columns.
 #pragma once
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -9,6 +10,7 @@
 #include <vector>
 
 #include "lesson/exp/run.h"
+#include "lesson/io/archive.h"
 #include "lesson/io/csv.h"
 
 namespace lesson::test {
@@ -56,6 +58,32 @@ inline exp::TrainResult run(const hrl::TrainConfig& c, const fs::path& dir, long
   o.progress = false;
   o.stop_after_episodes = stop_after;
   return exp::train_run(c, o);
+}
+
+// The resume check of every method: a run killed after `kill_after` episodes and resumed writes
+// the same progress.csv, eval.csv and latest checkpoint as the run straight through, and a run of
+// another seed (other) differs. Returns the straight run's checkpoint, for checks of its keys.
+inline io::Archive expect_resume_continues_exactly(const hrl::TrainConfig& config, const hrl::TrainConfig& other,
+                                                   const std::string& name, long kill_after = 5) {
+  const auto a = fresh_dir(name + "_a"), b = fresh_dir(name + "_b"), c = fresh_dir(name + "_c");
+  run(config, a);
+  run(other, c);
+  EXPECT_FALSE(run(config, b, kill_after).finished);
+  exp::TrainOptions o;
+  o.out = b;
+  o.resume = true;
+  o.progress = false;
+  EXPECT_TRUE(exp::train_run(hrl::TrainConfig{}, o).finished);
+  EXPECT_EQ(comparable(a / "progress.csv"), comparable(b / "progress.csv"));
+  EXPECT_EQ(comparable(a / "eval.csv"), comparable(b / "eval.csv"));
+  EXPECT_NE(comparable(a / "progress.csv"), comparable(c / "progress.csv"));
+  io::Archive ca = io::Archive::load(exp::RunFiles{a}.latest());
+  const io::Archive cb = io::Archive::load(exp::RunFiles{b}.latest());
+  EXPECT_EQ(ca.keys(), cb.keys());
+  if (ca.keys() == cb.keys())
+    for (const auto& k : ca.keys()) EXPECT_EQ(ca.raw(k), cb.raw(k)) << k;
+  for (const auto& d : {a, b, c}) fs::remove_all(d);
+  return ca;
 }
 
 }  // namespace lesson::test
