@@ -178,6 +178,12 @@ TEST(Nor, CarriedContextKeepsTheAbsoluteTargetAndRewardsUseTheCurrentF) {
   baselines::Nor agent(nor_run(100000));
   agent.train_episode();
   agent.train_episode();
+  const hrl::EpisodeStats st = agent.train_episode();  // 18 meta-transitions: the batch's 16 are there
+  // The progress row splits the representation's loss into its close and far terms.
+  ASSERT_GT(st.phi_updates, 0);
+  EXPECT_GT(st.phi_slowness, 0);
+  EXPECT_GT(st.phi_push, 0);
+  EXPECT_NEAR(st.phi_slowness + st.phi_push, st.phi_loss, 1e-6 * std::max(1.0, st.phi_loss));  // float32 terms
   ASSERT_GT(agent.low_replay().size(), 100);
   // The low level's reward of stored transitions, recomputed with the current f.
   rl::TransitionReplay::Batch all;

@@ -286,6 +286,8 @@ void Nor::update(EpisodeStats& st, bool high_due) {
   meta_replay_.sample(n.batch, replay_rng_, meta_batch_, high_batch_, meta_actions_);
   const NorRepresentation::Stats r = repr_.learn(meta_batch_, repr_rng_);
   hrl::running_mean(st.phi_loss, r.loss, st.phi_updates);
+  hrl::running_mean(st.phi_slowness, r.close, st.phi_updates);  // the attractive term
+  hrl::running_mean(st.phi_push, r.far, st.phi_updates);        // the repulsive term
   ++st.phi_updates;
   ++timers_.phi_updates;
   timers_.phi_update += seconds_since(t0);

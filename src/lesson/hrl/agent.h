@@ -35,6 +35,8 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 struct EpisodeStats {
   long episode = 0;    // index of the episode just trained (0-based)
   long env_steps = 0;  // after it
+  // A learned representation's loss and its attractive and repulsive terms: LESSON's slowness
+  // and margin push, NOR's close and far terms.
   double phi_loss = kNaN, phi_slowness = kNaN, phi_push = kNaN, phi_hinge_active = kNaN;
   double low_actor_loss = kNaN, low_critic_loss = kNaN, low_q = kNaN;
   double high_critic_loss = kNaN, high_policy_loss = kNaN, high_q = kNaN;
