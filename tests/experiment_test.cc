@@ -2,14 +2,19 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <pthread.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <cstdlib>
 #include <fstream>
 #include <limits>
+#include <thread>
+#include <vector>
 #include <nlohmann/json.hpp>
 
 #include "error_of.h"
@@ -291,11 +296,67 @@ TEST(Guard, FirstSignalIsRecordedForAGracefulStop) {
   {
     StopSignals signals;
     EXPECT_EQ(StopSignals::received(), 0);
-    std::raise(SIGUSR1);
+    kill(getpid(), SIGUSR1);  // process-directed, as kill(1) and Slurm send it
+    for (int i = 0; i < 400 && StopSignals::received() == 0; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
     EXPECT_EQ(StopSignals::received(), SIGUSR1);
     EXPECT_EQ(signal_name(SIGUSR1), "SIGUSR1");
   }
   StopSignals::clear();
+}
+
+bool blocks(int sig) {
+  sigset_t now;
+  pthread_sigmask(SIG_BLOCK, nullptr, &now);
+  return sigismember(&now, sig) == 1;
+}
+
+// The stop signals never interrupt the threads that compute (oneDNN's kernels move rsp into
+// the heap: a signal frame there corrupts it): the installing thread and the threads it starts
+// block them while StopSignals lives, and the mask is as before afterwards.
+TEST(Guard, ComputingThreadsBlockTheStopSignalsWhileInstalled) {
+  ASSERT_FALSE(blocks(SIGTERM));
+  {
+    StopSignals signals;
+    EXPECT_TRUE(blocks(SIGTERM));
+    EXPECT_TRUE(blocks(SIGUSR1));
+    bool worker_blocks = false;
+    std::thread([&] { worker_blocks = blocks(SIGTERM); }).join();
+    EXPECT_TRUE(worker_blocks);
+    EXPECT_FALSE(blocks(SIGHUP));  // others are untouched
+  }
+  EXPECT_FALSE(blocks(SIGTERM));
+  EXPECT_FALSE(blocks(SIGUSR1));
+  EXPECT_EQ(StopSignals::received(), 0);
+}
+
+// The failure itself: stop signals arriving while this thread trains (the Ant Maze preset's
+// networks and updates). Before the signals had a thread of their own, a signal frame pushed
+// where a oneDNN kernel had pointed rsp corrupted the heap, and a later free aborted.
+TEST(Guard, SignalsDuringTrainingLeaveTheHeapIntact) {
+  PresetRequest r;
+  r.preset = "ant-maze";
+  r.steps = 100000;
+  r.sets = {"env.max_episode_steps=100", "run.learner_threads=1"};
+  hrl::Trainer t(resolve_config(r));
+  t.train_episode(/*collect_only=*/true);
+  StopSignals signals;
+  std::atomic<bool> done{false};
+  std::atomic<int> sent{0};
+  std::thread sender([&] {
+    while (!done.load()) {
+      kill(getpid(), SIGUSR1);
+      ++sent;
+      while (StopSignals::received() == 0 && !done.load()) std::this_thread::yield();
+      StopSignals::clear();  // each one is a first signal again
+      std::this_thread::sleep_for(std::chrono::microseconds(300));
+    }
+  });
+  for (int e = 0; e < 6; ++e) t.train_episode();
+  done = true;
+  sender.join();
+  EXPECT_GT(sent.load(), 50);
+  EXPECT_GT(t.env_steps(), 600);
 }
 
 }  // namespace

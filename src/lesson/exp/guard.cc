@@ -9,30 +9,48 @@
 #include <atomic>
 #include <cerrno>
 #include <csignal>
+#include <pthread.h>
 #include <cmath>
 #include <cstring>
 
 namespace lesson::exp {
 namespace {
 
+// Why the stop signals get a thread of their own. oneDNN's JIT sgemm kernels (Debian's oneDNN;
+// fixed upstream in oneDNN PR #4855, 2026) point rsp into a heap workspace while they run. A
+// signal delivered to a thread inside one pushes its frame there and corrupts the heap: SIGTERM
+// to `lesson train` aborted it ("corrupted size vs. prev_size", "free(): invalid pointer") in 3
+// of 7 tries. So the thread that installs StopSignals blocks the stop signals, and so does every
+// thread it starts later (the learners' workers, the checkpoint writer); a "lesson-signals"
+// thread, which never runs a kernel, takes them with sigtimedwait. The handler stays installed
+// for threads that existed before (library thread pools), whose masks we cannot change.
 std::atomic<int> g_received{0};
 constexpr int kSignals[] = {SIGINT, SIGTERM, SIGUSR1};
 struct sigaction g_previous[std::size(kSignals)];
 bool g_installed[std::size(kSignals)] = {};
 struct sigaction g_previous_xfsz;
 
-void on_signal(int sig) {
+// The first signal asks for a graceful stop; the second ends the process at once, as the
+// signal's default action (raise() signals the calling thread, which must not block it).
+void note(int sig) {
   int expected = 0;
-  if (g_received.compare_exchange_strong(expected, sig)) return;  // the first: stop gracefully
-  // The second: at once, as the signal's default action.
+  if (g_received.compare_exchange_strong(expected, sig)) return;
   std::signal(sig, SIG_DFL);
+  sigset_t one;
+  sigemptyset(&one);
+  sigaddset(&one, sig);
+  pthread_sigmask(SIG_UNBLOCK, &one, nullptr);
   std::raise(sig);
 }
+
+void on_signal(int sig) { note(sig); }
 
 }  // namespace
 
 StopSignals::StopSignals() {
   g_received = 0;
+  sigset_t set;
+  sigemptyset(&set);
   for (size_t i = 0; i < std::size(kSignals); ++i) {
     struct sigaction now {};
     sigaction(kSignals[i], nullptr, &now);
@@ -42,6 +60,7 @@ StopSignals::StopSignals() {
     sigemptyset(&sa.sa_mask);
     sa.sa_flags = SA_RESTART;
     g_installed[i] = sigaction(kSignals[i], &sa, &g_previous[i]) == 0;
+    if (g_installed[i]) sigaddset(&set, kSignals[i]);
   }
   // A write past the file-size limit (ulimit -f) then fails with EFBIG, and the checkpoint
   // writer reports it naming the file, instead of the process dying mid-write.
@@ -49,12 +68,25 @@ StopSignals::StopSignals() {
   ignore.sa_handler = SIG_IGN;
   sigemptyset(&ignore.sa_mask);
   sigaction(SIGXFSZ, &ignore, &g_previous_xfsz);
+  pthread_sigmask(SIG_BLOCK, &set, &previous_mask_);
+  listener_ = std::thread([this, set] {
+    pthread_setname_np(pthread_self(), "lesson-signals");
+    const timespec tick{0, 50'000'000};  // how soon the destructor's request is seen
+    while (!done_.load()) {
+      const int sig = sigtimedwait(&set, nullptr, &tick);
+      if (sig > 0) note(sig);
+    }
+  });
 }
 
 StopSignals::~StopSignals() {
+  done_ = true;
+  listener_.join();
   for (size_t i = 0; i < std::size(kSignals); ++i)
     if (g_installed[i]) sigaction(kSignals[i], &g_previous[i], nullptr);
   sigaction(SIGXFSZ, &g_previous_xfsz, nullptr);
+  // A signal still pending meets the previous disposition, as it would have without us.
+  pthread_sigmask(SIG_SETMASK, &previous_mask_, nullptr);
 }
 
 int StopSignals::received() { return g_received.load(); }

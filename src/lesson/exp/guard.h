@@ -8,9 +8,13 @@
 //                so a poisoned checkpoint never replaces the last good one.
 #pragma once
 
+#include <csignal>
+
+#include <atomic>
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "lesson/hrl/trainer.h"
 
@@ -19,15 +23,24 @@ namespace lesson::exp {
 // EX_TEMPFAIL: stopped by a signal with a checkpoint written; `lesson train --resume` continues.
 constexpr int kExitStopped = 75;
 
+// Construct it on the thread that runs the training, before that thread starts others: the
+// stop signals are blocked there and in the threads it starts, and a thread of StopSignals' own
+// takes them (guard.cc says why: signals must not land in oneDNN's kernels). They are
+// process-directed signals (kill, Slurm, Ctrl-C); raise() on a blocking thread stays pending.
 class StopSignals {
  public:
   StopSignals();  // installs the handlers (SIGINT only where it is not ignored, as under nohup)
-  ~StopSignals();  // restores the previous ones
+  ~StopSignals();  // restores the previous handlers and the thread's signal mask
   StopSignals(const StopSignals&) = delete;
   StopSignals& operator=(const StopSignals&) = delete;
   // The first signal received since the handlers were installed, or 0.
   static int received();
   static void clear();  // tests
+
+ private:
+  sigset_t previous_mask_;
+  std::atomic<bool> done_{false};
+  std::thread listener_;
 };
 std::string signal_name(int sig);  // "SIGTERM"
 

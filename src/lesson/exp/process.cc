@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <fmt/format.h>
+#include <signal.h>
 #include <spawn.h>
 
 #include "lesson/io/atomic_file.h"
@@ -30,10 +31,17 @@ pid_t spawn(const std::filesystem::path& binary, const std::vector<std::string>&
   if (options.close_fd >= 0) posix_spawn_file_actions_addclose(&actions, options.close_fd);
   posix_spawnattr_t attr;
   posix_spawnattr_init(&attr);
+  // The child starts with no signal blocked: a sweep spawns its runs from a thread that blocks
+  // the stop signals (StopSignals), and an exec keeps the mask.
+  short flags = POSIX_SPAWN_SETSIGMASK;
+  sigset_t none;
+  sigemptyset(&none);
+  posix_spawnattr_setsigmask(&attr, &none);
   if (options.own_group) {
-    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);
+    flags |= POSIX_SPAWN_SETPGROUP;
     posix_spawnattr_setpgroup(&attr, 0);
   }
+  posix_spawnattr_setflags(&attr, flags);
   pid_t pid = -1;
   const int rc = posix_spawnp(&pid, bin.c_str(), &actions, &attr, argv.data(), environ);  // PATH too
   posix_spawnattr_destroy(&attr);
