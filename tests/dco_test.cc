@@ -47,6 +47,26 @@ TEST(DcoLoss, PaperFormAndItsGradientByHand) {
   EXPECT_NEAR(other.grad()[1][0].item<double>(), -0.1, 1e-6);
 }
 
+// The default form, on the same rows as the paper form above.
+TEST(DcoLoss, LaplacianFormAndItsGradientByHand) {
+  torch::Tensor f = col({1, 0}).requires_grad_(true), next = col({0, 0}).requires_grad_(true),
+                other = col({0.5, 1}).requires_grad_(true);
+  const auto l = baselines::eigen_loss_laplacian(f, next, other, 2.0, 0.05);
+  EXPECT_NEAR(l.smoothness.item<double>(), 0.25, 1e-6);
+  // repulsion rows: (1 - .05)(.25 - .05) + 2 * 1 * .5 = 1.19; (0 - .05)(1 - .05) + 0 = -0.0475;
+  // 2 * mean = 1.1425.
+  EXPECT_NEAR(l.repulsion.item<double>(), 1.1425, 1e-6);
+  EXPECT_NEAR(l.total.item<double>(), 1.3925, 1e-6);
+  l.total.backward();
+  // df: (f - f') / B + beta / B * (2 f (f~^2 - delta) + 2 f~) = (0.5 + 0.4 + 1, 0 + 0 + 2).
+  EXPECT_NEAR(f.grad()[0][0].item<double>(), 1.9, 1e-6);
+  EXPECT_NEAR(f.grad()[1][0].item<double>(), 2.0, 1e-6);
+  EXPECT_NEAR(next.grad()[0][0].item<double>(), -0.5, 1e-6);
+  // df~: beta / B * (2 f~ (f^2 - delta) + 2 f) = (0.95 + 2, -0.1 + 0).
+  EXPECT_NEAR(other.grad()[0][0].item<double>(), 2.95, 1e-6);
+  EXPECT_NEAR(other.grad()[1][0].item<double>(), -0.1, 1e-6);
+}
+
 // B = 2: f = (1, 0), y = f(s') = (0, 0.5), beta = 2, delta = 0.05.
 TEST(DcoLoss, CodeFormAndItsSemiGradientByHand) {
   torch::Tensor f = col({1, 0}).requires_grad_(true), y = col({0, 0.5}).requires_grad_(true);
@@ -189,6 +209,12 @@ TEST(Dco, IsMadeForItsMethodNameAndBadValuesNameTheirKey) {
   EXPECT_NE(e.find("dco.f_loss"), std::string::npos) << e;
   e = test::error_of([] { dco_run(1000, {"dco.max_option_steps=0"}); });
   EXPECT_NE(e.find("dco.max_option_steps"), std::string::npos) << e;
+  // What is read from the shared replay must fit in it, or it would be cut short unseen.
+  for (const std::string key : {"f_window", "option_batch", "threshold_states"}) {
+    e = test::error_of([&] { baselines::Dco agent(dco_run(1000, {"flat.buffer_size=400", "dco.f_window=300", "dco." + key + "=450"})); });
+    EXPECT_NE(e.find("dco." + key + " = 450 must fit in the shared replay (flat.buffer_size = 400)"), std::string::npos)
+        << e;
+  }
 }
 
 // Options appear at 100 and 250 env steps (and no third: num_options = 2); phi_* report the f

@@ -343,18 +343,27 @@ TEST(Guard, SignalsDuringTrainingLeaveTheHeapIntact) {
   StopSignals signals;
   std::atomic<bool> done{false};
   std::atomic<int> sent{0};
+  std::atomic<bool> unnoted{false};  // a signal sent and not yet seen
   std::thread sender([&] {
     while (!done.load()) {
       kill(getpid(), SIGUSR1);
       ++sent;
+      unnoted = true;
       while (StopSignals::received() == 0 && !done.load()) std::this_thread::yield();
-      StopSignals::clear();  // each one is a first signal again
+      if (StopSignals::received() != 0) {
+        StopSignals::clear();  // each one is a first signal again
+        unnoted = false;
+      }
       std::this_thread::sleep_for(std::chrono::microseconds(300));
     }
   });
   for (int e = 0; e < 6; ++e) t.train_episode();
   done = true;
   sender.join();
+  // A last signal may still be on its way: let the listener take it before it stops.
+  for (int i = 0; i < 400 && unnoted.load() && StopSignals::received() == 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  StopSignals::clear();
   EXPECT_GT(sent.load(), 50);
   EXPECT_GT(t.env_steps(), 600);
 }

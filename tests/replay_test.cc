@@ -79,6 +79,26 @@ TEST(EpisodeReplay, EvictsTheOldestEpisodeFirst) {
   EXPECT_EQ(replay.obs(0, 0)[0], 3.f);  // slot 0 now holds episode 3
 }
 
+// The newest rows, oldest first, before and after the ring wraps; all of them when fewer.
+TEST(TransitionReplay, RecentIsTheNewestRowsOldestFirst) {
+  TransitionReplay replay(5, 1, 1);
+  TransitionReplay::Batch b;
+  auto push = [&](int i) {
+    const float v = static_cast<float>(i);
+    replay.push(std::vector<float>{v}, std::vector<float>{-v}, v, std::vector<float>{v + 1}, 1.f);
+  };
+  for (int i = 0; i < 2; ++i) push(i);
+  replay.recent(3, b);
+  EXPECT_EQ(b.obs, (std::vector<float>{0, 1}));
+  for (int i = 2; i < 7; ++i) push(i);  // 7 pushes into 5 rows: 0 and 1 are gone
+  replay.recent(3, b);
+  EXPECT_EQ(b.obs, (std::vector<float>{4, 5, 6}));
+  EXPECT_EQ(b.action, (std::vector<float>{-4, -5, -6}));
+  EXPECT_EQ(b.next_obs, (std::vector<float>{5, 6, 7}));
+  replay.recent(9, b);
+  EXPECT_EQ(b.obs, (std::vector<float>{2, 3, 4, 5, 6}));
+}
+
 TEST(TransitionReplay, SamplesDistinctRowsAndWrapsAround) {
   TransitionReplay replay(200, 1, 1);
   for (int i = 0; i < 250; ++i) {

@@ -93,6 +93,10 @@ const hrl::TrainConfig& checked(const hrl::TrainConfig& c) {
   if (d.option_batch > c.flat.buffer_size)
     throw ConfigError(fmt::format("dco.option_batch = {} must fit in the shared replay (flat.buffer_size = {})",
                                   d.option_batch, c.flat.buffer_size));
+  for (const auto& [key, rows] : {std::pair{"f_window", d.f_window}, std::pair{"threshold_states", d.threshold_states}})
+    if (rows > c.flat.buffer_size)
+      throw ConfigError(fmt::format("dco.{} = {} must fit in the shared replay (flat.buffer_size = {})", key,
+                                    rows, c.flat.buffer_size));
   if (d.lower_quantile > d.upper_quantile)
     throw ConfigError(fmt::format("dco.lower_quantile = {} must not exceed dco.upper_quantile = {}", d.lower_quantile,
                                   d.upper_quantile));
@@ -289,13 +293,14 @@ Eigenfunction::Stats Dco::create_option() {
   const hrl::DcoSection& d = config_.dco;
   Covering& c = covering_[created_];
   std::vector<float> s, next;
-  flat_.replay().recent(d.f_window, sampled_);
-  const int w = static_cast<int>(sampled_.reward.size());
-  states_of(sampled_.obs, w, x_dim_, obs_dim_, s);
-  states_of(sampled_.next_obs, w, x_dim_, obs_dim_, next);
+  rl::TransitionReplay::Batch window;  // up to f_window rows: freed again once f is trained
+  flat_.replay().recent(d.f_window, window);
+  const int w = static_cast<int>(window.reward.size());
+  states_of(window.obs, w, x_dim_, obs_dim_, s);
+  states_of(window.next_obs, w, x_dim_, obs_dim_, next);
   const Eigenfunction::Stats st = c.f->train(s, next, replay_rng_);
-  flat_.replay().recent(d.threshold_states, sampled_);
-  states_of(sampled_.obs, static_cast<int>(sampled_.reward.size()), x_dim_, obs_dim_, s);
+  flat_.replay().recent(d.threshold_states, window);
+  states_of(window.obs, static_cast<int>(window.reward.size()), x_dim_, obs_dim_, s);
   c.f->set_thresholds(s);
   ++created_;
   if (flat_.replay().size() >= d.option_batch)

@@ -29,12 +29,16 @@ EigenLoss eigen_loss_paper(const torch::Tensor& f, const torch::Tensor& f_next, 
                            double beta, double delta);
 // The paper form has a constant minimiser: its repulsion depends on E f^2 alone, (E f^2 - delta)^2
 // + (E f^2)^2, so f = +-sqrt(delta / 2) everywhere makes both terms minimal and nothing keeps f
-// off the constant first eigenfunction (tests/dco_test.cc shows it collapsing). Wu et al.'s
-// objective (spec 4.1) for F = (1, f), the constant first eigenfunction held fixed, keeps the
-// cross terms j != k of its repulsion, 2 (1 f(s)) (1 f(s~)), in place of f(s)^2 f(s~)^2:
+// off the constant first eigenfunction (tests/dco_test.cc shows it collapsing). The default
+// (dco.f_loss = laplacian) takes the cross terms j != k of Wu et al.'s repulsion (spec 4.1) for
+// F = (1, f), the constant first eigenfunction held fixed, 2 (1 f(s)) (1 f(s~)), in place of
+// f(s)^2 f(s~)^2:
 //   repulsion  = beta mean[(f^2 - delta)(f_other^2 - delta) + 2 f f_other]
-// whose expectation (E f^2 - delta)^2 + 2 (E f)^2 asks for E f = 0 and E f^2 = delta: the
-// Fiedler vector, scaled (dco.f_loss = laplacian).
+// Its expectation (E f^2 - delta)^2 + 2 (E f)^2 asks for E f = 0, and E f^2 near delta: at
+// finite beta, E f^2 = delta - lambda / (2 beta), with lambda the smoothness per unit variance,
+// so f is the Fiedler vector, scaled, unless lambda > 2 beta delta = 0.2 (then f = 0). With
+// delta = 0.05 this weighs the mean-zero term 1/delta times more than Wu's F = (sqrt(delta), f)
+// would; it is ours, not Wu's exact objective.
 EigenLoss eigen_loss_laplacian(const torch::Tensor& f, const torch::Tensor& f_next, const torch::Tensor& f_other,
                                double beta, double delta);
 // The code form (spec 4.2 [P≠C], Jinnai's SpectrumNetwork), with y = f(s') a constant (detached

@@ -69,24 +69,33 @@ StopSignals::StopSignals() {
   sigemptyset(&ignore.sa_mask);
   sigaction(SIGXFSZ, &ignore, &g_previous_xfsz);
   pthread_sigmask(SIG_BLOCK, &set, &previous_mask_);
-  listener_ = std::thread([this, set] {
-    pthread_setname_np(pthread_self(), "lesson-signals");
-    const timespec tick{0, 50'000'000};  // how soon the destructor's request is seen
-    while (!done_.load()) {
-      const int sig = sigtimedwait(&set, nullptr, &tick);
-      if (sig > 0) note(sig);
-    }
-  });
+  try {
+    listener_ = std::thread([this, set] {
+      pthread_setname_np(pthread_self(), "lesson-signals");
+      const timespec tick{0, 50'000'000};  // how soon the destructor's request is seen
+      while (!done_.load()) {
+        const int sig = sigtimedwait(&set, nullptr, &tick);
+        if (sig > 0) note(sig);
+      }
+    });
+  } catch (...) {
+    restore();
+    throw;
+  }
 }
 
-StopSignals::~StopSignals() {
-  done_ = true;
-  listener_.join();
+void StopSignals::restore() {
   for (size_t i = 0; i < std::size(kSignals); ++i)
     if (g_installed[i]) sigaction(kSignals[i], &g_previous[i], nullptr);
   sigaction(SIGXFSZ, &g_previous_xfsz, nullptr);
   // A signal still pending meets the previous disposition, as it would have without us.
   pthread_sigmask(SIG_SETMASK, &previous_mask_, nullptr);
+}
+
+StopSignals::~StopSignals() {
+  done_ = true;
+  listener_.join();
+  restore();
 }
 
 int StopSignals::received() { return g_received.load(); }

@@ -27,6 +27,9 @@ constexpr int kExitStopped = 75;
 // stop signals are blocked there and in the threads it starts, and a thread of StopSignals' own
 // takes them (guard.cc says why: signals must not land in oneDNN's kernels). They are
 // process-directed signals (kill, Slurm, Ctrl-C); raise() on a blocking thread stays pending.
+// Threads started earlier (a Python caller's thread pools) keep their masks, and the kernel
+// may hand a signal to one of them: the handler then runs there. One StopSignals at a time per
+// process: the handlers and the received flag are process-wide.
 class StopSignals {
  public:
   StopSignals();  // installs the handlers (SIGINT only where it is not ignored, as under nohup)
@@ -38,6 +41,7 @@ class StopSignals {
   static void clear();  // tests
 
  private:
+  void restore();  // the previous handlers and mask
   sigset_t previous_mask_;
   std::atomic<bool> done_{false};
   std::thread listener_;

@@ -306,8 +306,10 @@ std::unique_ptr<hrl::Trainer> load_hierarchical_run(const fs::path& dir, const s
 
 TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
   const RunFiles files{o.out};
+  // From here a signal stops the run at an episode boundary. First, so that the math libraries'
+  // thread pools, started below, block the stop signals too (guard.h).
+  const StopSignals stop_signals;
   configure_threads(config.run.threads);
-  const StopSignals stop_signals;  // from here a signal stops the run at an episode boundary
   std::unique_ptr<hrl::Agent> agent;
   std::optional<RunLock> lock;
   TrainResult result;
