@@ -86,7 +86,7 @@ EigenConfig eigen_config(const hrl::DcoSection& d) {
   return e;
 }
 
-const hrl::TrainConfig& checked(const hrl::TrainConfig& c) {
+const hrl::TrainConfig& checked_dco(const hrl::TrainConfig& c) {
   const hrl::DcoSection& d = c.dco;
   if (d.high_batch > d.high_buffer)
     throw ConfigError(fmt::format("dco.high_batch = {} must fit in dco.high_buffer = {}", d.high_batch, d.high_buffer));
@@ -132,7 +132,7 @@ class DcoSpace final : public subgoal::Space {
 }  // namespace
 
 Dco::Dco(hrl::TrainConfig config)
-    : Agent(checked(config)),
+    : Agent(checked_dco(config)),
       obs_dim_(static_cast<int>(train_env_->spec().observation.dim())),
       goal_dim_(static_cast<int>(train_env_->spec().desired_goal.dim())),
       act_dim_(static_cast<int>(train_env_->spec().action.dim())),
