@@ -22,14 +22,11 @@ namespace {
 
 using baselines::Eigenfunction;
 
-torch::Tensor col(std::vector<float> v) {
-  return torch::tensor(v).view({static_cast<int64_t>(v.size()), 1});
-}
 
 // B = 2: f = (1, 0), f(s') = (0, 0), f(s~) = (0.5, 1), beta = 2, delta = 0.05.
 TEST(DcoLoss, PaperFormAndItsGradientByHand) {
-  torch::Tensor f = col({1, 0}).requires_grad_(true), next = col({0, 0}).requires_grad_(true),
-                other = col({0.5, 1}).requires_grad_(true);
+  torch::Tensor f = test::column({1, 0}).requires_grad_(true), next = test::column({0, 0}).requires_grad_(true),
+                other = test::column({0.5, 1}).requires_grad_(true);
   const auto l = baselines::eigen_loss_paper(f, next, other, 2.0, 0.05);
   // smoothness: 1/2 * mean(1, 0) = 0.25.
   EXPECT_NEAR(l.smoothness.item<double>(), 0.25, 1e-6);
@@ -49,8 +46,8 @@ TEST(DcoLoss, PaperFormAndItsGradientByHand) {
 
 // The default form, on the same rows as the paper form above.
 TEST(DcoLoss, LaplacianFormAndItsGradientByHand) {
-  torch::Tensor f = col({1, 0}).requires_grad_(true), next = col({0, 0}).requires_grad_(true),
-                other = col({0.5, 1}).requires_grad_(true);
+  torch::Tensor f = test::column({1, 0}).requires_grad_(true), next = test::column({0, 0}).requires_grad_(true),
+                other = test::column({0.5, 1}).requires_grad_(true);
   const auto l = baselines::eigen_loss_laplacian(f, next, other, 2.0, 0.05);
   EXPECT_NEAR(l.smoothness.item<double>(), 0.25, 1e-6);
   // repulsion rows: (1 - .05)(.25 - .05) + 2 * 1 * .5 = 1.19; (0 - .05)(1 - .05) + 0 = -0.0475;
@@ -69,7 +66,7 @@ TEST(DcoLoss, LaplacianFormAndItsGradientByHand) {
 
 // B = 2: f = (1, 0), y = f(s') = (0, 0.5), beta = 2, delta = 0.05.
 TEST(DcoLoss, CodeFormAndItsSemiGradientByHand) {
-  torch::Tensor f = col({1, 0}).requires_grad_(true), y = col({0, 0.5}).requires_grad_(true);
+  torch::Tensor f = test::column({1, 0}).requires_grad_(true), y = test::column({0, 0.5}).requires_grad_(true);
   const auto l = baselines::eigen_loss_code(f, y, 2.0, 0.05);
   // MSE: (1 + 0.25) / 2.
   EXPECT_NEAR(l.smoothness.item<double>(), 0.625, 1e-6);

@@ -22,9 +22,6 @@ namespace {
 using baselines::MetaBatch;
 using baselines::NorRepresentation;
 
-torch::Tensor col(std::vector<float> v) {
-  return torch::tensor(v).view({static_cast<int64_t>(v.size()), 1});
-}
 
 TEST(NorRepr, HorizonsWeighGammaToTheKWithTheTailOnTheLast) {
   const auto p = baselines::nor_horizon_probs(10, 0.99);
@@ -47,17 +44,17 @@ TEST(NorRepr, DistanceIsTauTimesTheSummedHuber) {
 TEST(NorRepr, MemoryKeepsTheMostRecentRowsAndStartsAtZero) {
   baselines::NegativeMemory m(3, 1);
   EXPECT_TRUE(m.rows().equal(torch::zeros({3, 1})));
-  m.push(col({1, 2}));
-  EXPECT_TRUE(m.rows().equal(col({1, 2, 0})));
-  m.push(col({3, 4}));  // 1 is the oldest: overwritten
-  EXPECT_TRUE(m.rows().equal(col({4, 2, 3})));
+  m.push(test::column({1, 2}));
+  EXPECT_TRUE(m.rows().equal(test::column({1, 2, 0})));
+  m.push(test::column({3, 4}));  // 1 is the oldest: overwritten
+  EXPECT_TRUE(m.rows().equal(test::column({4, 2, 3})));
 }
 
 // B = 2, d = 1, tau = 1, kappa = 1 (h(u) = u^2 / 2 inside 1, |u| - 1/2 outside); p = (0, 1),
 // targets (0.5, 1), memory (0, 0.5).
 TEST(NorRepr, LossAndItsGradientByHand) {
-  torch::Tensor p = col({0, 1}).requires_grad_(true);
-  const auto l = baselines::nor_loss(p, col({0.5, 1}), col({0, 0.5}), 1.0, 1.0);
+  torch::Tensor p = test::column({0, 1}).requires_grad_(true);
+  const auto l = baselines::nor_loss(p, test::column({0.5, 1}), test::column({0, 0.5}), 1.0, 1.0);
   // close: (D(0, 0.5) + D(1, 1)) / 2 = (0.125 + 0) / 2.
   EXPECT_NEAR(l.close.item<double>(), 0.0625, 1e-6);
   // log Z_0 = log((e^0 + e^-0.125) / 2); log Z_1 = log((e^-0.5 + e^-0.125) / 2).

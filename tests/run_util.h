@@ -1,5 +1,5 @@
 // Helpers shared by the tests that train short runs: small presets, fresh directories, the
-// CSV logs without their wall-clock columns.
+// CSV logs without their wall-clock columns; and a column tensor for hand-computed losses.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <torch/types.h>
+
 #include "lesson/exp/run.h"
 #include "lesson/io/archive.h"
 #include "lesson/io/csv.h"
@@ -16,6 +18,11 @@
 namespace lesson::test {
 
 namespace fs = std::filesystem;
+
+// The values as a [n, 1] float tensor.
+inline torch::Tensor column(std::vector<float> v) {
+  return torch::tensor(v).view({static_cast<int64_t>(v.size()), 1});
+}
 
 // Small networks so that a run of a few episodes takes a second or two.
 inline hrl::TrainConfig small(const std::string& preset, long steps, std::vector<std::string> sets = {},
