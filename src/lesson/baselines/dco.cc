@@ -422,7 +422,7 @@ class DcoPolicy final : public hrl::Agent::Policy {
 
 std::unique_ptr<hrl::Agent::Policy> Dco::greedy_policy() { return std::make_unique<DcoPolicy>(*this); }
 
-int Dco::warmup_episodes() const { return config_.flat.batch / train_env_->spec().max_episode_steps + 2; }
+int Dco::warmup_episodes() const { return flat_.warmup_episodes(train_env_->spec().max_episode_steps); }
 
 double Dco::update_flops() const {
   const hrl::DcoSection& d = config_.dco;

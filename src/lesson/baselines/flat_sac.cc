@@ -174,10 +174,7 @@ void FlatSac::greedy_action(const envs::Obs& obs, std::vector<float>& x, std::sp
   flat_.sac().act(x, action, /*deterministic=*/true, sac_rng_);
 }
 
-int FlatSac::warmup_episodes() const {
-  const int T = train_env_->spec().max_episode_steps;
-  return config_.flat.batch / T + 2;
-}
+int FlatSac::warmup_episodes() const { return flat_.warmup_episodes(train_env_->spec().max_episode_steps); }
 
 double FlatSac::update_flops() const {
   return 2.0 * static_cast<double>(config_.flat.batch) * static_cast<double>(flat_.sac().macs_per_update_row()) *

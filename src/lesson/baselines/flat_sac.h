@@ -31,6 +31,8 @@ class FlatLearner {
 
   // x = s ⊕ G.
   void input(const envs::Obs& obs, std::vector<float>& x) const;
+  // Episodes of max_episode_steps to collect before an update can draw a whole batch, and two more.
+  int warmup_episodes(int max_episode_steps) const { return config_.batch / max_episode_steps + 2; }
   // The exploring action at x: uniform in the action box for the first flat.random_steps env
   // steps, a SAC draw after.
   void explore(std::span<const float> x, long env_steps, std::span<float> action, Rng& explore_rng, Rng& sac_rng) const;

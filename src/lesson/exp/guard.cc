@@ -43,8 +43,6 @@ void note(int sig) {
   std::raise(sig);
 }
 
-void on_signal(int sig) { note(sig); }
-
 }  // namespace
 
 StopSignals::StopSignals() {
@@ -56,7 +54,7 @@ StopSignals::StopSignals() {
     sigaction(kSignals[i], nullptr, &now);
     if (kSignals[i] == SIGINT && now.sa_handler == SIG_IGN) continue;  // a background job
     struct sigaction sa {};
-    sa.sa_handler = on_signal;
+    sa.sa_handler = note;
     sigemptyset(&sa.sa_mask);
     sa.sa_flags = SA_RESTART;
     g_installed[i] = sigaction(kSignals[i], &sa, &g_previous[i]) == 0;
