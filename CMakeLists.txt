@@ -126,10 +126,17 @@ target_include_directories(lesson_tensorboard PUBLIC src PRIVATE ${CMAKE_CURRENT
 target_link_libraries(lesson_tensorboard PUBLIC lesson_io protobuf::libprotobuf)
 
 # ---- a run on disk: presets, run directory, resume ------------------------------------------------
+# The presets are built in (cmake/embed_presets.cmake): a copied binary keeps its own.
+file(GLOB LESSON_PRESETS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/configs/*.toml)
+add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/generated/presets.cc
+  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR}/configs -DOUT=${CMAKE_CURRENT_BINARY_DIR}/generated/presets.cc
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_presets.cmake
+  DEPENDS ${LESSON_PRESETS} ${CMAKE_SOURCE_DIR}/cmake/embed_presets.cmake
+  COMMENT "Building in the presets of configs/")
 add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/guard.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc
-  src/lesson/exp/analysis.cc src/lesson/exp/methods.cc src/lesson/exp/process.cc)
+  src/lesson/exp/analysis.cc src/lesson/exp/methods.cc src/lesson/exp/process.cc
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/presets.cc)
 target_link_libraries(lesson_run PUBLIC lesson_agent lesson_tensorboard nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
-target_compile_definitions(lesson_run PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
 
 # Rollout videos: kept out of lesson_run so that the unit tests (and their sanitizer builds)
 # do not load OSMesa.
@@ -166,7 +173,10 @@ add_executable(lesson_agent_tests tests/learners_test.cc tests/fast_path_test.cc
   tests/experiment_test.cc tests/fuzz_agent_test.cc tests/flat_sac_test.cc tests/emi_test.cc
   tests/nor_test.cc tests/dco_test.cc)
 target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
-gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS agent TIMEOUT 300)
+target_compile_definitions(lesson_agent_tests PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
+# The longest (Fuzz.CheckpointEntries, FlatSac.LearnsToApproachItsGoals) take ~3 min side by side on
+# an idle 2-core machine; 600 s leaves room for a loaded one.
+gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS agent TIMEOUT 600)
 add_executable(lesson_render_tests tests/render_test.cc)
 target_link_libraries(lesson_render_tests PRIVATE lesson_render GTest::gtest_main)
 gtest_discover_tests(lesson_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS render TIMEOUT 120)

@@ -119,11 +119,14 @@ void add_experiment_commands(CLI::App& app) {
     cmd->add_option("--title", o.title, "figure title");
     cmd->add_option("--width", o.width, "pixels")->check(CLI::Range(200, 8000));
     cmd->add_option("--height", o.height, "pixels")->check(CLI::Range(150, 8000));
+    static std::string csv;
+    cmd->add_option("--csv", csv, "also write the curves (label, x, seeds, mean, 95% band) to this CSV file");
     cmd->callback([] {
       o.out = out;
+      o.csv = csv;
       std::vector<std::filesystem::path> paths(dirs.begin(), dirs.end());
       exp::plot_runs(paths, o);
-      fmt::print("wrote {}\n", out);
+      fmt::print("wrote {}{}\n", out, csv.empty() ? "" : " and " + csv);
     });
   }
 }

@@ -48,7 +48,7 @@ void add_train_commands(CLI::App& app) {
     static std::optional<uint64_t> seed;
     static std::optional<long> steps;
     static bool quiet = false;
-    cmd->add_option("--preset", req.preset, "task preset (configs/<name>.toml) or a .toml path");
+    cmd->add_option("--preset", req.preset, "task preset (configs/<name>.toml, built in; LESSON_CONFIGS=DIR reads DIR) or a .toml path");
     cmd->add_option("--method", req.method, "method: a subgoal space or a baseline")
         ->check(CLI::IsMember(exp::method_names()));
     cmd->add_option("--variant", req.variant, "reference (default) or paper")

@@ -120,6 +120,7 @@ status=$("$lesson" sweep --status "$tmp/sweep")
 grep -q "lesson-s9 *pending" <<<"$status" || fail "sweep --status pending: $status"
 grep -q "lesson-s1 *failed .*error: checkpoint x is unusable" <<<"$status" || fail "sweep --status failed: $status"
 grep -q "5 runs: 1 failed, 3 finished, 1 pending" <<<"$status" || fail "sweep --status summary: $status"
-"$lesson" plot "$tmp/sweep" --out "$tmp/coverage.png" >/dev/null
+"$lesson" plot "$tmp/sweep" --out "$tmp/coverage.png" --csv "$tmp/coverage.csv" >/dev/null
 head -c 4 "$tmp/coverage.png" | grep -q PNG || fail "plot did not write a PNG"
+head -1 "$tmp/coverage.csv" | grep -q '^label,episodes,seeds,mean,low,high$' || fail "plot --csv header: $(head -1 "$tmp/coverage.csv")"
 echo "cli smoke: ok"

@@ -24,6 +24,7 @@
 #include "lesson/io/atomic_file.h"
 #include "lesson/io/event_writer.h"
 #include "lesson/exp/plot.h"
+#include "lesson/io/csv.h"
 #include "lesson/exp/run.h"
 #include "lesson/exp/stats.h"
 #include "lesson/exp/sweep.h"
@@ -195,7 +196,18 @@ TEST(Plot, AggregatesSeedsAndWritesAPngOfTheRequestedSize) {
   o.out = root / "curve.png";
   o.width = 640;
   o.height = 400;
+  o.csv = root / "curves.csv";
+  o.title = "the code's reward scale";  // a quote inside gnuplot's quoted strings
   plot_runs({root}, o);
+  const auto rows = io::read_csv(o.csv);
+  ASSERT_EQ(rows.size(), 6u);  // header, lesson at 3 x, oracle at 2
+  EXPECT_EQ(rows[0], (std::vector<std::string>{"label", "env_steps", "seeds", "mean", "low", "high"}));
+  EXPECT_EQ(rows[3][0], "lesson");
+  EXPECT_EQ(rows[3][1], "75000");
+  EXPECT_EQ(rows[3][2], "2");
+  EXPECT_NEAR(std::stod(rows[3][3]), 0.7, 1e-12);
+  EXPECT_NEAR(std::stod(rows[3][5]), groups[0].y[2].high, 1e-12);
+  EXPECT_EQ(rows[5][0], "oracle");
   std::ifstream png(o.out, std::ios::binary);
   std::vector<unsigned char> head(24);
   png.read(reinterpret_cast<char*>(head.data()), 24);

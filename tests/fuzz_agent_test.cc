@@ -29,7 +29,7 @@ TEST(Fuzz, PresetResolver) {
   const fs::path dir = fuzz_dir("presets");
   std::vector<std::string> corpus;
   for (const auto& name : exp::preset_names())
-    corpus.push_back(fuzz::read_bytes(exp::preset_path(name)));
+    corpus.push_back(exp::preset_source(name).text);
   ASSERT_FALSE(corpus.empty());
   fuzz::Mutator m(corpus,
                   {"\n[low]\n", "\n[high]\n", "\n[phi]\n", "\n[run]\n", "\n[env]\n", "\n[eval]\n",

@@ -282,6 +282,38 @@ TEST(Nor, SlownessTableMeasuresItsF) {
   EXPECT_GT(rows[0].slowness, 0);
 }
 
+// nor.random_episodes: meta actions uniform in the box (NChain's Fig. 2b), then the actor's. With
+// no meta noise, the untrained actor's goals are near 0 (final layer U(+-0.003)).
+TEST(Nor, RandomEpisodesDrawUniformMetaActionsThenTheActorsOwn) {
+  baselines::Nor agent(nor_run(100000, {"nor.random_episodes=1", "nor.high_noise=0", "nor.initial_episodes=5"}));
+  const double random = agent.train_episode().delta_norm, acted = agent.train_episode().delta_norm;
+  EXPECT_GT(random, 3.0);  // a uniform 2-D draw in +-10 averages 7.65
+  EXPECT_LT(acted, 0.5);
+}
+
+// The far term pairs each prediction with the previous row's target, so the meta batch must come
+// in random order. In Floyd's order the first updates (a buffer barely larger than the batch) pair
+// consecutive meta-transitions; far then averages above 1, and p = f + Psi runs off along the
+// flat linear-Huber landscape: the close term grew to ~490 by episode 20 of this run (NOR's 2-D
+// goals from its own noisy actor; the preset's 1-D random goals happen not to show it), and to
+// thousands on Point Maze, while f stayed within a unit.
+TEST(Nor, PredictionStaysNearItsTargetsFromTheFirstUpdates) {
+  exp::PresetRequest r;
+  r.preset = "nchain";
+  r.seed = 0;
+  r.steps = 100000;
+  r.sets = {"phi.method=nor", "run.learner_threads=1", "nor.dim=2", "nor.random_episodes=0"};
+  baselines::Nor agent(exp::resolve_config(r));
+  double close = 0;
+  int updated = 0;
+  for (int e = 0; e < 20; ++e) {
+    const hrl::EpisodeStats st = agent.train_episode();
+    if (st.phi_updates > 0) close = st.phi_slowness, ++updated;
+  }
+  ASSERT_GE(updated, 5);
+  EXPECT_LT(close, 20);
+}
+
 TEST(Nor, SameSeedSameRunAndAResumeContinuesExactly) {
   const io::Archive ca = test::expect_resume_continues_exactly(nor_run(60 * 9), nor_run(60 * 9, {}, 2), "nor");
   EXPECT_TRUE(ca.has("nor.meta_replay.data") && ca.has("nor.repr.memory.rows"));

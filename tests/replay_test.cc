@@ -120,5 +120,26 @@ TEST(TransitionReplay, SamplesDistinctRowsAndWrapsAround) {
   }
 }
 
+// Floyd's order is a uniform set but not a uniform order: while the ring holds few rows more than
+// the batch, its collisions append consecutive rows at consecutive positions. kShuffled keeps the
+// set and makes each position independent of its neighbour.
+TEST(RowRing, ShuffledOrderPairsNeighboursOnlyByChance) {
+  RowRing ring(150, 1);
+  for (int i = 0; i < 150; ++i) *ring.push() = static_cast<float>(i);
+  auto adjacent_share = [&](SampleOrder order) {
+    Rng rng(5);
+    std::vector<int> picked;
+    int adjacent = 0, pairs = 0;
+    for (int round = 0; round < 200; ++round) {
+      ring.sample(100, rng, picked, order);
+      EXPECT_EQ(std::set<int>(picked.begin(), picked.end()).size(), 100u);
+      for (size_t i = 1; i < picked.size(); ++i, ++pairs) adjacent += picked[i] == picked[i - 1] + 1;
+    }
+    return static_cast<double>(adjacent) / pairs;
+  };
+  EXPECT_GT(adjacent_share(SampleOrder::kFloyd), 0.15);    // about 0.24
+  EXPECT_LT(adjacent_share(SampleOrder::kShuffled), 0.02);  // 1/150 by chance
+}
+
 }  // namespace
 }  // namespace lesson::rl

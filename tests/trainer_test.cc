@@ -32,6 +32,10 @@ using test::error_of;
 TEST(TrainConfig, ErrorsNameTheKey) {
   auto e = error_of([] { small("nchain", 100, {"high.cc=3"}); });
   EXPECT_NE(e.find("unknown option 'high.cc'"), std::string::npos) << e;
+  EXPECT_NE(e.find("high.c,"), std::string::npos) << e;  // the nearest keys, not all ~200
+  EXPECT_LT(e.size(), 300u) << e;
+  e = error_of([] { small("nchain", 100, {"low.lr_critc=1e-3"}); });
+  EXPECT_NE(e.find(": low.lr_critic,"), std::string::npos) << e;  // one edit away: first
   e = error_of([] { small("nchain", 100, {"high.c=three"}); });
   EXPECT_NE(e.find("'high.c'"), std::string::npos) << e;
   e = error_of([] { small("nchain", 100, {"low.random_eps=1.5"}); });
@@ -51,6 +55,43 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   // c must fit in an episode.
   e = error_of([] { hrl::Trainer t(small("nchain", 100, {"high.c=80"})); });
   EXPECT_NE(e.find("high.c"), std::string::npos) << e;
+}
+
+// The presets are built in: the same text as the source tree's configs/ (a stale build would
+// differ), independent of it at run time; LESSON_CONFIGS=DIR reads DIR instead.
+TEST(TrainConfig, PresetsAreBuiltInUnlessLessonConfigsNamesAFolder) {
+  ASSERT_EQ(std::getenv("LESSON_CONFIGS"), nullptr);
+  std::vector<std::string> files;
+  for (const auto& e : fs::directory_iterator(LESSON_SOURCE_CONFIGS)) {
+    if (e.path().extension() != ".toml") continue;
+    files.push_back(e.path().stem().string());
+    std::ifstream in(e.path(), std::ios::binary);
+    const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+    EXPECT_EQ(exp::preset_source(files.back()).text, text) << e.path();
+  }
+  std::sort(files.begin(), files.end());
+  EXPECT_EQ(exp::preset_names(), files);
+  EXPECT_NE(exp::preset_source("nchain").origin.find("built in"), std::string::npos);
+
+  const fs::path dir = fresh_dir("configs_override");
+  fs::create_directories(dir);
+  std::ofstream(dir / "mine.toml") << "[run]\nenv = \"nchain\"\n[high]\nc = 7\n";
+  std::ofstream(dir / "broken.toml") << "[high]\ncc = 7\n";
+  ::setenv("LESSON_CONFIGS", dir.c_str(), 1);
+  EXPECT_EQ(exp::preset_names(), (std::vector<std::string>{"broken", "mine"}));
+  exp::PresetRequest r;
+  r.preset = "mine";
+  EXPECT_EQ(exp::resolve_config(r).high.c, 7);
+  r.preset = "broken";
+  auto e = error_of([&] { exp::resolve_config(r); });
+  EXPECT_NE(e.find((dir / "broken.toml").string() + ": unknown option 'high.cc'"), std::string::npos) << e;
+  r.preset = "nchain";
+  e = error_of([&] { exp::resolve_config(r); });
+  EXPECT_NE(e.find("unknown preset 'nchain' (looked in " + dir.string() + "); valid: broken, mine"),
+            std::string::npos) << e;
+  ::unsetenv("LESSON_CONFIGS");
+  fs::remove_all(dir);
+  EXPECT_EQ(exp::preset_names(), files);
 }
 
 TEST(TrainConfig, EveryPresetResolvesInBothVariants) {

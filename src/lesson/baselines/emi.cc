@@ -141,7 +141,7 @@ torch::Tensor Emi::states(std::vector<float>& x, int n) const {
 
 Bonus::Stats Emi::learn(const rl::TransitionReplay& replay, Rng& rng) {
   const int n = config_.batch;
-  replay.sample(n, rng, scratch_);
+  replay.sample(n, rng, scratch_, rl::SampleOrder::kShuffled);  // marginals pair row b with b + n/2
   const torch::Tensor a = torch::from_blob(scratch_.action.data(), {n, act_dim_}, torch::kFloat32);
   const EmiLoss l = loss(states(scratch_.obs, n), a, states(scratch_.next_obs, n));
   params_.zero_grad();

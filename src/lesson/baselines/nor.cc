@@ -96,7 +96,7 @@ void MetaReplay::push(const Period& p) {
 void MetaReplay::sample(int n, Rng& rng, MetaBatch& b, rl::TransitionReplay::Batch& high,
                         std::vector<float>& meta_actions) const {
   std::vector<int> picked;
-  rows_.sample(n, rng, picked);
+  rows_.sample(n, rng, picked, rl::SampleOrder::kShuffled);  // the loss pairs row b with row b - 1
   const int x = obs_dim_ + goal_dim_;
   b.n = n;
   b.start.resize(static_cast<size_t>(n) * obs_dim_);
@@ -196,9 +196,13 @@ void Nor::carry(std::span<float> g, std::span<const float> z, std::span<const fl
 }
 
 void Nor::meta_action(std::span<const float> x, bool explore, std::span<float> g) {
+  const double range = config_.nor.high_range;
+  if (explore && episode_ < config_.nor.random_episodes) {
+    for (float& v : g) v = static_cast<float>(explore_rng_.uniform(-range, range));
+    return;
+  }
   high_.act(x, g);
   if (!explore) return;
-  const double range = config_.nor.high_range;
   for (float& v : g)
     v = static_cast<float>(std::clamp(v + config_.nor.high_noise * explore_rng_.normal(), -range, range));
 }

@@ -326,7 +326,7 @@ void draw_rollout(const fs::path& run, const VizOptions& o) {
       "set terminal pngcairo size {},{} enhanced font 'sans,10'\nset output '{}'\n"
       "set multiplot layout 1,{} title '{}: hard-goal rollout ({})' noenhanced\n"
       "set palette defined (0 '#d62728', 1 '#1f77b4')\nset cbrange [0:{}]\nset size ratio -1\n",
-      o.width, o.height, tmp_png.string(), panels, trainer->config().run.env,
+      o.width, o.height, gnuplot_quoted(tmp_png.string()), panels, trainer->config().run.env,
       final_trace.success ? "reached the goal" : "did not reach the goal",
       std::max<size_t>(1, final_trace.xy.size()));
   // Left: the maze in x, y.
@@ -339,14 +339,15 @@ void draw_rollout(const fs::path& run, const VizOptions& o) {
       "set label 1 'start' at 0,0 point pt 7 ps 1.5 lc rgb 'black' offset 0.8,0.8\n"
       "set label 2 'goal' at {},{} point pt 3 ps 2.5 lw 2 lc rgb '#2ca02c' offset 0.8,0.8\n"
       "plot '{}' index 0 using 1:2:3 with lines lw 2.5 lc palette notitle\n",
-      goal[0], goal[1], data.string());
+      goal[0], goal[1], gnuplot_quoted(data.string()));
   s += "unset object\nunset label\nset autoscale\nset size noratio\nset size ratio -1\n";
   for (size_t i = 0; i < latents.size(); ++i) {
     s += fmt::format(
         "set title '{} (arrows: phi(s) to subgoal)' noenhanced\nset xlabel 'phi_1'\nset ylabel 'phi_2'\n"
         "plot '{}' index {} using 1:2:3 with lines lw 2 lc palette notitle, "
         "'{}' index {} using 1:2:3:4 with vectors head filled size screen 0.008,20 lc rgb 'black' notitle\n",
-        latents[i].first, data.string(), 1 + 2 * i, data.string(), 2 + 2 * i);
+        gnuplot_quoted(latents[i].first), gnuplot_quoted(data.string()), 1 + 2 * i, gnuplot_quoted(data.string()),
+        2 + 2 * i);
   }
   s += "unset multiplot\n";
   run_gnuplot(s, o.out, tmp_png, data);

@@ -9,6 +9,7 @@
 #include <set>
 #include <stdexcept>
 
+#include "lesson/io/atomic_file.h"
 #include "lesson/io/csv.h"
 #include "lesson/io/toml_config.h"
 
@@ -87,6 +88,15 @@ std::vector<GroupCurve> aggregate(const std::vector<RunCurve>& runs) {
   return out;
 }
 
+std::string gnuplot_quoted(std::string_view text) {
+  std::string out;
+  for (char c : text) {
+    out += c;
+    if (c == '\'') out += '\'';
+  }
+  return out;
+}
+
 void run_gnuplot(const std::string& script, const fs::path& png, const fs::path& tmp_png,
                  const fs::path& data) {
   FILE* gp = popen("gnuplot 2>&1", "w");
@@ -124,6 +134,14 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
       f << "\n\n";
     }
   }
+  if (!o.csv.empty()) {
+    std::string text = fmt::format("label,{},seeds,mean,low,high\n", metric == "coverage" ? "episodes" : "env_steps");
+    for (const auto& g : groups)
+      for (size_t i = 0; i < g.x.size(); ++i)
+        text += fmt::format("{},{},{},{},{},{}\n", g.label, io::fmt_num(g.x[i]), g.y[i].n, io::fmt_num(g.y[i].mean),
+                            io::fmt_num(g.y[i].low), io::fmt_num(g.y[i].high));
+    io::write_file_atomic(o.csv, text);
+  }
   const bool coverage = metric == "coverage";
   const std::string title =
       !o.title.empty() ? o.title
@@ -137,10 +155,12 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
       "set output '{}'\n"
       "set title '{}' noenhanced\n"
       "set xlabel '{}'\nset ylabel '{}'\n"
-      "set key top left box opaque noenhanced\nset grid\nset yrange [0:{}]\n"
+      "set key {} box opaque noenhanced\nset grid\nset yrange [0:{}]\n"
       "set style fill transparent solid 0.2 noborder\n",
-      o.width, o.height, tmp_png.string(), title, coverage ? "episodes" : "environment steps",
-      coverage ? "coverage (fraction of the 64 states)" : "success rate", 1.05);
+      o.width, o.height, gnuplot_quoted(tmp_png.string()), gnuplot_quoted(title), coverage ? "episodes" : "environment steps",
+      coverage ? "coverage (fraction of the 64 states)" : "success rate",
+      coverage ? "bottom right" : "top left",  // clear of curves that rise early (coverage) or late
+      1.05);
   if (!coverage) script += "set format x '%.1s%c'\n";
   std::string plots;
   const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"};
@@ -150,7 +170,7 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
     plots += fmt::format(
         "'{0}' index {1} using 1:3:4 with filledcurves lc rgb '{2}' notitle, "
         "'{0}' index {1} using 1:2 with lines lw 2 lc rgb '{2}' title '{3} ({4} seeds)'",
-        data.string(), i, color, groups[i].label, seeds[groups[i].label]);
+        gnuplot_quoted(data.string()), i, color, gnuplot_quoted(groups[i].label), seeds[groups[i].label]);
   }
   script += "plot " + plots + "\n";
   run_gnuplot(script, o.out, tmp_png, data);

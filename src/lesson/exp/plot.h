@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <map>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "lesson/exp/stats.h"
@@ -38,7 +39,12 @@ struct PlotOptions {
   int width = 900, height = 560;
   std::string title;          // default: from the env and metric
   std::string metric = "auto";
+  std::filesystem::path csv;  // also the curves as CSV (label, x, seeds, mean, low, high); empty: none
 };
+// Text for a gnuplot single-quoted string: every ' doubled (a title "the code's" or a run path
+// with a quote would otherwise end the string and break the script).
+std::string gnuplot_quoted(std::string_view text);
+
 // Runs gnuplot on a script that draws into tmp_png, then renames it to png (so a failed
 // drawing never replaces a good one); throws with gnuplot's exit code.
 // The data file the script reads is removed afterwards, whatever happens.

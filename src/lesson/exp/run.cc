@@ -22,41 +22,54 @@
 #include "lesson/io/event_writer.h"
 #include "lesson/io/progress.h"
 
-#ifndef LESSON_SOURCE_CONFIGS
-#define LESSON_SOURCE_CONFIGS "configs"
-#endif
-
 namespace lesson::exp {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-fs::path configs_dir() {
-  if (const char* env = std::getenv("LESSON_CONFIGS")) return env;
-  return LESSON_SOURCE_CONFIGS;
+namespace {
+
+const char* configs_override() { return std::getenv("LESSON_CONFIGS"); }
+
+std::string read_text(const fs::path& path) {
+  try {
+    return io::read_file(path);
+  } catch (const std::runtime_error& e) {
+    throw ConfigError(fmt::format("preset file: {}", e.what()));
+  }
 }
+
+}  // namespace
 
 std::vector<std::string> preset_names() {
   std::vector<std::string> names;
-  if (fs::is_directory(configs_dir()))
-    for (const auto& e : fs::directory_iterator(configs_dir()))
-      if (e.path().extension() == ".toml") names.push_back(e.path().stem().string());
+  if (const char* dir = configs_override()) {
+    if (fs::is_directory(dir))
+      for (const auto& e : fs::directory_iterator(dir))
+        if (e.path().extension() == ".toml") names.push_back(e.path().stem().string());
+  } else {
+    for (const BuiltInPreset& p : built_in_presets()) names.emplace_back(p.name);
+  }
   std::sort(names.begin(), names.end());
   return names;
 }
 
-fs::path preset_path(const std::string& preset) {
+PresetSource preset_source(const std::string& preset) {
   if (preset.find('/') != std::string::npos || preset.ends_with(".toml")) {
     if (!fs::exists(preset)) throw ConfigError(fmt::format("preset file '{}' does not exist", preset));
-    return preset;
+    return {preset, read_text(preset)};
   }
-  const fs::path p = configs_dir() / (preset + ".toml");
-  if (!fs::exists(p)) {
-    std::string valid;
-    for (const auto& n : preset_names()) valid += (valid.empty() ? "" : ", ") + n;
-    throw ConfigError(fmt::format("unknown preset '{}' (looked in {}); valid: {}", preset,
-                                  configs_dir().string(), valid));
+  if (const char* dir = configs_override()) {
+    const fs::path p = fs::path(dir) / (preset + ".toml");
+    if (fs::exists(p)) return {p.string(), read_text(p)};
+  } else {
+    for (const BuiltInPreset& p : built_in_presets())
+      if (preset == p.name) return {fmt::format("preset '{}' (built in)", preset), p.text};
   }
-  return p;
+  std::string valid;
+  for (const auto& n : preset_names()) valid += (valid.empty() ? "" : ", ") + n;
+  throw ConfigError(fmt::format("unknown preset '{}'{}; valid: {}", preset,
+                                configs_override() ? fmt::format(" (looked in {})", configs_override()) : "",
+                                valid));
 }
 
 hrl::TrainConfig resolve_config(const PresetRequest& r) {
@@ -65,13 +78,13 @@ hrl::TrainConfig resolve_config(const PresetRequest& r) {
   hrl::TrainConfig config;
   OptionBinder binder;
   config.bind(binder, method_names());
-  const fs::path path = preset_path(r.preset);
-  const io::FlatConfig flat = io::flatten_toml_file(path);
+  const PresetSource source = preset_source(r.preset);
+  const io::FlatConfig flat = io::flatten_toml_string(source.text, source.origin);
   auto apply = [&](const std::string& key, const std::string& value) {
     try {
       binder.set(key, value);
     } catch (const ConfigError& e) {
-      throw ConfigError(fmt::format("{}: {}", path.string(), e.what()));
+      throw ConfigError(fmt::format("{}: {}", source.origin, e.what()));
     }
   };
   for (const auto& [k, v] : flat)

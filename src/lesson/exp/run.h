@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -23,10 +24,20 @@ struct PresetRequest {
   std::vector<std::string> sets;    // key=value overrides, applied last
 };
 
-// Where presets live: $LESSON_CONFIGS, else the source tree's configs/ folder.
-std::filesystem::path configs_dir();
+// The task presets: configs/*.toml, built into the binary at build time, so that a copied binary
+// (an evidence run's) keeps the presets of its commit. LESSON_CONFIGS=DIR reads DIR/*.toml instead.
+struct BuiltInPreset {
+  const char* name;
+  const char* text;
+};
+std::span<const BuiltInPreset> built_in_presets();  // generated from configs/ (sorted by name)
 std::vector<std::string> preset_names();
-std::filesystem::path preset_path(const std::string& preset);
+struct PresetSource {
+  std::string origin;  // for errors: the file, or "preset 'ant-maze' (built in)"
+  std::string text;
+};
+// A preset by name, or a .toml file by path.
+PresetSource preset_source(const std::string& preset);
 
 // Preset file, then its [paper] table if variant = paper, then method/seed/steps, then --set.
 // Unknown keys, wrong types and out-of-range values throw ConfigError naming the key.

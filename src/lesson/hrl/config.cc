@@ -151,6 +151,9 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
   b.add("dim", &nor.dim, "NOR: dimension of the goal space z = f(s)", 1, 1 << 10);
   b.add("high_range", &nor.high_range, "NOR: meta actions (goals in z) lie in +-this per dimension", 0.0, kBig);
   b.add("high_noise", &nor.high_noise, "NOR: Gaussian sigma on the meta action while training", 0.0, kBig);
+  b.add("random_episodes", &nor.random_episodes,
+        "NOR: training episodes whose meta actions are uniform in +-high_range (the actor is not consulted)",
+        0, 1 << 30);
   b.add("low_noise", &nor.low_noise, "NOR: Gaussian sigma on the low-level action, relative to its bound", 0.0, kBig);
   b.add("batch", &nor.batch, "NOR: minibatch of both levels and of the representation", 2, 1 << 20);
   b.add("low_buffer", &nor.low_buffer, "NOR: low-level replay capacity (transitions)", 1, 1 << 30);

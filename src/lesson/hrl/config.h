@@ -98,6 +98,7 @@ struct NorSection {
   int dim = 2;                // of z = f(s), the goal space (NChain's Fig. 2b: 1)
   double high_range = 10;     // the meta action box +-range
   double high_noise = 5;      // N(0, sigma^2) on the meta action, clipped to the box
+  int random_episodes = 0;    // meta actions uniform in the box for this many episodes (NChain: all)
   double low_noise = 1.0 / 30;  // low-level N(0, sigma^2), sigma relative to the action bound
   rl::Td3Config high, low;
   int batch = 100;              // low, high and representation minibatches

@@ -142,7 +142,7 @@ float* RowRing::push() {
   return row;
 }
 
-void RowRing::sample(int batch, Rng& rng, std::vector<int>& picked) const {
+void RowRing::sample(int batch, Rng& rng, std::vector<int>& picked, SampleOrder order) const {
   if (batch > size_) throw std::logic_error("replay: batch larger than the buffer");
   // Floyd's algorithm: `batch` distinct indices, uniform without replacement.
   picked.clear();
@@ -152,6 +152,8 @@ void RowRing::sample(int batch, Rng& rng, std::vector<int>& picked) const {
     if (std::find(picked.begin(), picked.end(), r) == picked.end()) picked.push_back(r);
     else picked.push_back(j);
   }
+  if (order == SampleOrder::kShuffled)  // Fisher-Yates
+    for (int i = batch - 1; i > 0; --i) std::swap(picked[i], picked[rng.below(static_cast<uint64_t>(i) + 1)]);
 }
 
 void RowRing::restore_counters(int size, int position) {
@@ -186,9 +188,9 @@ void TransitionReplay::push(std::span<const float> obs, std::span<const float> a
   *row = mask;
 }
 
-void TransitionReplay::sample(int batch, Rng& rng, Batch& out) const {
+void TransitionReplay::sample(int batch, Rng& rng, Batch& out, SampleOrder order) const {
   std::vector<int> picked;
-  rows_.sample(batch, rng, picked);
+  rows_.sample(batch, rng, picked, order);
   gather(picked, out);
 }
 

@@ -73,6 +73,8 @@ class EpisodeReplay {
 // A FIFO ring of fixed-width float rows, its storage grown on demand up to capacity, sampled
 // without replacement: the storage under TransitionReplay, and under buffers whose rows hold
 // more than one transition (NOR's meta-transitions).
+enum class SampleOrder { kFloyd, kShuffled };
+
 class RowRing {
  public:
   RowRing(int capacity, int width);
@@ -82,8 +84,12 @@ class RowRing {
   int size() const { return size_; }
   int position() const { return position_; }
   int width() const { return width_; }
-  // `batch` distinct row indices, uniformly (Floyd's algorithm, as Python's random.sample).
-  void sample(int batch, Rng& rng, std::vector<int>& out) const;
+  // `batch` distinct row indices, a uniform random set (Floyd's algorithm). In kFloyd order a
+  // collision appends the loop index itself, so while the ring holds few rows more than the batch,
+  // neighbouring positions are often neighbouring (consecutive) rows: 24% of them at 150 rows for
+  // a batch of 100. Losses that pair row b with another row of the same batch (NOR's shift-by-one
+  // negatives, EMI's rotated marginals) need kShuffled, which permutes the set uniformly.
+  void sample(int batch, Rng& rng, std::vector<int>& out, SampleOrder order = SampleOrder::kFloyd) const;
   // Checkpoint: the counters and the stored rows.
   void state(StateIo& io);
 
@@ -107,8 +113,8 @@ class TransitionReplay {
   struct Batch {
     std::vector<float> obs, action, reward, next_obs, mask;
   };
-  // `batch` distinct transitions, uniformly (as Python's random.sample).
-  void sample(int batch, Rng& rng, Batch& out) const;
+  // `batch` distinct transitions, a uniform random set; `order` as RowRing::sample.
+  void sample(int batch, Rng& rng, Batch& out, SampleOrder order = SampleOrder::kFloyd) const;
   // The n most recent transitions (all, when fewer are stored), oldest first (DCO's window for
   // its eigenfunctions).
   void recent(int n, Batch& out) const;

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 
@@ -18,6 +19,37 @@ std::string join(const std::vector<std::string>& items, std::string_view sep) {
 }
 
 std::string format_double(double v) { return fmt::format("{}", v); }
+
+// Levenshtein distance (insertions, deletions and substitutions cost 1).
+size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<size_t> row(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    size_t diagonal = row[0];
+    row[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = up;
+    }
+  }
+  return row[b.size()];
+}
+
+// What an unknown-key error offers: every key when there are few, else the nearest few (a key
+// that contains the typed one, or the reverse, counts as nearest).
+std::string suggestions(std::string_view key, std::vector<std::string> keys) {
+  constexpr size_t kAll = 12, kNearest = 5;
+  if (keys.size() <= kAll) return "valid options: " + join(keys, ", ");
+  auto distance = [key](const std::string& k) {
+    return k.find(key) != std::string::npos || key.find(k) != std::string_view::npos ? 0 : edit_distance(key, k);
+  };
+  std::stable_sort(keys.begin(), keys.end(),
+                   [&](const std::string& a, const std::string& b) { return distance(a) < distance(b); });
+  const size_t total = keys.size();
+  keys.resize(kNearest);
+  return fmt::format("the nearest of the {} valid options: {}", total, join(keys, ", "));
+}
 
 // Parses a whole integer and checks its range; errors name the option.
 template <class T>
@@ -159,7 +191,7 @@ void OptionBinder::set(std::string_view key, std::string_view value) {
   const Entry* e = find(key);
   if (!e)
     throw ConfigError(
-        fmt::format("unknown option '{}'; valid options: {}", key, join(keys(), ", ")));
+        fmt::format("unknown option '{}'; {}", key, suggestions(key, keys())));
   e->set(value);
 }
 
