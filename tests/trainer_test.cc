@@ -184,6 +184,52 @@ TEST(LowLevel, RewardIsMinusCoeffTimesTheDistanceFromTheNextAgToTheSubgoal) {
   EXPECT_GT(terminal, 0);
 }
 
+// low.fresh_phi (the spec's option for Quirk A1): the subgoal and the achieved goal are
+// recomputed with phi as it is at sample time, keeping each interval's delta. The episode was
+// stored with phi = identity (ag_t = s_t = (t, 0)) and subgoals g_t = ag_t0 + (3, 0) for
+// c = 10, t0 = 10 floor(t / 10); phi is now 2 s. So g' = (2 t0 + 3, 0), ag' = (2 t + 2, 0) and
+// r = -0.1 |2 (t - t0) - 1|, never terminal; the stored values would give r = -0.1 |t - t0 - 2|.
+TEST(LowLevel, FreshPhiRecomputesTheSubgoalAndTheRewardWithTheCurrentPhi) {
+  struct Doubled final : subgoal::Space {
+    std::string name() const override { return "doubled"; }
+    int dim() const override { return 2; }
+    void encode(const float* obs, int n, float* out) const override {
+      for (int i = 0; i < 2 * n; ++i) out[i] = 2 * obs[i];
+    }
+  } doubled;
+  const int T = 40, c = 10;
+  rl::EpisodeLayout layout{T, 2, 2, 1, 0};
+  rl::EpisodeReplay replay(2, layout);
+  rl::Episode ep;
+  ep.resize(layout);
+  for (int t = 0; t <= T; ++t) {
+    ep.obs[2 * t] = ep.ag[2 * t] = static_cast<float>(t);
+    if (t < T) ep.goal[2 * t] = static_cast<float>(t / c * c + 3);
+  }
+  replay.store(ep);
+  hrl::LowSection low;
+  low.ddpg.actor_hidden = low.ddpg.critic_hidden = {8};
+  low.batch = 256;
+  for (const double clip : {200.0, 10.0}) {
+    Rng init(1), rng(2), stale_rng(2);
+    hrl::DdpgLowLevel stale(2, 2, 1, 1.0, low, init), fresh(2, 2, 1, 1.0, low, init);
+    fresh.use_fresh_phi(&doubled, c, clip);
+    stale.build_batch(replay, stale_rng);
+    fresh.build_batch(replay, rng);
+    for (int i = 0; i < low.batch; ++i) {
+      const int t = static_cast<int>(fresh.batch().obs[2 * i]);
+      const int t0 = t / c * c;
+      ASSERT_EQ(stale.batch().obs[2 * i], t) << "the same draws with and without fresh_phi";
+      EXPECT_NEAR(stale.batch_reward()[i], -0.1 * std::abs(t - t0 - 2), 1e-6) << "t = " << t;
+      const double g = std::min(2.0 * t0 + 3, clip);
+      EXPECT_EQ(fresh.batch().goal[2 * i], g) << "t = " << t;
+      EXPECT_EQ(fresh.batch().next_ag[2 * i], 2 * t + 2) << "t = " << t;
+      EXPECT_NEAR(fresh.batch_reward()[i], -0.1 * std::abs(2 * t + 2 - g), 1e-5) << "t = " << t;
+      EXPECT_EQ(fresh.batch_not_done()[i], 1.f);
+    }
+  }
+}
+
 // The diagnostics columns on NChain with the lowest-bit feature, where they are known: phi is
 // the state's lowest bit (0 or 1), so phi_norm and phi_step (the fraction of the 74 steps on odd
 // states, and that flip the bit) are multiples of 1/74 in [0, 1], and the high level's

@@ -89,6 +89,9 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
   b.add("batch", &low.batch, "batch size", 1, 1 << 20);
   b.add("reward_coeff", &low.reward_coeff, "low reward = -coeff * ||phi(s') - g||", 0.0, kBig);
   b.add("done_distance", &low.done_distance, "terminal when ||phi(s') - g|| <= this", 0.0, kBig);
+  b.add("fresh_phi", &low.fresh_phi,
+        "recompute phi(s') and the subgoal with the current phi at sample time (Quirk A1 option; "
+        "the reference uses the stored values)");
   b.add("noise_eps", &low.noise_eps, "Gaussian exploration std, in units of a_max", 0.0, kBig);
   b.add("random_eps", &low.random_eps, "probability of a uniform random action", 0.0, 1.0);
   b.add("lr_decay_every", &low.lr_decay_every, "halve the learning rate every n episodes (0: never)",

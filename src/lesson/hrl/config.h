@@ -50,6 +50,7 @@ struct LowSection {
   int batch = 128;
   double reward_coeff = 0.1;    // r = -coeff * ||phi(s') - g||
   double done_distance = 0.1;   // terminal when ||phi(s') - g|| <= this
+  bool fresh_phi = false;       // recompute phi(s') and the subgoal with the current phi (Quirk A1)
   double noise_eps = 0.2;       // Gaussian exploration, in units of a_max
   double random_eps = 0.2;      // probability of a uniform random action
   int lr_decay_every = 3000;    // episodes; lr halves each time (0: never)

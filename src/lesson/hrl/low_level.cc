@@ -21,10 +21,19 @@ LowReward low_reward(std::span<const float> next_ag, std::span<const float> goal
 
 void LowLevel::build_batch(const rl::EpisodeReplay& replay, Rng& rng) {
   const int b = config_.batch;
-  replay.sample_transitions(b, rng, sampled_);
+  replay.sample_transitions(b, rng, sampled_, fresh_phi_ ? fresh_c_ : 0);
   reward_.resize(b);
   not_done_.resize(b);
   const size_t k = goal_dim_;
+  if (fresh_phi_) {
+    fresh_phi_->encode(sampled_.next_obs.data(), b, sampled_.next_ag.data());
+    fresh_base_.resize(sampled_.goal.size());
+    fresh_phi_->encode(sampled_.decision_obs.data(), b, fresh_base_.data());
+    for (size_t j = 0; j < sampled_.goal.size(); ++j)
+      sampled_.goal[j] = static_cast<float>(std::clamp(
+          static_cast<double>(fresh_base_[j]) + (sampled_.goal[j] - sampled_.decision_ag[j]),
+          -fresh_clip_, fresh_clip_));
+  }
   for (int i = 0; i < b; ++i) {
     const LowReward r = low_reward({sampled_.next_ag.data() + i * k, k},
                                    {sampled_.goal.data() + i * k, k}, config_.reward_coeff,

@@ -11,6 +11,7 @@
 #include "lesson/rl/replay.h"
 #include "lesson/rl/sac.h"
 #include "lesson/rl/state.h"
+#include "lesson/subgoal/space.h"
 
 namespace lesson::hrl {
 
@@ -28,8 +29,8 @@ LowReward low_reward(std::span<const float> next_ag, std::span<const float> goal
                      double done_distance);
 
 // The interface the trainer sees. Batch building is shared: the reward and terminal flag are
-// recomputed at sample time from the stored (stale) phi values (Quirk A1), then each learner
-// takes its own step on the batch.
+// recomputed at sample time from the stored (stale) phi values (Quirk A1), or, with
+// use_fresh_phi, from phi as it is now; then each learner takes its own step on the batch.
 class LowLevel {
  public:
   virtual ~LowLevel() = default;
@@ -56,6 +57,16 @@ class LowLevel {
   // Hand-written passes (rl/fast/) for acting and updates, and the second thread they may use.
   virtual void use_raw(bool on, concurrency::Worker* worker) = 0;
 
+  // The spec's option for Quirk A1 (low.fresh_phi): each sampled row's subgoal and achieved goal
+  // are recomputed with the current phi before its reward and terminal flag, keeping the
+  // interval's delta: g' = clip(phi(s_t0) + (g_t - ag_t0), +-clip) with t0 = c floor(t / c),
+  // ag' = phi(s_{t+1}); the learner sees g'. nullptr (the reference): the stored values.
+  void use_fresh_phi(const subgoal::Space* space, int c, double clip) {
+    fresh_phi_ = space;
+    fresh_c_ = c;
+    fresh_clip_ = clip;
+  }
+
   // Draws a batch and computes its rewards and terminal flags (what update() learns from).
   void build_batch(const rl::EpisodeReplay& replay, Rng& rng);
   const rl::EpisodeReplay::TransitionBatch& batch() const { return sampled_; }
@@ -77,6 +88,10 @@ class LowLevel {
   double action_max_;
   rl::EpisodeReplay::TransitionBatch sampled_;
   std::vector<float> reward_, not_done_;
+  const subgoal::Space* fresh_phi_ = nullptr;
+  int fresh_c_ = 0;
+  double fresh_clip_ = 0;
+  std::vector<float> fresh_base_;
   bool raw_ = false;
   concurrency::Worker* worker_ = nullptr;
 };

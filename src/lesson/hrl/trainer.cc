@@ -58,6 +58,7 @@ Trainer::Trainer(TrainConfig config)
     worker_ = std::make_unique<concurrency::Worker>();
   low_->use_onednn(config_.run.onednn);
   low_->use_raw(config_.run.raw_passes, worker_.get());
+  if (config_.low.fresh_phi) low_->use_fresh_phi(space_.get(), config_.high.c, config_.high.subgoal_clip);
   high_->use_raw(config_.run.raw_passes);
   high_->use_onednn(config_.run.onednn);
 

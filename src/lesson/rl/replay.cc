@@ -66,7 +66,7 @@ const float* EpisodeReplay::pos(int slot, int t) const {
   return pos_.data() + (static_cast<size_t>(slot) * (layout_.T + 1) + t) * layout_.pos_dim;
 }
 
-void EpisodeReplay::sample_transitions(int batch, Rng& rng, TransitionBatch& out) const {
+void EpisodeReplay::sample_transitions(int batch, Rng& rng, TransitionBatch& out, int c) const {
   if (size_ == 0) throw std::logic_error("EpisodeReplay: sampling an empty buffer");
   const auto& l = layout_;
   out.obs.resize(static_cast<size_t>(batch) * l.obs_dim);
@@ -74,9 +74,16 @@ void EpisodeReplay::sample_transitions(int batch, Rng& rng, TransitionBatch& out
   out.next_ag.resize(static_cast<size_t>(batch) * l.goal_dim);
   out.goal.resize(static_cast<size_t>(batch) * l.goal_dim);
   out.action.resize(static_cast<size_t>(batch) * l.act_dim);
+  out.decision_obs.resize(c > 0 ? out.obs.size() : 0);
+  out.decision_ag.resize(c > 0 ? out.goal.size() : 0);
   for (int i = 0; i < batch; ++i) {
     const int slot = static_cast<int>(rng.below(size_));
     const int t = static_cast<int>(rng.below(l.T));
+    if (c > 0) {
+      const int t0 = t / c * c;
+      std::copy_n(obs(slot, t0), l.obs_dim, out.decision_obs.begin() + i * l.obs_dim);
+      std::copy_n(ag(slot, t0), l.goal_dim, out.decision_ag.begin() + i * l.goal_dim);
+    }
     std::copy_n(obs(slot, t), l.obs_dim, out.obs.begin() + i * l.obs_dim);
     std::copy_n(obs(slot, t + 1), l.obs_dim, out.next_obs.begin() + i * l.obs_dim);
     std::copy_n(ag(slot, t + 1), l.goal_dim, out.next_ag.begin() + i * l.goal_dim);

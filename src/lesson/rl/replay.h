@@ -36,11 +36,14 @@ class EpisodeReplay {
   const EpisodeLayout& layout() const { return layout_; }
 
   // One low-level transition per row: s_t, s_{t+1}, ag_{t+1}, g_t, a_t, with the episode
-  // uniform among the stored ones and t uniform in [0, T).
+  // uniform among the stored ones and t uniform in [0, T). With c > 0 each row also carries
+  // its interval's decision step t0 = c * floor(t / c): s_t0 and ag_t0 (for refreshing the
+  // subgoal with the current phi); the draws are the same either way.
   struct TransitionBatch {
     std::vector<float> obs, next_obs, next_ag, goal, action;
+    std::vector<float> decision_obs, decision_ag;  // filled only when c > 0
   };
-  void sample_transitions(int batch, Rng& rng, TransitionBatch& out) const;
+  void sample_transitions(int batch, Rng& rng, TransitionBatch& out, int c = 0) const;
 
   // Triplets from one episode each: anchor s_t, positive s_{t+1}, negative s_{t+c}, with
   // t uniform in [0, T - c) (spec 2.7).
