@@ -121,6 +121,9 @@ void add_experiment_commands(CLI::App& app) {
     cmd->add_option("--height", o.height, "pixels")->check(CLI::Range(150, 8000));
     static std::string csv;
     cmd->add_option("--csv", csv, "also write the curves (label, x, seeds, mean, 95% band) to this CSV file");
+    cmd->add_option("--label", o.labels,
+                    "one line label per DIR, in order, for all runs under it (default: the method)")
+        ->delimiter(',');
     cmd->callback([] {
       o.out = out;
       o.csv = csv;

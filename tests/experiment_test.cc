@@ -219,6 +219,19 @@ TEST(Plot, AggregatesSeedsAndWritesAPngOfTheRequestedSize) {
   EXPECT_EQ(be32(16), 640);  // IHDR width
   EXPECT_EQ(be32(20), 400);  // IHDR height
   EXPECT_GT(fs::file_size(o.out), 5000u);  // not an empty canvas
+
+  // Labels per directory: the two lesson seeds as two lines, the oracle under its own name.
+  o.labels = {"seed 0", "seed 1", "xy"};
+  plot_runs({root / "lesson-s0", root / "lesson-s1", root / "oracle-s0"}, o);
+  const auto labelled = io::read_csv(o.csv);
+  ASSERT_EQ(labelled.size(), 9u);  // header, 3 + 3 + 2 rows
+  EXPECT_EQ(labelled[1][0], "seed 0");
+  EXPECT_EQ(labelled[1][2], "1");
+  EXPECT_EQ(labelled[4][0], "seed 1");
+  EXPECT_NEAR(std::stod(labelled[6][3]), 0.8, 1e-12);
+  EXPECT_EQ(labelled[8][0], "xy");
+  o.labels = {"one"};
+  EXPECT_THROW(plot_runs({root / "lesson-s0", root / "oracle-s0"}, o), std::runtime_error);
   fs::remove_all(root);
 }
 

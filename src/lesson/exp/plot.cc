@@ -115,8 +115,15 @@ void run_gnuplot(const std::string& script, const fs::path& png, const fs::path&
 }
 
 void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
+  if (!o.labels.empty() && o.labels.size() != paths.size())
+    throw std::runtime_error(fmt::format("plot: {} labels for {} directories (one label per directory)",
+                                         o.labels.size(), paths.size()));
   std::vector<RunCurve> curves;
-  for (const auto& run : find_runs(paths)) curves.push_back(read_run_curve(run, o.metric));
+  for (size_t i = 0; i < paths.size(); ++i)
+    for (const auto& run : find_runs({paths[i]})) {
+      curves.push_back(read_run_curve(run, o.metric));
+      if (!o.labels.empty()) curves.back().label = o.labels[i];
+    }
   const std::string env = curves.front().env;
   std::string metric = o.metric;
   if (metric == "auto") metric = env == "nchain" ? "coverage" : "hard_success";

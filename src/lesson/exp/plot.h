@@ -40,6 +40,9 @@ struct PlotOptions {
   std::string title;          // default: from the env and metric
   std::string metric = "auto";
   std::filesystem::path csv;  // also the curves as CSV (label, x, seeds, mean, low, high); empty: none
+  // One label per path given to plot_runs, for every run under it (variants of one method
+  // side by side); empty: each run's phi.method (with "-paper" for the paper's low level).
+  std::vector<std::string> labels;
 };
 // Text for a gnuplot single-quoted string: every ' doubled (a title "the code's" or a run path
 // with a quote would otherwise end the string and break the script).
