@@ -137,7 +137,9 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
     std::ofstream f(data);
     for (const auto& g : groups) {
       for (size_t i = 0; i < g.x.size(); ++i)
-        f << fmt::format("{} {} {} {}\n", g.x[i], g.y[i].mean, g.y[i].low, g.y[i].high);
+        // Every metric is a fraction: the drawn band stops at 0 and 1 (the CSV keeps the t band).
+        f << fmt::format("{} {} {} {}\n", g.x[i], g.y[i].mean, std::max(g.y[i].low, 0.0),
+                         std::min(g.y[i].high, 1.0));
       f << "\n\n";
     }
   }
