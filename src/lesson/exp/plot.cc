@@ -178,8 +178,9 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
     if (!plots.empty()) plots += ", ";
     plots += fmt::format(
         "'{0}' index {1} using 1:3:4 with filledcurves lc rgb '{2}' notitle, "
-        "'{0}' index {1} using 1:2 with lines lw 2 lc rgb '{2}' title '{3} ({4} seeds)'",
-        gnuplot_quoted(data.string()), i, color, gnuplot_quoted(groups[i].label), seeds[groups[i].label]);
+        "'{0}' index {1} using 1:2 with lines lw 2 lc rgb '{2}' title '{3} ({4} seed{5})'",
+        gnuplot_quoted(data.string()), i, color, gnuplot_quoted(groups[i].label), seeds[groups[i].label],
+        seeds[groups[i].label] == 1 ? "" : "s");
   }
   script += "plot " + plots + "\n";
   run_gnuplot(script, o.out, tmp_png, data);
