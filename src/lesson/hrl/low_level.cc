@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "lesson/rl/tensor_util.h"
+#include "lesson/subgoal/space.h"
 #include "lesson/util/distance.h"
 
 namespace lesson::hrl {

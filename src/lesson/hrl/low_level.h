@@ -11,7 +11,10 @@
 #include "lesson/rl/replay.h"
 #include "lesson/rl/sac.h"
 #include "lesson/rl/state.h"
-#include "lesson/subgoal/space.h"
+
+namespace lesson::subgoal {
+class Space;
+}
 
 namespace lesson::hrl {
 
