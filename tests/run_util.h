@@ -87,8 +87,9 @@ inline io::Archive expect_resume_continues_exactly(const hrl::TrainConfig& confi
   io::Archive ca = io::Archive::load(exp::RunFiles{a}.latest());
   const io::Archive cb = io::Archive::load(exp::RunFiles{b}.latest());
   EXPECT_EQ(ca.keys(), cb.keys());
-  if (ca.keys() == cb.keys())
+  if (ca.keys() == cb.keys()) {
     for (const auto& k : ca.keys()) EXPECT_EQ(ca.raw(k), cb.raw(k)) << k;
+  }
   for (const auto& d : {a, b, c}) fs::remove_all(d);
   return ca;
 }

@@ -361,6 +361,16 @@ TEST(Trainer, ResumedRunEqualsUninterruptedRun) {
   EXPECT_TRUE(resumed.finished);
   EXPECT_EQ(comparable(whole / "progress.csv"), comparable(parts / "progress.csv"));
   EXPECT_EQ(comparable(whole / "eval.csv"), comparable(parts / "eval.csv"));
+  // The wall clock goes on across the resume: wall_time_s is the run's time, not the process's.
+  for (const char* csv : {"progress.csv", "eval.csv"}) {
+    const io::CsvTable t(parts / csv);
+    const size_t w = t.column("wall_time_s");
+    for (size_t r = 1; r < t.rows(); ++r) EXPECT_GE(t.number(r, w), t.number(r - 1, w)) << csv << " row " << r;
+  }
+  {
+    const io::CsvTable t(parts / "progress.csv");
+    EXPECT_GE(resumed.wall_seconds, t.number(t.rows() - 1, t.column("wall_time_s")));
+  }
   // The coverage column (cumulative NChain visits) survived the checkpoint too.
   fs::remove_all(whole);
   fs::remove_all(parts);

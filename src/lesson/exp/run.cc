@@ -326,6 +326,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
   std::unique_ptr<hrl::Agent> agent;
   std::optional<RunLock> lock;
   TrainResult result;
+  double wall_before = 0;  // seconds this run trained in earlier processes
   if (o.resume) {
     if (!fs::exists(files.config()))
       throw std::runtime_error(fmt::format("{} is not a run directory (no config.toml)", o.out.string()));
@@ -344,6 +345,12 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
                  episodes;
         });
     for (const fs::path& f : io::event_files(o.out)) io::truncate_events(f, agent->env_steps());
+    // The wall clock goes on from the last row kept, so wall_time_s is the run's own time
+    // across every process that trained it (the time lost after the checkpoint is not counted).
+    if (fs::exists(files.progress())) {
+      const io::CsvTable table(files.progress());
+      if (table.rows() > 0) wall_before = table.number(table.rows() - 1, table.column("wall_time_s"));
+    }
     if (fs::exists(files.eval())) {
       const io::CsvTable table(files.eval());
       const size_t hard = table.column("hard_success");
@@ -375,12 +382,13 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
   const auto t0 = Clock::now();
   const long steps_at_start = agent->env_steps();
   long episodes_this_call = 0;
-  auto wall = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+  auto this_process = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+  auto wall = [&] { return wall_before + this_process(); };
   while (!agent->finished()) {
     const hrl::EpisodeStats s = agent->train_episode();
     check_finite(s);
     const double w = wall();
-    const double rate = (agent->env_steps() - steps_at_start) / std::max(w, 1e-9);
+    const double rate = (agent->env_steps() - steps_at_start) / std::max(this_process(), 1e-9);
     const std::vector<double> values = column_values(progress_table(), s, {w, rate});
     progress.row(as_row(values));
     log_scalars(events, "train", progress_columns(), values, s.env_steps);

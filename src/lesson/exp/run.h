@@ -61,7 +61,7 @@ struct TrainOptions {
 struct TrainResult {
   long episodes = 0, env_steps = 0;
   double last_hard_success = hrl::kNaN, best_hard_success = hrl::kNaN;
-  double wall_seconds = 0;
+  double wall_seconds = 0;  // the run's training wall time, over every process that resumed it
   bool finished = false;
   int stopped_by = 0;  // the signal that stopped the run at an episode boundary (guard.h), or 0
 };
