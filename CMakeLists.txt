@@ -171,11 +171,12 @@ target_compile_definitions(lesson_io_tests PRIVATE LESSON_SOURCE_CONFIGS="${CMAK
 gtest_discover_tests(lesson_io_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast TIMEOUT 60)
 add_executable(lesson_agent_tests tests/learners_test.cc tests/fast_path_test.cc tests/replay_test.cc tests/trainer_test.cc
   tests/experiment_test.cc tests/fuzz_agent_test.cc tests/flat_sac_test.cc tests/emi_test.cc
-  tests/nor_test.cc tests/dco_test.cc)
-target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest_main)
+  tests/nor_test.cc tests/dco_test.cc tests/agent_main.cc)
+target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest)
 target_compile_definitions(lesson_agent_tests PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
-# The longest (Fuzz.CheckpointEntries, FlatSac.LearnsToApproachItsGoals) take ~3 min side by side on
-# an idle 2-core machine; 600 s leaves room for a loaded one.
+# tests/agent_main.cc sets one math thread, as `lesson train` does, so OpenMP's spinning pool does
+# not fight a loaded machine: all of them took 159 s, the longest 19 s, beside two training runs.
+# 600 s leaves room for a sanitizer build on a loaded machine.
 gtest_discover_tests(lesson_agent_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS agent TIMEOUT 600)
 add_executable(lesson_render_tests tests/render_test.cc)
 target_link_libraries(lesson_render_tests PRIVATE lesson_render GTest::gtest_main)
