@@ -162,9 +162,10 @@ void add_analysis_commands(CLI::App& app) {
       auto trainer = exp::load_run(dir);
       if (!trainer->representation())
         throw std::runtime_error(fmt::format(
-            "slowness needs a run with a learned representation (a hierarchical method, nor, emi or dco); {} "
-            "is a run of method '{}'",
-            dir, trainer->method()));
+            "slowness needs a run with a learned representation (a hierarchical method, nor, emi, or dco once "
+            "it has made its first eigenfunction at dco.first_option_steps = {} env steps); {} is a run of "
+            "method '{}' at {} env steps",
+            trainer->config().dco.first_option_steps, dir, trainer->method(), trainer->env_steps()));
       exp::configure_threads(trainer->config().run.threads);
       const auto rows = exp::slowness_table(*trainer, transitions, rollouts, seed);
       // What phi follows, from the episode buffer that hierarchical runs keep.

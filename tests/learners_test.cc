@@ -275,6 +275,34 @@ TEST_F(Learners, Td3LearnsGoalConditionedBandit) {
   EXPECT_LT(worst, 0.15);
 }
 
+// TD3 with its GEMMs on oneDNN (what NOR runs) against LibTorch's addmm: the same updates, from
+// the same init and the same target noise, within float rounding. A lost or doubled gradient
+// (onednn_linear writes weight gradients in place) would set them apart at once.
+TEST_F(Learners, Td3OnOneDnnMatchesAddmm) {
+  Rng init_a(9), init_b(9), noise_a(10), noise_b(10);
+  const Td3Config config{.hidden = {64, 48}, .actor_lr = 1e-3, .critic_lr = 1e-3};
+  Td3 a(5, 2, 1.5, config, init_a), b(5, 2, 1.5, config, init_b);
+  b.use_onednn(true);
+  torch::manual_seed(2);
+  for (int it = 0; it < 6; ++it) {  // three actor steps, three critic-only updates
+    const Td3Batch batch{torch::randn({32, 5}), torch::rand({32, 2}) * 3 - 1.5, torch::randn({32, 1}),
+                         torch::randn({32, 5}), (torch::rand({32, 1}) > 0.2).to(torch::kFloat32)};
+    const Td3Losses la = a.update(batch, noise_a), lb = b.update(batch, noise_b);
+    EXPECT_NEAR(la.critic, lb.critic, 1e-4 * (1 + std::abs(la.critic))) << it;
+    EXPECT_EQ(la.actor_step, lb.actor_step);
+    if (la.actor_step) EXPECT_NEAR(la.actor, lb.actor, 1e-4 * (1 + std::abs(la.actor))) << it;
+  }
+  EXPECT_TRUE(torch::allclose(a.critic_params().flat(), b.critic_params().flat(), 1e-4, 1e-5));
+  EXPECT_TRUE(torch::allclose(a.actor_params().flat(), b.actor_params().flat(), 1e-4, 1e-5));
+  const auto obs = torch::randn({16, 5});
+  EXPECT_TRUE(torch::allclose(a.actor(obs, true), b.actor(obs, true), 1e-4, 1e-5));
+  std::vector<float> x{0.1f, -0.2f, 0.3f, 0.f, 1.f}, act_a(2), act_b(2);
+  a.act(x, act_a);
+  b.act(x, act_b);
+  EXPECT_NEAR(act_a[0], act_b[0], 1e-5);
+  EXPECT_NEAR(act_a[1], act_b[1], 1e-5);
+}
+
 // The critics regress onto r where mask = 0 (Huber: exact at the fixed point); the actor and the
 // targets move on every second update only; the actor's output stays in the action box.
 TEST_F(Learners, Td3DelaysTheActorAndTargetsAndRegressesOntoTheReward) {

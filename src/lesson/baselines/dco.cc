@@ -156,6 +156,7 @@ Dco::Dco(hrl::TrainConfig config)
     Covering c;
     c.f = std::make_unique<Eigenfunction>(obs_dim_, eigen_config(d), init_rng_);
     c.sac = std::make_unique<rl::Sac>(obs_dim_, act_dim_, action_max_, d.option, init_rng_);
+    c.f->params().set_onednn(config_.run.onednn);
     c.sac->use_onednn(config_.run.onednn);
     c.sac->use_raw(config_.run.raw_passes);
     covering_.push_back(std::move(c));
@@ -166,6 +167,8 @@ Dco::Dco(hrl::TrainConfig config)
   q_params_.finalize(init_rng_);
   q_target_params_.finalize(init_rng_);
   q_target_params_.copy_from(q_params_);
+  q_params_.set_onednn(config_.run.onednn);
+  q_target_params_.set_onednn(config_.run.onednn);
   worker_ = learner_worker(config_.run);
   space_ = std::make_unique<DcoSpace>(*this);
 }

@@ -174,6 +174,9 @@ Nor::Nor(hrl::TrainConfig config)
     throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
   const int T = train_env_->spec().max_episode_steps;
   if (c_ >= T) throw ConfigError(fmt::format("nor.c = {} must be below the episode length {}", c_, T));
+  low_.use_onednn(config_.run.onednn);
+  high_.use_onednn(config_.run.onednn);
+  repr_.params().set_onednn(config_.run.onednn);
   space_ = std::make_unique<NorSpace>(repr_);
 }
 

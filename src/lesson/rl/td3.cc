@@ -8,6 +8,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "lesson/rl/fast/onednn_linear.h"
 #include "lesson/rl/tensor_util.h"
 
 namespace lesson::rl {
@@ -62,7 +63,7 @@ torch::Tensor Td3::q(const ParamBuffer& params, const Critic& c, const torch::Te
                      const torch::Tensor& action) const {
   auto dense = [&](int layer, const torch::Tensor& x) {
     const Linear& l = params.linear(layer);
-    return torch::addmm(l.bias, x, l.weight.t());
+    return params.onednn() ? onednn_linear(x, l) : torch::addmm(l.bias, x, l.weight.t());
   };
   torch::Tensor h = torch::relu(dense(c.layers[0], torch::cat({obs, action}, 1)));
   h = torch::relu(dense(c.layers[1], torch::cat({h, action}, 1)));
@@ -74,6 +75,11 @@ std::pair<torch::Tensor, torch::Tensor> Td3::twin_q(const torch::Tensor& obs, co
                                                     bool target) const {
   const ParamBuffer& p = target ? critic_target_params_ : critic_params_;
   return {q(p, q1_, obs, action), q(p, q2_, obs, action)};
+}
+
+void Td3::use_onednn(bool on) {
+  for (ParamBuffer* p : {&actor_params_, &critic_params_, &actor_target_params_, &critic_target_params_})
+    p->set_onednn(on);
 }
 
 void Td3::act(std::span<const float> obs, std::span<float> action) const {

@@ -60,6 +60,8 @@ class Td3 {
   void state(StateIo& io);
   // Multiply-adds per batch row of one update with an actor step (for FLOP accounting).
   int64_t macs_per_update_row() const;
+  // Every GEMM on oneDNN (onednn_linear.h) instead of LibTorch's addmm: the same mathematics.
+  void use_onednn(bool on);
 
  private:
   // Layer indices in its buffer (the same in critic_params_ and critic_target_params_): the
