@@ -72,6 +72,21 @@ TEST(NorRepr, LossAndItsGradientByHand) {
   EXPECT_NEAR(p.grad()[1][0].item<double>(), -0.5 * far, 1e-6);
 }
 
+// The loop that computes log Z against the tensor formula it replaced, on both sides of kappa
+// (memory rows near and far from the predictions) and with scores far below zero (tau = 50),
+// where a logsumexp without its maximum taken out would underflow to -inf.
+TEST(NorRepr, LogPartitionMatchesTheTensorFormula) {
+  torch::manual_seed(3);
+  const auto p = torch::randn({7, 3}), memory = torch::cat({p.narrow(0, 0, 4) + 0.05, torch::randn({46, 3}) * 2});
+  for (const double tau : {2.0, 50.0}) {
+    const auto scores = -baselines::nor_distance(p.unsqueeze(1), memory.unsqueeze(0), tau, 0.1);
+    const auto expected = torch::logsumexp(scores, 1) - std::log(50.0);
+    const auto got = baselines::nor_log_partition(p, memory, tau, 0.1);
+    ASSERT_TRUE(torch::isfinite(got).all().item<bool>());
+    EXPECT_TRUE(torch::allclose(got, expected, 1e-5, 1e-5)) << got << expected;
+  }
+}
+
 // A toy chain of meta-transitions: 2-D states moved by 0.3 * a each step, c = 4.
 MetaBatch walks(int n, int c, Rng& rng, bool short_last = false) {
   MetaBatch b;

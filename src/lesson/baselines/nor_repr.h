@@ -48,6 +48,10 @@ class NegativeMemory {
   int64_t position_ = 0;
 };
 
+// log Z_b = logsumexp_j(-D(p_b, M_j)) - log |M| for every row of p [B, d] against the memory
+// [|M|, d], without gradient (the loss holds it fixed): [B].
+torch::Tensor nor_log_partition(const torch::Tensor& p, const torch::Tensor& memory, double tau, double kappa);
+
 struct NorLoss {
   torch::Tensor total, close, far;
   torch::Tensor log_z;  // per sample, no gradient
