@@ -49,8 +49,9 @@ void NegativeMemory::state(rl::StateIo& io) {
 }
 
 torch::Tensor nor_log_partition(const torch::Tensor& p, const torch::Tensor& memory, double tau, double kappa) {
-  // One pass over the [B, |M|] pairs without autograd (the result is held fixed in the loss):
-  // about 5x faster than the same with tensor ops, which made it the largest part of an update.
+  // One pass over the [B, |M|] pairs without autograd (the loss holds the result fixed). With
+  // tensor ops (a dozen [B, |M|, d] temporaries, kept for autograd) the whole update took 2.15 ms
+  // at B = 100, |M| = 1024; with this loop 1.66 ms (Point Maze bench, beside two runs).
   const torch::Tensor pc = p.detach().to(torch::kFloat32).contiguous();
   const torch::Tensor mc = memory.detach().to(torch::kFloat32).contiguous();
   const int64_t b = pc.size(0), m = mc.size(0), d = pc.size(1);
