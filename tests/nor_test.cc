@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <thread>
 
 #include "lesson/baselines/nor.h"
 #include "lesson/exp/analysis.h"
@@ -327,6 +328,29 @@ TEST(Nor, PredictionStaysNearItsTargetsFromTheFirstUpdates) {
   }
   ASSERT_GE(updated, 5);
   EXPECT_LT(close, 20);
+}
+
+// With run.learner_threads = 2 the representation's update runs beside the low level's: every
+// parameter, optimizer state, buffer and stream is still the same bit for bit.
+TEST(Nor, LearnerThreadsDoNotChangeTheRun) {
+  if (std::thread::hardware_concurrency() < 2) GTEST_SKIP() << "one core: no second thread to compare";
+  baselines::Nor one(nor_run(100000, {"run.learner_threads=1"})), two(nor_run(100000, {"run.learner_threads=2"}));
+  ASSERT_FALSE(one.has_worker());
+  ASSERT_TRUE(two.has_worker());
+  for (int i = 0; i < 5; ++i) {
+    const auto a = one.train_episode(), b = two.train_episode();
+    auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };  // NaN: no update
+    EXPECT_TRUE(same(a.phi_loss, b.phi_loss)) << i << " " << a.phi_loss << " " << b.phi_loss;
+    EXPECT_TRUE(same(a.low_critic_loss, b.low_critic_loss)) << i;
+    EXPECT_TRUE(same(a.high_critic_loss, b.high_critic_loss)) << i;
+  }
+  EXPECT_GT(one.train_episode().phi_updates, 0);
+  two.train_episode();
+  io::Archive sa, sb;
+  one.save(sa);
+  two.save(sb);
+  ASSERT_EQ(sa.keys(), sb.keys());
+  for (const auto& k : sa.keys()) EXPECT_EQ(sa.raw(k), sb.raw(k)) << k;
 }
 
 TEST(Nor, SameSeedSameRunAndAResumeContinuesExactly) {

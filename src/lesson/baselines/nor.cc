@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 
+#include "lesson/baselines/flat_sac.h"
 #include "lesson/envs/nchain.h"
 
 namespace lesson::baselines {
@@ -178,6 +179,7 @@ Nor::Nor(hrl::TrainConfig config)
   high_.use_onednn(config_.run.onednn);
   repr_.params().set_onednn(config_.run.onednn);
   space_ = std::make_unique<NorSpace>(repr_);
+  worker_ = learner_worker(config_.run);
 }
 
 Nor::~Nor() = default;
@@ -259,12 +261,19 @@ void Nor::correct_goals(const MetaBatch& b, std::vector<float>& meta_actions, Rn
     for (int i = 0; i < n; ++i) std::fill_n(l + i * c, b.length[i], 1.f);
   }
   torch::Tensor score = torch::empty({n, candidates});
-  for (int j = 0; j < candidates; ++j) {
-    const torch::Tensor contexts = cand.select(1, j).view({n, 1, k}) + offsets;
-    const torch::Tensor x = torch::cat({states, contexts.reshape({-1, k})}, 1);
-    const torch::Tensor predicted = low_.actor(x).view({n, c, act_dim_});
-    score.select(1, j).copy_(-((taken - predicted).pow(2) * live).sum({1, 2}));
-  }
+  auto score_candidates = [&](int begin, int end) {
+    c10::InferenceMode thread_guard;  // per thread
+    for (int j = begin; j < end; ++j) {
+      const torch::Tensor contexts = cand.select(1, j).view({n, 1, k}) + offsets;
+      const torch::Tensor x = torch::cat({states, contexts.reshape({-1, k})}, 1);
+      const torch::Tensor predicted = low_.actor(x).view({n, c, act_dim_});
+      score.select(1, j).copy_(-((taken - predicted).pow(2) * live).sum({1, 2}));
+    }
+  };
+  // Each candidate's score is its own column: with a worker, the second half on its thread.
+  const int half = candidates / 2;
+  concurrency::run_pair(
+      worker_.get(), [&] { score_candidates(0, half); }, [&] { score_candidates(half, candidates); });
   const torch::Tensor best = score.argmax(1);
   const int64_t* pick = best.data_ptr<int64_t>();
   const float* cands = cand.data_ptr<float>();
@@ -274,10 +283,23 @@ void Nor::correct_goals(const MetaBatch& b, std::vector<float>& meta_actions, Rn
 
 void Nor::update(EpisodeStats& st, bool high_due) {
   const hrl::NorSection& n = config_.nor;
+  const bool low_due = low_replay_.size() >= n.batch, repr_due = meta_replay_.size() >= n.batch;
+  // Both batches first, in the order of replay_rng_'s draws: the low level's, with its rewards
+  // from f as it is before this step's representation update, then the representation's.
   auto t0 = LoopClock::now();
-  if (low_replay_.size() >= n.batch) {
+  if (low_due) {
     low_replay_.sample(n.batch, replay_rng_, low_batch_);
     low_rewards(low_batch_.obs, low_batch_.next_obs, n.batch, low_batch_.reward);
+  }
+  timers_.low_update += seconds_since(t0);
+  t0 = LoopClock::now();
+  if (repr_due) meta_replay_.sample(n.batch, replay_rng_, meta_batch_, high_batch_, meta_actions_);
+  timers_.phi_update += seconds_since(t0);
+  // The low level's TD3 step and the representation's step touch disjoint state (networks,
+  // optimizers, streams, stats fields), so they may run side by side.
+  auto low_step = [&] {
+    if (!low_due) return;
+    const auto t = LoopClock::now();
     const int w = obs_dim_ + k_;
     const rl::Td3Losses l = low_.update({view(low_batch_.obs, n.batch, w), view(low_batch_.action, n.batch, act_dim_),
                                          view(low_batch_.reward, n.batch, 1), view(low_batch_.next_obs, n.batch, w),
@@ -286,19 +308,21 @@ void Nor::update(EpisodeStats& st, bool high_due) {
     record(l, st.low_actor_loss, st.low_critic_loss, st.low_q, st.low_updates, low_actor_steps_,
            last_actor_losses_[0]);
     ++timers_.low_updates;
-  }
-  timers_.low_update += seconds_since(t0);
-  if (meta_replay_.size() < n.batch) return;
-  t0 = LoopClock::now();
-  meta_replay_.sample(n.batch, replay_rng_, meta_batch_, high_batch_, meta_actions_);
-  const NorRepresentation::Stats r = repr_.learn(meta_batch_, repr_rng_);
-  hrl::running_mean(st.phi_loss, r.loss, st.phi_updates);
-  hrl::running_mean(st.phi_slowness, r.close, st.phi_updates);  // the attractive term
-  hrl::running_mean(st.phi_push, r.far, st.phi_updates);        // the repulsive term
-  ++st.phi_updates;
-  ++timers_.phi_updates;
-  timers_.phi_update += seconds_since(t0);
-  if (!high_due) return;
+    timers_.low_update += seconds_since(t);
+  };
+  auto repr_step = [&] {
+    if (!repr_due) return;
+    const auto t = LoopClock::now();
+    const NorRepresentation::Stats r = repr_.learn(meta_batch_, repr_rng_);
+    hrl::running_mean(st.phi_loss, r.loss, st.phi_updates);
+    hrl::running_mean(st.phi_slowness, r.close, st.phi_updates);  // the attractive term
+    hrl::running_mean(st.phi_push, r.far, st.phi_updates);        // the repulsive term
+    ++st.phi_updates;
+    ++timers_.phi_updates;
+    timers_.phi_update += seconds_since(t);
+  };
+  concurrency::run_pair(worker_.get(), low_step, repr_step);
+  if (!repr_due || !high_due) return;
   t0 = LoopClock::now();
   meta_replay_.sample(n.batch, replay_rng_, meta_batch_, high_batch_, meta_actions_);
   if (n.off_policy_correction) correct_goals(meta_batch_, meta_actions_, repr_rng_);

@@ -10,13 +10,17 @@
 // update; its transitions never end (gamma on every step). The high level learns from the
 // period's summed env reward, done at success, with the period's goal relabelled by the
 // off-policy correction. Per env step after the initial episodes: one low-level update and one
-// representation update; every high_update_every steps one high-level update.
+// representation update (on two threads with run.learner_threads = 2: neither reads what the
+// other writes, so the run is the same bit for bit); every high_update_every steps one
+// high-level update, after both, whose off-policy correction scores half its candidates on each
+// thread.
 #pragma once
 
 #include <memory>
 #include <vector>
 
 #include "lesson/baselines/nor_repr.h"
+#include "lesson/concurrency/worker.h"
 #include "lesson/hrl/agent.h"
 #include "lesson/rl/replay.h"
 #include "lesson/rl/td3.h"
@@ -65,6 +69,8 @@ class Nor final : public hrl::Agent {
   const rl::TransitionReplay& low_replay() const { return low_replay_; }
   const MetaReplay& meta_replay() const { return meta_replay_; }
   int c() const { return c_; }
+  // Whether the updates share two threads (run.learner_threads = 2).
+  bool has_worker() const { return worker_ != nullptr; }
 
   // The low level's reward of n stored transitions (x = s + g, x' = s' + g') with the current f.
   void low_rewards(const std::vector<float>& x, const std::vector<float>& next_x, int n, std::vector<float>& out) const;
@@ -94,6 +100,7 @@ class Nor final : public hrl::Agent {
   MetaBatch meta_batch_;
   std::vector<float> meta_actions_;
   std::unique_ptr<subgoal::Space> space_;  // f as a subgoal::Space, for `lesson slowness`
+  std::unique_ptr<concurrency::Worker> worker_;  // the representation's update, beside the low level's
   int low_actor_steps_ = 0, high_actor_steps_ = 0;  // actor steps this episode (for the loss means)
   std::vector<double> last_actor_losses_{hrl::kNaN, hrl::kNaN};  // low, high: the last logged
 };
