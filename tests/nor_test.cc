@@ -337,20 +337,9 @@ TEST(Nor, LearnerThreadsDoNotChangeTheRun) {
   baselines::Nor one(nor_run(100000, {"run.learner_threads=1"})), two(nor_run(100000, {"run.learner_threads=2"}));
   ASSERT_FALSE(one.has_worker());
   ASSERT_TRUE(two.has_worker());
-  for (int i = 0; i < 5; ++i) {
-    const auto a = one.train_episode(), b = two.train_episode();
-    auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };  // NaN: no update
-    EXPECT_TRUE(same(a.phi_loss, b.phi_loss)) << i << " " << a.phi_loss << " " << b.phi_loss;
-    EXPECT_TRUE(same(a.low_critic_loss, b.low_critic_loss)) << i;
-    EXPECT_TRUE(same(a.high_critic_loss, b.high_critic_loss)) << i;
-  }
-  EXPECT_GT(one.train_episode().phi_updates, 0);
-  two.train_episode();
-  io::Archive sa, sb;
-  one.save(sa);
-  two.save(sb);
-  ASSERT_EQ(sa.keys(), sb.keys());
-  for (const auto& k : sa.keys()) EXPECT_EQ(sa.raw(k), sb.raw(k)) << k;
+  const hrl::EpisodeStats last = test::expect_same_run(one, two, 6, "nor");
+  EXPECT_GT(last.phi_updates, 0);
+  EXPECT_GT(last.high_updates, 0);  // the off-policy correction's split ran too
 }
 
 TEST(Nor, SameSeedSameRunAndAResumeContinuesExactly) {

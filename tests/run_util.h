@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -12,6 +13,7 @@
 #include <torch/types.h>
 
 #include "lesson/exp/run.h"
+#include "lesson/hrl/agent.h"
 #include "lesson/io/archive.h"
 #include "lesson/io/csv.h"
 
@@ -92,6 +94,29 @@ inline io::Archive expect_resume_continues_exactly(const hrl::TrainConfig& confi
   }
   for (const auto& d : {a, b, c}) fs::remove_all(d);
   return ca;
+}
+
+// Two agents that must be one run (the same seed on one and on two learner threads): `episodes`
+// episodes side by side with the same losses (NaN where neither updated), then every
+// checkpoint entry the same bit for bit. Returns the first agent's last episode.
+inline hrl::EpisodeStats expect_same_run(hrl::Agent& one, hrl::Agent& two, int episodes, const std::string& label) {
+  auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
+  hrl::EpisodeStats last;
+  for (int i = 0; i < episodes; ++i) {
+    const auto a = one.train_episode(), b = two.train_episode();
+    EXPECT_TRUE(same(a.phi_loss, b.phi_loss)) << label << " episode " << i << ": " << a.phi_loss << " " << b.phi_loss;
+    EXPECT_TRUE(same(a.high_critic_loss, b.high_critic_loss)) << label << " episode " << i;
+    EXPECT_TRUE(same(a.low_critic_loss, b.low_critic_loss)) << label << " episode " << i;
+    last = a;
+  }
+  io::Archive sa, sb;
+  one.save(sa);
+  two.save(sb);
+  EXPECT_EQ(sa.keys(), sb.keys()) << label;
+  if (sa.keys() == sb.keys()) {
+    for (const auto& k : sa.keys()) EXPECT_EQ(sa.raw(k), sb.raw(k)) << label << " " << k;
+  }
+  return last;
 }
 
 }  // namespace lesson::test

@@ -468,20 +468,7 @@ TEST(Trainer, LearnerThreadsDoNotChangeTheRun) {
       GTEST_SKIP() << "one core: the trainer runs without its second thread, nothing to compare";
     ASSERT_FALSE(one.has_worker());
     ASSERT_TRUE(two.has_worker());
-    for (int i = 0; i < 5; ++i) {
-      const auto a = one.train_episode(), b = two.train_episode();
-      auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
-      EXPECT_TRUE(same(a.phi_loss, b.phi_loss)) << variant << " " << a.phi_loss << " " << b.phi_loss;
-      EXPECT_TRUE(same(a.high_critic_loss, b.high_critic_loss)) << variant;
-      EXPECT_TRUE(same(a.low_critic_loss, b.low_critic_loss)) << variant;
-    }
-    EXPECT_GT(one.train_episode().high_updates, 0);
-    two.train_episode();
-    io::Archive sa, sb;
-    one.save(sa);
-    two.save(sb);
-    ASSERT_EQ(sa.keys(), sb.keys());
-    for (const auto& k : sa.keys()) EXPECT_EQ(sa.raw(k), sb.raw(k)) << variant << " " << k;
+    EXPECT_GT(test::expect_same_run(one, two, 6, variant).high_updates, 0);
   }
 }
 
