@@ -2,8 +2,10 @@
 // method does, and that it learns to approach the goal (a sign or gradient error fails).
 #include "lesson/baselines/flat_sac.h"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -58,6 +60,42 @@ TEST(FlatSac, StoresTheEnvTransitionAndUpdatesOncePerStep) {
     reward_sum += all.reward[i];
   }
   EXPECT_NEAR(first.high_reward + second.high_reward, reward_sum, 1e-3);
+}
+
+// Quirk E2 is LESSON's agent's (it copies the Point's action after the env scaled it in place):
+// the flat methods store the action they took, so their critic learns Q at the actions their
+// policy proposes. The method's default sits over the preset and under --set.
+TEST(FlatSac, StoresThePointsActionAsTakenUnlessE2IsAskedFor) {
+  EXPECT_FALSE(flat(1000).env.point_scale_stored_action);
+  for (const char* method : {"emi", "dco"})
+    EXPECT_FALSE(small("point-maze", 1000, {std::string("phi.method=") + method}).env.point_scale_stored_action)
+        << method;
+  exp::PresetRequest r;
+  r.preset = "point-maze";
+  EXPECT_TRUE(exp::resolve_config(r).env.point_scale_stored_action);  // LESSON keeps the quirk
+  r.method = "sac";
+  EXPECT_FALSE(exp::resolve_config(r).env.point_scale_stored_action);
+  r.sets = {"env.point_scale_stored_action=true"};
+  EXPECT_TRUE(exp::resolve_config(r).env.point_scale_stored_action);
+
+  // What is stored: the actions taken, uniform in the box during the random steps (with E2 the
+  // first entry would stay within 0.2 of zero).
+  for (const bool e2 : {false, true}) {
+    baselines::FlatSac agent(
+        flat(100000, {"env.max_episode_steps=100", fmt::format("env.point_scale_stored_action={}", e2)}));
+    agent.train_episode(/*collect_only=*/true);
+    rl::TransitionReplay::Batch all;
+    Rng rng(3);
+    agent.replay().sample(agent.replay().size(), rng, all);
+    const int act_dim = 2;
+    float widest = 0;
+    for (int i = 0; i < agent.replay().size(); ++i) widest = std::max(widest, std::abs(all.action[i * act_dim]));
+    if (e2) {
+      EXPECT_LE(widest, 0.2f + 1e-6f);
+    } else {
+      EXPECT_GT(widest, 0.5f);
+    }
+  }
 }
 
 // Killed after 5 episodes: the last checkpoint is the evaluation after episode 3.

@@ -16,19 +16,30 @@ struct Baseline {
   const char* name;
   const char* summary;
   std::unique_ptr<hrl::Agent> (*make)(const hrl::TrainConfig& config);
+  std::vector<std::pair<std::string, std::string>> defaults;
 };
+
+// Quirk E2 belongs to LESSON's agent, which copies the Point's action into its replay after
+// the env has scaled it in place. A flat SAC learner that stored that copy would train its
+// critic on (s, 0.2 a0, a1) and ask it about (s, a0, a1), whose a0 it has hardly seen: under
+// EMI's action-dependent bonus the critic then diverges (docs/results.md, "EMI's divergence:
+// Quirk E2"). The flat learners store the action they took.
+const std::vector<std::pair<std::string, std::string>> kFlatDefaults{
+    {"env.point_scale_stored_action", "false"}};
 
 const Baseline kBaselines[] = {
     {"sac", "flat goal-conditioned SAC on s + G, no hierarchy (baselines spec 1; flat.* keys)",
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> {
        return std::make_unique<baselines::FlatSac>(c);
-     }},
+     },
+     kFlatDefaults},
     {"emi",
      "EMI on flat SAC: an embedding model's prediction error as an intrinsic reward (baselines spec "
      "5.4; flat.* and emi.* keys)",
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> {
        return std::make_unique<baselines::FlatSac>(c);
-     }},
+     },
+     kFlatDefaults},
     {"nor",
      "NOR: efficient-hrl's TD3 hierarchy with goals relative to a learned f(s), c = 10 (baselines "
      "spec 3.7; nor.* keys)",
@@ -36,7 +47,8 @@ const Baseline kBaselines[] = {
     {"dco",
      "online DCO: a DQN over the primitive flat SAC and covering options that descend learned Laplacian "
      "eigenfunctions (baselines spec 4.5; flat.* and dco.* keys)",
-     [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> { return std::make_unique<baselines::Dco>(c); }},
+     [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> { return std::make_unique<baselines::Dco>(c); },
+     kFlatDefaults},
 };
 
 }  // namespace
@@ -45,8 +57,14 @@ std::vector<MethodInfo> methods() {
   std::vector<MethodInfo> all;
   for (const hrl::Method& m : hrl::methods())
     all.push_back({std::string(m.name), std::string(m.summary), true});
-  for (const Baseline& b : kBaselines) all.push_back({b.name, b.summary, false});
+  for (const Baseline& b : kBaselines) all.push_back({b.name, b.summary, false, b.defaults});
   return all;
+}
+
+std::vector<std::pair<std::string, std::string>> method_defaults(const std::string& method) {
+  for (const Baseline& b : kBaselines)
+    if (method == b.name) return b.defaults;
+  return {};
 }
 
 std::vector<std::string> method_names() {

@@ -5,6 +5,7 @@
 
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "lesson/hrl/agent.h"
@@ -14,10 +15,15 @@ namespace lesson::exp {
 struct MethodInfo {
   std::string name, summary;
   bool hierarchical = false;  // it has a subgoal space (slowness, viz and transfer need one)
+  // Keys the method sets over the preset's values (and under --set): what differs in how the
+  // method's own code ran the same task.
+  std::vector<std::pair<std::string, std::string>> defaults;
 };
 
 std::vector<MethodInfo> methods();
 std::vector<std::string> method_names();
+// The method's defaults (MethodInfo::defaults); none for an unknown name.
+std::vector<std::pair<std::string, std::string>> method_defaults(const std::string& method);
 // The run's agent: the method named by config.phi.method; a ConfigError naming the key and the
 // valid names for an unknown one.
 std::unique_ptr<hrl::Agent> make_agent(const hrl::TrainConfig& config);

@@ -95,7 +95,12 @@ hrl::TrainConfig resolve_config(const PresetRequest& r) {
   if (!r.method.empty()) binder.set("phi.method", r.method);
   if (r.seed) config.run.seed = *r.seed;
   if (r.steps) config.run.total_steps = *r.steps;
-  binder.apply(r.sets);
+  binder.apply(r.sets);  // first for the method, which --set phi.method may name
+  const auto defaults = method_defaults(config.phi.method);
+  if (!defaults.empty()) {
+    for (const auto& [k, v] : defaults) binder.set(k, v);
+    binder.apply(r.sets);  // the user's values over the method's
+  }
   return config;
 }
 

@@ -39,7 +39,8 @@ struct PresetSource {
 // A preset by name, or a .toml file by path.
 PresetSource preset_source(const std::string& preset);
 
-// Preset file, then its [paper] table if variant = paper, then method/seed/steps, then --set.
+// Preset file, then its [paper] table if variant = paper, then the method and its defaults
+// (exp::method_defaults), seed and steps, then --set.
 // Unknown keys, wrong types and out-of-range values throw ConfigError naming the key.
 hrl::TrainConfig resolve_config(const PresetRequest& request);
 // The resolved config as TOML (every key), and back.
