@@ -23,8 +23,8 @@ void EnvOptions::bind(OptionBinder& b) {
         "E1: revert the Ant's xy when it ends a step in a wall cell (the reference's revert is a "
         "no-op for the Ant)");
   b.add("point_scale_stored_action", &point_scale_stored_action,
-        "E2: the Point's replayed action has its first entry scaled by 0.2, as the reference "
-        "stores it");
+        "E2: the Point's replayed action has its first entry scaled by 0.2, as the reference's "
+        "agent stores it (the flat methods sac, emi and dco default to false)");
   b.add("point_clip_turn", &point_clip_turn,
         "E3: clip the Point's turn to its nominal +-0.25 (the reference allows +-1)");
   b.add("point_heading_sincos", &point_heading_sincos,
