@@ -98,6 +98,37 @@ TEST(FlatSac, StoresThePointsActionAsTakenUnlessE2IsAskedFor) {
   }
 }
 
+// flat.unit_actions: the SAC, its replay and its critic work in [-1, 1]^n, and the env gets the
+// action times its bound (the Ant's 16). Without it, the Ant's +-16 is what the critic sees.
+TEST(FlatSac, ActsInTheUnitBoxAndStepsTheEnvAtItsBound) {
+  for (const bool unit : {true, false}) {
+    hrl::TrainConfig c = small("ant-maze", 100000,
+                               {"phi.method=sac", "flat.batch=32", "flat.random_steps=150", "env.max_episode_steps=60",
+                                fmt::format("flat.unit_actions={}", unit)});
+    baselines::FlatSac agent(c);
+    const double bound = agent.train_env().spec().action_max;
+    ASSERT_EQ(bound, 16.0);
+    agent.train_episode(/*collect_only=*/true);
+    rl::TransitionReplay::Batch all;
+    Rng rng(3);
+    agent.replay().sample(agent.replay().size(), rng, all);
+    float widest = 0;
+    for (float a : all.action) widest = std::max(widest, std::abs(a));
+    const double box = unit ? 1.0 : bound;
+    EXPECT_LE(widest, box) << unit;
+    EXPECT_GT(widest, 0.5 * box) << unit;
+
+    // The greedy action at the env is the SAC's own times the bound (unit) or the SAC's own.
+    std::vector<float> x(agent.train_env().spec().observation.dim() + 2), env_action(8), own(8);
+    agent.greedy_action(agent.train_env().obs(), x, env_action);
+    agent.sac().act(x, own, /*deterministic=*/true, rng);
+    for (int i = 0; i < 8; ++i) {
+      EXPECT_LE(std::abs(own[i]), box) << i;
+      EXPECT_FLOAT_EQ(env_action[i], static_cast<float>(own[i] * (unit ? bound : 1.0))) << i;
+    }
+  }
+}
+
 // Killed after 5 episodes: the last checkpoint is the evaluation after episode 3.
 TEST(FlatSac, SameSeedSameRunAndAResumeContinuesExactly) {
   test::expect_resume_continues_exactly(flat(60 * 9, {"env.max_episode_steps=60"}),

@@ -155,7 +155,7 @@ Dco::Dco(hrl::TrainConfig config)
   for (int i = 0; i < d.num_options; ++i) {
     Covering c;
     c.f = std::make_unique<Eigenfunction>(obs_dim_, eigen_config(d), init_rng_);
-    c.sac = std::make_unique<rl::Sac>(obs_dim_, act_dim_, action_max_, d.option, init_rng_);
+    c.sac = std::make_unique<rl::Sac>(obs_dim_, act_dim_, flat_.scale(), d.option, init_rng_);
     c.f->params().set_onednn(config_.run.onednn);
     c.sac->use_onednn(config_.run.onednn);
     c.sac->use_raw(config_.run.raw_passes);
@@ -413,6 +413,7 @@ class DcoPolicy final : public hrl::Agent::Policy {
       steps_ = 0;
     }
     a_.option_action(option_, x_, /*deterministic=*/true, action);
+    a_.flat_.to_env(action);
     ++steps_;
     return decision;
   }

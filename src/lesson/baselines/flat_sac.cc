@@ -20,7 +20,8 @@ FlatLearner::FlatLearner(int obs_dim, int goal_dim, int act_dim, double action_m
     : config_(config.flat),
       obs_dim_(obs_dim),
       action_max_(action_max),
-      sac_(obs_dim + goal_dim, act_dim, action_max, config.flat.sac, init_rng),
+      scale_(config.flat.unit_actions ? 1.0 : action_max),
+      sac_(obs_dim + goal_dim, act_dim, scale_, config.flat.sac, init_rng),
       replay_(config.flat.buffer_size, obs_dim + goal_dim, act_dim) {
   sac_.use_onednn(config.run.onednn);
   sac_.use_raw(config.run.raw_passes);
@@ -31,10 +32,16 @@ void FlatLearner::input(const envs::Obs& obs, std::vector<float>& x) const {
   std::copy(obs.desired_goal.begin(), obs.desired_goal.end(), x.begin() + obs_dim_);
 }
 
+void FlatLearner::to_env(std::span<float> action) const {
+  if (scale_ == action_max_) return;
+  const float k = static_cast<float>(action_max_ / scale_);
+  for (float& a : action) a *= k;
+}
+
 void FlatLearner::explore(std::span<const float> x, long env_steps, std::span<float> action, Rng& explore_rng,
                           Rng& sac_rng) const {
   if (env_steps < config_.random_steps) {
-    for (auto& a : action) a = static_cast<float>(explore_rng.uniform(-action_max_, action_max_));
+    for (auto& a : action) a = static_cast<float>(explore_rng.uniform(-scale_, scale_));
   } else {
     sac_.act(x, action, /*deterministic=*/false, sac_rng);
   }
@@ -66,8 +73,10 @@ void FlatLearner::update(EpisodeStats& st, hrl::LoopTimers& timers, Rng& replay_
 FlatLearner::Stepped FlatLearner::step(envs::GoalEnv& env, std::span<const float> x, std::span<const float> action,
                                        std::vector<float>& next_x, EpisodeStats& st, hrl::LoopTimers& timers) {
   replay_action_.assign(action.begin(), action.end());
+  env_action_.assign(action.begin(), action.end());
+  to_env(env_action_);
   const auto t0 = LoopClock::now();
-  Stepped out{env.step(action)};
+  Stepped out{env.step(env_action_)};
   timers.env += seconds_since(t0);
   env.to_replay_action(replay_action_);  // Quirk E2 (Point)
   ++timers.steps;
@@ -104,7 +113,7 @@ FlatSac::FlatSac(hrl::TrainConfig config)
       sac_rng_(stream_seed(config_.run.seed, 4)),
       bonus_rng_(stream_seed(config_.run.seed, 6)),
       flat_(obs_dim_, goal_dim_, act_dim_, action_max_, config_, init_rng_),
-      bonus_(make_bonus(config_, obs_dim_, act_dim_, action_max_, init_rng_)),
+      bonus_(make_bonus(config_, obs_dim_, act_dim_, flat_.scale(), init_rng_)),
       x_(obs_dim_ + goal_dim_),
       next_x_(obs_dim_ + goal_dim_),
       action_(act_dim_) {
@@ -172,6 +181,7 @@ std::unique_ptr<hrl::Agent::Policy> FlatSac::greedy_policy() {
 void FlatSac::greedy_action(const envs::Obs& obs, std::vector<float>& x, std::span<float> action) {
   flat_.input(obs, x);
   flat_.sac().act(x, action, /*deterministic=*/true, sac_rng_);
+  flat_.to_env(action);
 }
 
 int FlatSac::warmup_episodes() const { return flat_.warmup_episodes(train_env_->spec().max_episode_steps); }

@@ -33,16 +33,21 @@ class FlatLearner {
   void input(const envs::Obs& obs, std::vector<float>& x) const;
   // Episodes of max_episode_steps to collect before an update can draw a whole batch, and two more.
   int warmup_episodes(int max_episode_steps) const { return config_.batch / max_episode_steps + 2; }
-  // The exploring action at x: uniform in the action box for the first flat.random_steps env
+  // The learner's actions (the SAC's, the replay's, a bonus's) lie in [-scale(), scale()]:
+  // 1 with flat.unit_actions, else the env's action_max. to_env() turns one into the env's.
+  double scale() const { return scale_; }
+  void to_env(std::span<float> action) const;
+  // The exploring action at x: uniform in the learner's box for the first flat.random_steps env
   // steps, a SAC draw after.
   void explore(std::span<const float> x, long env_steps, std::span<float> action, Rng& explore_rng, Rng& sac_rng) const;
   // flat.updates_per_step updates once the replay holds more than a batch, a bonus reshaping
   // each batch's rewards first; their losses into st's low_* columns and timers.
   void update(hrl::EpisodeStats& st, hrl::LoopTimers& timers, Rng& replay_rng, Rng& sac_rng,
               concurrency::Worker* worker, Bonus* bonus = nullptr, Rng* bonus_rng = nullptr);
-  // One env step with action at x, as FlatSac takes it: the step (timed), its transition
-  // stored (the action in the env's replay form, Quirk E2; mask 0 at a success that ends the
-  // episode), its reward and success into st; next_x = s' ⊕ G. The caller counts the step.
+  // One env step with the learner's action at x, as FlatSac takes it: the step (timed) with
+  // to_env(action), its transition stored (the learner's action in the env's replay form, Quirk
+  // E2; mask 0 at a success that ends the episode), its reward and success into st;
+  // next_x = s' ⊕ G. The caller counts the step.
   struct Stepped {
     envs::Step step;
     bool done = false;  // a success that ends the episode
@@ -60,11 +65,11 @@ class FlatLearner {
  private:
   hrl::FlatSection config_;
   int obs_dim_;
-  double action_max_;
+  double action_max_, scale_;
   rl::Sac sac_;
   rl::TransitionReplay replay_;
   rl::TransitionReplay::Batch sampled_;
-  std::vector<float> replay_action_;
+  std::vector<float> replay_action_, env_action_;
 };
 
 // The second thread of run.learner_threads = 2, where the machine has a second core; else none.
@@ -76,7 +81,7 @@ class FlatSac final : public hrl::Agent {
   ~FlatSac() override;
 
   hrl::EpisodeStats train_episode(bool collect_only = false) override;
-  // The greedy policy: the SAC mean, squashed and scaled, at s + G.
+  // The greedy policy: the SAC mean, squashed and scaled to the env's action bound, at s + G.
   std::unique_ptr<Policy> greedy_policy() override;
   void greedy_action(const envs::Obs& obs, std::vector<float>& x, std::span<float> action);
   int warmup_episodes() const override;

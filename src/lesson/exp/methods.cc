@@ -43,7 +43,8 @@ const Baseline kBaselines[] = {
     {"nor",
      "NOR: efficient-hrl's TD3 hierarchy with goals relative to a learned f(s), c = 10 (baselines "
      "spec 3.7; nor.* keys)",
-     [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> { return std::make_unique<baselines::Nor>(c); }},
+     [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> { return std::make_unique<baselines::Nor>(c); },
+     {}},  // efficient-hrl's Point stores the action as taken: NOR never applied E2
     {"dco",
      "online DCO: a DQN over the primitive flat SAC and covering options that descend learned Laplacian "
      "eigenfunctions (baselines spec 4.5; flat.* and dco.* keys)",
@@ -56,7 +57,7 @@ const Baseline kBaselines[] = {
 std::vector<MethodInfo> methods() {
   std::vector<MethodInfo> all;
   for (const hrl::Method& m : hrl::methods())
-    all.push_back({std::string(m.name), std::string(m.summary), true});
+    all.push_back({std::string(m.name), std::string(m.summary), true, {}});
   for (const Baseline& b : kBaselines) all.push_back({b.name, b.summary, false, b.defaults});
   return all;
 }

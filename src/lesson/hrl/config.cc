@@ -123,6 +123,9 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
         10'000'000'000L);
   b.add("updates_per_step", &flat.updates_per_step,
         "flat SAC: updates per env step, once the buffer holds more than a batch", 0, 1 << 20);
+  b.add("unit_actions", &flat.unit_actions,
+        "flat SAC (and DCO's options): act in [-1, 1]^n, scaled to the actuator bound at the env; "
+        "false: the policy's scale is the bound itself (the Ant's +-16 reaches the critic)");
 
   b.set_prefix("emi.");
   b.add("dim", &emi.dim, "EMI: dimension d of the state and action embeddings", 1, 1 << 10);

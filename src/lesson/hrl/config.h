@@ -73,6 +73,10 @@ struct FlatSection {
   int buffer_size = 1'000'000;
   long random_steps = 10'000;  // uniformly random actions before the policy acts [ASSUMPTION]
   int updates_per_step = 1;    // updates once the buffer holds more than a batch
+  // The SAC acts in [-1, 1]^n, and the env gets action_max times that (the critic sees unit
+  // actions; the entropy is the unit box's). false: the policy's scale is the actuator bound,
+  // as LESSON's SAC levels run; on the Ant (+-16) the critic then diverges (docs/results.md).
+  bool unit_actions = true;
 };
 
 // EMI on flat SAC (`--method emi`, baselines spec 5.4; the MuJoCo example's weights, 5.5).
