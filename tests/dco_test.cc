@@ -187,7 +187,8 @@ TEST(DcoSchedule, SmdpTargetAndEpsilonByHand) {
 
 // ---- the agent -----------------------------------------------------------------------------
 
-hrl::TrainConfig dco_run(long steps, std::vector<std::string> sets = {}, uint64_t seed = 1) {
+hrl::TrainConfig dco_run(long steps, std::vector<std::string> sets = {}, uint64_t seed = 1,
+                        const std::string& preset = "point-maze") {
   sets.insert(sets.begin(),
               {"phi.method=dco", "flat.batch=32", "flat.random_steps=100", "env.max_episode_steps=60",
                "dco.num_options=2", "dco.first_option_steps=100", "dco.option_every_steps=150",
@@ -195,7 +196,7 @@ hrl::TrainConfig dco_run(long steps, std::vector<std::string> sets = {}, uint64_
                "dco.f_window=500", "dco.threshold_states=200", "dco.option_hidden=16,16", "dco.option_batch=32",
                "dco.option_update_every=2", "dco.option_initial_updates=5", "dco.high_hidden=16,16",
                "dco.high_batch=16", "dco.epsilon_steps=600"});
-  return test::small("point-maze", steps, sets, seed);
+  return test::small(preset, steps, sets, seed);
 }
 
 TEST(Dco, IsMadeForItsMethodNameAndBadValuesNameTheirKey) {
@@ -212,6 +213,13 @@ TEST(Dco, IsMadeForItsMethodNameAndBadValuesNameTheirKey) {
     EXPECT_NE(e.find("dco." + key + " = 450 must fit in the shared replay (flat.buffer_size = 400)"), std::string::npos)
         << e;
   }
+}
+
+TEST(Dco, RunsOnAnImagesTask) {
+  baselines::Dco agent(dco_run(100000, {}, 1, "ant-maze-img"));
+  const hrl::EpisodeStats st = test::expect_runs_on_images(agent, 5, "dco");
+  EXPECT_EQ(agent.options_created(), 2);  // at 100 and 250 of its 300 steps
+  EXPECT_GT(st.high_updates, 0);
 }
 
 // Options appear at 100 and 250 env steps (and no third: num_options = 2); phi_* report the f

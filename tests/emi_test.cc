@@ -156,11 +156,12 @@ TEST(Emi, BonusIsEtaTimesTheErrorOverItsRunningStd) {
   EXPECT_GT(mean_bonus, 0);  // a squared error: never negative
 }
 
-hrl::TrainConfig emi_run(long steps, std::vector<std::string> sets = {}, uint64_t seed = 1) {
+hrl::TrainConfig emi_run(long steps, std::vector<std::string> sets = {}, uint64_t seed = 1,
+                        const std::string& preset = "point-maze") {
   sets.insert(sets.begin(), {"phi.method=emi", "flat.batch=32", "flat.random_steps=150", "emi.batch=64",
                              "emi.phi_hidden=16", "emi.psi_hidden=16", "emi.error_hidden=16",
                              "emi.critic_hidden=16"});
-  return small("point-maze", steps, sets, seed);
+  return small(preset, steps, sets, seed);
 }
 
 TEST(Emi, IsFlatSacWithTheBonusAndUpdatesOncePerStep) {
@@ -183,6 +184,16 @@ TEST(Emi, IsFlatSacWithTheBonusAndUpdatesOncePerStep) {
   auto sac = exp::make_agent(small("point-maze", 1000, {"phi.method=sac"}));
   EXPECT_EQ(dynamic_cast<baselines::FlatSac*>(sac.get())->bonus(), nullptr);
   EXPECT_EQ(sac->representation(), nullptr);
+}
+
+// Flat SAC and EMI on the Ant's images task (unit actions scaled by 16 at the env).
+TEST(Emi, FlatSacAndEmiRunOnAnImagesTask) {
+  for (const char* method : {"sac", "emi"}) {
+    baselines::FlatSac agent(
+        emi_run(100000, {std::string("phi.method=") + method, "env.max_episode_steps=60"}, 1, "ant-maze-img"));
+    const hrl::EpisodeStats st = test::expect_runs_on_images(agent, 4, method);
+    EXPECT_EQ(st.phi_updates > 0, std::string(method) == "emi") << method;
+  }
 }
 
 TEST(Emi, SameSeedSameRunAndAResumeContinuesExactly) {

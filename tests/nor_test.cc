@@ -180,11 +180,20 @@ TEST(NorRepr, StateRoundTripsTheMemory) {
 
 // ---- the NOR agent -----------------------------------------------------------------------------
 
-hrl::TrainConfig nor_run(long steps, std::vector<std::string> sets = {}, uint64_t seed = 1) {
+hrl::TrainConfig nor_run(long steps, std::vector<std::string> sets = {}, uint64_t seed = 1,
+                        const std::string& preset = "point-maze") {
   sets.insert(sets.begin(), {"phi.method=nor", "nor.batch=16", "nor.initial_episodes=1", "nor.low_hidden=16,16",
                              "nor.high_hidden=16,16", "nor.f_hidden=16", "nor.psi_hidden=16",
                              "nor.repr_memory=64", "env.max_episode_steps=60"});
-  return test::small("point-maze", steps, sets, seed);
+  return test::small(preset, steps, sets, seed);
+}
+
+// NOR's images variant is the env's (its x, y zeroed in f, the learners' inputs and the view).
+TEST(Nor, RunsOnAnImagesTask) {
+  baselines::Nor agent(nor_run(100000, {}, 1, "ant-maze-img"));
+  const hrl::EpisodeStats st = test::expect_runs_on_images(agent, 3, "nor");
+  EXPECT_GT(st.phi_updates, 0);
+  EXPECT_TRUE(std::isfinite(st.phi_loss));
 }
 
 TEST(Nor, CarriedContextKeepsTheAbsoluteTargetAndRewardsUseTheCurrentF) {

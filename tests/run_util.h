@@ -119,4 +119,20 @@ inline hrl::EpisodeStats expect_same_run(hrl::Agent& one, hrl::Agent& two, int e
   return last;
 }
 
+// The images variant of a task (`*-img`: x, y zeroed, a 5x5x3 top-down view appended; spec
+// baselines 3.6): `episodes` training episodes that learn (finite losses), then the evaluation
+// protocol's rollouts. Returns the last episode.
+inline hrl::EpisodeStats expect_runs_on_images(hrl::Agent& agent, int episodes, const std::string& label) {
+  EXPECT_TRUE(agent.config().run.env.ends_with("-img")) << label;
+  EXPECT_GT(agent.train_env().spec().observation.dim(), 80) << label;
+  hrl::EpisodeStats st;
+  for (int i = 0; i < episodes; ++i) st = agent.train_episode();
+  EXPECT_GT(st.low_updates, 0) << label;
+  EXPECT_TRUE(std::isfinite(st.low_critic_loss)) << label;
+  const hrl::EvalStats e = agent.evaluate();
+  EXPECT_TRUE(std::isfinite(e.hard_final_distance)) << label;
+  EXPECT_TRUE(std::isfinite(e.random_final_distance)) << label;
+  return st;
+}
+
 }  // namespace lesson::test
