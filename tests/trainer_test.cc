@@ -230,6 +230,59 @@ TEST(LowLevel, FreshPhiRecomputesTheSubgoalAndTheRewardWithTheCurrentPhi) {
   }
 }
 
+// low.sac_unit_actions: the SAC works in [-1, 1]^n and the env gets the bound times that. With
+// bound 16 it is the bound-1 SAC bit for bit on the stored actions divided by 16, and its
+// actions are that SAC's times 16.
+TEST(LowLevel, SacActsInTheUnitBoxScaledToTheBound) {
+  const int T = 20;
+  rl::EpisodeLayout layout{T, 2, 2, 2, 0};
+  rl::EpisodeReplay at_bound(2, layout), in_unit(2, layout);
+  rl::Episode ep;
+  ep.resize(layout);
+  Rng fill(5);
+  for (int t = 0; t <= T; ++t) {
+    ep.obs[2 * t] = ep.ag[2 * t] = static_cast<float>(t);
+    ep.obs[2 * t + 1] = ep.ag[2 * t + 1] = static_cast<float>(-t);
+    if (t < T) {
+      ep.goal[2 * t] = ep.goal[2 * t + 1] = 3;
+      for (int j = 0; j < 2; ++j) ep.action[2 * t + j] = static_cast<float>(fill.uniform(-16, 16));
+    }
+  }
+  at_bound.store(ep);
+  for (float& a : ep.action) a /= 16;
+  in_unit.store(ep);
+  hrl::LowSection low;
+  low.algo = "sac";
+  low.sac.hidden = {8};
+  low.batch = 16;
+  hrl::LowSection plain = low;
+  plain.sac_unit_actions = false;
+  Rng init_a(1), init_b(1);
+  hrl::SacLowLevel scaled(2, 2, 2, 16.0, low, init_a), unit(2, 2, 2, 1.0, plain, init_b);
+  for (int k = 0; k < 3; ++k) {
+    Rng ra(2), rb(2), sa(3 + k), sb(3 + k);
+    const rl::LowLosses la = scaled.update(at_bound, k, ra, sa), lb = unit.update(in_unit, k, rb, sb);
+    EXPECT_FLOAT_EQ(la.critic, lb.critic) << k;
+    EXPECT_FLOAT_EQ(la.actor, lb.actor) << k;
+  }
+  const std::vector<float> obs{4, -4}, goal{3, 3};
+  std::vector<float> a(2), b(2);
+  Rng act_a(7), act_b(7);
+  scaled.act(obs, goal, /*explore=*/true, act_a, a);
+  unit.act(obs, goal, /*explore=*/true, act_b, b);
+  for (int j = 0; j < 2; ++j) {
+    EXPECT_LE(std::abs(b[j]), 1.f);
+    EXPECT_FLOAT_EQ(a[j], 16 * b[j]) << j;
+  }
+  // Without the key the bound reaches the SAC: its actions span +-16 and its critic sees them.
+  hrl::LowSection wide = plain;
+  Rng init_c(1);
+  hrl::SacLowLevel raw(2, 2, 2, 16.0, wide, init_c);
+  EXPECT_EQ(raw.sac().config().hidden, low.sac.hidden);
+  Rng ra(2), sa(3);
+  EXPECT_NE(raw.update(at_bound, 0, ra, sa).critic, scaled.update(at_bound, 0, ra, sa).critic);
+}
+
 // The diagnostics columns on NChain with the lowest-bit feature, where they are known: phi is
 // the state's lowest bit (0 or 1), so phi_norm and phi_step (the fraction of the 74 steps on odd
 // states, and that flip the bit) are multiples of 1/74 in [0, 1], and the high level's

@@ -83,6 +83,9 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
   b.add("sac_tau", &low.sac.tau, "sac target smoothing", 0.0, 1.0);
   b.add("sac_alpha", &low.sac.alpha, "sac entropy coefficient", 0.0, kBig);
   b.add("sac_gamma", &low.sac.gamma, "discount (sac)", 0.0, 1.0);
+  b.add("sac_unit_actions", &low.sac_unit_actions,
+        "sac acts in [-1, 1]^n, scaled to the action bound at the env; false: the policy's scale is "
+        "the bound itself (the Ant's +-16 reaches the critic)");
   b.add("updates_per_episode", &low.updates_per_episode, "updates after each episode", 0, 1 << 20);
   b.add("update_every_step", &low.update_every_step,
         "one update per env step during collection instead of the episode-end burst");

@@ -45,6 +45,9 @@ struct LowSection {
   std::string algo = "ddpg";  // ddpg: the reference's learner; sac: the paper's Appendix B
   rl::DdpgConfig ddpg;
   rl::SacConfig sac{.hidden = {256, 256}, .lr = 2e-4};
+  // sac: act in [-1, 1]^n, times the action bound at the env, as flat.unit_actions (the Ant's
+  // +-16 in the critic's input made it diverge: docs/results.md).
+  bool sac_unit_actions = true;
   int updates_per_episode = 200;  // burst after each episode (reference)
   bool update_every_step = false;  // paper: one update per env step during collection
   int batch = 128;

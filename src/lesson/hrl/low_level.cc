@@ -125,7 +125,8 @@ void DdpgLowLevel::use_raw(bool on, concurrency::Worker* worker) {
 SacLowLevel::SacLowLevel(int obs_dim, int goal_dim, int act_dim, double action_max,
                          const LowSection& config, Rng& init_rng)
     : LowLevel(obs_dim, goal_dim, act_dim, action_max, config),
-      sac_(obs_dim + goal_dim, act_dim, action_max, config.sac, init_rng),
+      sac_(obs_dim + goal_dim, act_dim, config.sac_unit_actions ? 1.0 : action_max, config.sac, init_rng),
+      to_env_(config.sac_unit_actions ? action_max : 1.0),
       input_(obs_dim + goal_dim) {}
 
 void SacLowLevel::act(std::span<const float> obs, std::span<const float> goal, bool explore,
@@ -133,6 +134,16 @@ void SacLowLevel::act(std::span<const float> obs, std::span<const float> goal, b
   std::copy(obs.begin(), obs.end(), input_.begin());
   std::copy(goal.begin(), goal.end(), input_.begin() + obs_dim_);
   sac_.act(input_, action, /*deterministic=*/!explore, rng);
+  if (to_env_ != 1)
+    for (float& a : action) a = static_cast<float>(a * to_env_);
+}
+
+float* SacLowLevel::learner_actions() {
+  if (to_env_ == 1) return sampled_.action.data();
+  unit_action_.resize(sampled_.action.size());
+  for (size_t i = 0; i < unit_action_.size(); ++i)
+    unit_action_[i] = static_cast<float>(sampled_.action[i] / to_env_);
+  return unit_action_.data();
 }
 
 rl::LowLosses SacLowLevel::learn(int, Rng& sac_rng) {
@@ -143,7 +154,7 @@ rl::LowLosses SacLowLevel::learn(int, Rng& sac_rng) {
     rl::concat_rows(next_obs_goal_, b, sampled_.next_obs.data(), obs_dim_, sampled_.goal.data(),
                     goal_dim_);
     const rl::SacLosses l =
-        sac_.update_raw({obs_goal_.data(), sampled_.action.data(), reward_.data(),
+        sac_.update_raw({obs_goal_.data(), learner_actions(), reward_.data(),
                          next_obs_goal_.data(), not_done_.data(), b},
                         sac_rng, worker_);
     return {l.policy, l.critic, l.q_mean};
@@ -152,8 +163,9 @@ rl::LowLosses SacLowLevel::learn(int, Rng& sac_rng) {
     return torch::from_blob(v.data(), {b, width}, torch::kFloat32);
   };
   const torch::Tensor goal = t(sampled_.goal, goal_dim_);
+  const torch::Tensor action = torch::from_blob(learner_actions(), {b, act_dim_}, torch::kFloat32);
   const rl::SacLosses l = sac_.update(
-      {torch::cat({t(sampled_.obs, obs_dim_), goal}, 1), t(sampled_.action, act_dim_), t(reward_, 1),
+      {torch::cat({t(sampled_.obs, obs_dim_), goal}, 1), action, t(reward_, 1),
        torch::cat({t(sampled_.next_obs, obs_dim_), goal}, 1), t(not_done_, 1)},
       sac_rng);
   return {l.policy, l.critic, l.q_mean};

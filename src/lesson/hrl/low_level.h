@@ -138,7 +138,11 @@ class SacLowLevel final : public LowLevel {
 
  private:
   rl::LowLosses learn(int index, Rng& sac_rng) override;
+  // The batch's stored (env) actions in the SAC's own units.
+  float* learner_actions();
   rl::Sac sac_;
+  double to_env_ = 1;  // env action = to_env_ * the SAC's (action_max with low.sac_unit_actions)
+  std::vector<float> unit_action_;
   std::vector<float> input_, obs_goal_, next_obs_goal_;
 };
 
