@@ -151,7 +151,11 @@ void add_analysis_commands(CLI::App& app) {
     static int transitions = 100, rollouts = 5, states = 5000;
     static uint64_t seed = 0;
     static bool json = false;
+    static std::vector<std::string> compare;
     cmd->add_option("RUN", dir, "run directory")->required();
+    cmd->add_option("--compare", compare,
+                    "another run of the same env whose representation is measured on RUN's transitions (Table 1: "
+                    "NOR's f under LESSON's policy); repeatable");
     cmd->add_option("--transitions", transitions, "transitions sampled")->check(CLI::PositiveNumber);
     cmd->add_option("--rollouts", rollouts, "hard-goal rollouts to sample from")->check(CLI::PositiveNumber);
     cmd->add_option("--seed", seed, "seed of the sample and of the random representations");
@@ -167,7 +171,13 @@ void add_analysis_commands(CLI::App& app) {
             "method '{}' at {} env steps",
             trainer->config().dco.first_option_steps, dir, trainer->method(), trainer->env_steps()));
       exp::configure_threads(trainer->config().run.threads);
-      const auto rows = exp::slowness_table(*trainer, transitions, rollouts, seed);
+      std::vector<std::unique_ptr<hrl::Agent>> others;
+      std::vector<exp::ComparedRun> compared;
+      for (const auto& other : compare) {
+        others.push_back(exp::load_run(other));
+        compared.push_back({other, others.back().get()});
+      }
+      const auto rows = exp::slowness_table(*trainer, transitions, rollouts, seed, compared);
       // What phi follows, from the episode buffer that hierarchical runs keep.
       auto* hierarchical = dynamic_cast<hrl::Trainer*>(trainer.get());
       const auto follows = hierarchical ? exp::phi_dependence(*hierarchical, states, seed)

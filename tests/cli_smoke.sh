@@ -67,6 +67,12 @@ ls "$tmp" | grep -q partial && fail "viz --video left a partial file"
 if err=$("$lesson" viz "$tmp/run" --video "$tmp/nc.mp4" 2>&1); then fail "viz --video drew NChain"; fi
 grep -q "no maze to draw" <<<"$err" || fail "viz --video error on NChain: $err"
 "$lesson" slowness "$tmp/pm" --transitions 20 --rollouts 1 | grep -q "oracle (x, y)" || fail "slowness lacks the oracle row"
+# Table 1 across runs: another run's representation on this run's transitions; another env is refused.
+json=$("$lesson" slowness "$tmp/pm" --compare "$tmp/pm" --transitions 20 --rollouts 1 --json)
+python3 -c 'import json,sys; r=json.loads(sys.argv[1])["rows"]; assert r[1]["representation"]=="lesson" and r[1]["slowness"]==r[0]["slowness"] and r[1]["detail"].endswith("at 400 env steps"), r' "$json" \
+  || fail "slowness --compare"
+if err=$("$lesson" slowness "$tmp/pm" --compare "$tmp/run" 2>&1); then fail "slowness --compare took an NChain run"; fi
+grep -q "is of env 'nchain'" <<<"$err" || fail "slowness --compare error on another env: $err"
 # Kept checkpoints: evaluate one, and every mix of two checkpoints' parts (phi, low, high).
 "$lesson" train --preset point-maze --steps 600 --out "$tmp/kept" --quiet "${small[@]}" --set env.max_episode_steps=200 \
   --set eval.interval=1 --set eval.keep_all_checkpoints=true >/dev/null

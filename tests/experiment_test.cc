@@ -20,6 +20,7 @@
 #include "error_of.h"
 #include "lesson/exp/analysis.h"
 #include "lesson/exp/guard.h"
+#include "lesson/exp/methods.h"
 #include "lesson/io/archive.h"
 #include "lesson/io/atomic_file.h"
 #include "lesson/io/event_writer.h"
@@ -272,6 +273,40 @@ TEST(Slowness, PhiDependenceAndRelativeSlownessOnTheOracle) {
   ASSERT_EQ(table.back().representation, "oracle (x, y)");
   EXPECT_NEAR(table.front().relative, table.back().relative, 1e-4);
   EXPECT_GT(table.front().relative, 0.0);
+}
+
+// Table 1 measures another run's representation on this run's transitions: an oracle run
+// compared with a LESSON run of the Point gets the row of the true (x, y), the same transitions.
+// A run of another env, or one with no representation, is refused before any rollout, by name.
+TEST(Slowness, ComparedRunIsMeasuredOnTheSameTransitions) {
+  PresetRequest r;
+  r.preset = "point-maze";
+  r.steps = 1000;
+  r.sets = {"env.max_episode_steps=100", "low.actor_hidden=16", "low.critic_hidden=16", "high.hidden=16"};
+  hrl::Trainer lesson_run(resolve_config(r));
+  r.sets.push_back("phi.method=oracle");
+  hrl::Trainer oracle_run(resolve_config(r));
+  const auto table = slowness_table(lesson_run, 150, 2, 4, {{"runs/oracle", &oracle_run}});
+  ASSERT_EQ(table[0].representation, "lesson");
+  ASSERT_EQ(table[1].representation, "oracle");
+  EXPECT_EQ(table[1].detail, "runs/oracle at 0 env steps");
+  ASSERT_EQ(table.back().representation, "oracle (x, y)");
+  EXPECT_NEAR(table[1].slowness, table.back().slowness, 1e-5);
+  EXPECT_GT(table[1].slowness, 0.0);
+  EXPECT_NEAR(table[1].relative, table.back().relative, 1e-4);
+
+  PresetRequest chain;
+  chain.preset = "nchain";
+  hrl::Trainer nchain_run(resolve_config(chain));
+  auto e = test::error_of([&] { slowness_table(lesson_run, 10, 1, 0, {{"runs/chain", &nchain_run}}); });
+  EXPECT_NE(e.find("compared run runs/chain is of env 'nchain'"), std::string::npos) << e;
+  r.sets = {"flat.hidden=16,16"};
+  r.method = "sac";
+  auto flat = make_agent(resolve_config(r));
+  e = test::error_of([&] { slowness_table(lesson_run, 10, 1, 0, {{"runs/flat", flat.get()}}); });
+  EXPECT_NE(e.find("compared run runs/flat (method 'sac' at 0 env steps) has no learned representation"),
+            std::string::npos)
+      << e;
 }
 
 // One writer per run directory: a second lock on the same directory is refused, naming the

@@ -122,9 +122,21 @@ double mean_slowness(const subgoal::Space& f,
   return sum / pairs.size();
 }
 
-std::vector<SlownessRow> slowness_table(hrl::Agent& trainer, int transitions, int rollouts, uint64_t seed) {
+std::vector<SlownessRow> slowness_table(hrl::Agent& trainer, int transitions, int rollouts, uint64_t seed,
+                                        const std::vector<ComparedRun>& compared) {
   if (!trainer.representation())
     throw std::runtime_error(fmt::format("slowness: method '{}' learns no state representation", trainer.method()));
+  // Checked before the rollouts: a compared space reads the observations of this run's env.
+  for (const auto& c : compared) {
+    const std::string& env = trainer.config().run.env;
+    if (c.agent->config().run.env != env)
+      throw std::runtime_error(fmt::format("slowness: compared run {} is of env '{}', not '{}' as the measured run",
+                                           c.label, c.agent->config().run.env, env));
+    if (!c.agent->representation())
+      throw std::runtime_error(fmt::format("slowness: compared run {} (method '{}' at {} env steps) has no learned "
+                                           "representation",
+                                           c.label, c.agent->method(), c.agent->env_steps()));
+  }
   std::vector<Transition> all;
   for (int r = 0; r < rollouts; ++r) {
     std::vector<std::vector<float>> obs, pos;
@@ -146,6 +158,9 @@ std::vector<SlownessRow> slowness_table(hrl::Agent& trainer, int transitions, in
   const int k = own.dim();
   const int obs_dim = static_cast<int>(all[0].obs.size());
   rows.push_back(slowness_row(own, all, own.name(), "the run's representation"));
+  for (const auto& c : compared)
+    rows.push_back(slowness_row(*c.agent->representation(), all, c.agent->representation()->name(),
+                                fmt::format("{} at {} env steps", c.label, c.agent->env_steps())));
 
   Rng init(seed + 1);
   subgoal::SlownessConfig cfg = trainer.config().phi.slowness;

@@ -28,7 +28,15 @@ struct SlownessRow {
 // own subgoal space, a randomly initialised phi, k raw coordinates chosen at random and, in
 // mazes, the oracle (x, y).
 // The agent must have a representation (hrl::Agent::representation).
-std::vector<SlownessRow> slowness_table(hrl::Agent& agent, int transitions, int rollouts, uint64_t seed);
+// `compared`: other runs' representations measured on the same transitions, each a row after
+// the run's own (Table 1 measures NOR's f under LESSON's policy). Each must be of the same env
+// and have a representation; `label` (its run directory) names it in errors and in the row.
+struct ComparedRun {
+  std::string label;
+  const hrl::Agent* agent = nullptr;
+};
+std::vector<SlownessRow> slowness_table(hrl::Agent& agent, int transitions, int rollouts, uint64_t seed,
+                                        const std::vector<ComparedRun>& compared = {});
 
 // What the run's phi follows: over `states` states drawn from its replay buffer, the share of
 // phi's variance (all k dimensions together) that a least-squares affine fit explains from the
