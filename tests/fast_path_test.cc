@@ -9,7 +9,6 @@
 #include <chrono>
 #include <thread>
 
-#include "lesson/exp/run.h"
 #include "lesson/rl/ddpg.h"
 #include "lesson/rl/fast/raw_mlp.h"
 #include "lesson/concurrency/worker.h"
@@ -19,17 +18,12 @@
 namespace lesson::rl {
 namespace {
 
-class FastPath : public ::testing::Test {
- protected:
-  void SetUp() override { exp::configure_threads(1); }
-};
-
 torch::Tensor view(const float* p, int64_t rows, int64_t cols) {
   return torch::from_blob(const_cast<float*>(p), {rows, cols}, torch::kFloat32);
 }
 
 // Forward, input gradient (a column range), and weight gradients in all three modes.
-TEST_F(FastPath, MlpPassMatchesAutograd) {
+TEST(FastPath, MlpPassMatchesAutograd) {
   Rng rng(11);
   ParamBuffer a, b;
   Mlp ma(a, {37, 400, 400, 3}, Init::kTorchDefault), mb(b, {37, 400, 400, 3}, Init::kTorchDefault);
@@ -120,7 +114,7 @@ void expect_close(ParamBuffer& a, ParamBuffer& b, double tol, const char* what) 
 
 // The hand-written update against the autograd update over several steps (Adam, clipping,
 // weight decay, targets), with and without the action penalty.
-TEST_F(FastPath, DdpgRawUpdateMatchesAutograd) {
+TEST(FastPath, DdpgRawUpdateMatchesAutograd) {
   for (double l2 : {0.0, 0.5}) {
     Rng r1(21), r2(21);
     const double a_max = 3.0;
@@ -145,7 +139,7 @@ TEST_F(FastPath, DdpgRawUpdateMatchesAutograd) {
 }
 
 // The two-thread update (critic step on the worker) gives the same bits as one thread.
-TEST_F(FastPath, DdpgTwoThreadsSameBitsAsOne) {
+TEST(FastPath, DdpgTwoThreadsSameBitsAsOne) {
   Rng r1(31), r2(31);
   Ddpg one(9, 2, 4, 1.0, DdpgConfig{}, r1), two(9, 2, 4, 1.0, DdpgConfig{}, r2);
   concurrency::Worker worker;
@@ -167,7 +161,7 @@ TEST_F(FastPath, DdpgTwoThreadsSameBitsAsOne) {
 
 // SAC's hand-written update against the autograd update: the same draws, losses and
 // parameters (policy, both critics, the target) after several steps, with the target clamp.
-TEST_F(FastPath, SacRawUpdateMatchesAutograd) {
+TEST(FastPath, SacRawUpdateMatchesAutograd) {
   for (double low : {-std::numeric_limits<double>::infinity(), -2.0}) {
     // The clamp, and the reference's two critic steps (Quirk A4) where it is on.
     const bool separate = low > -10;
@@ -207,7 +201,7 @@ TEST_F(FastPath, SacRawUpdateMatchesAutograd) {
 
 // phi's hand-written triplet update against the autograd one, both loss variants: the same
 // statistics and the same parameters after several Adam steps; and the same encodings.
-TEST_F(FastPath, SlownessRawUpdateMatchesAutograd) {
+TEST(FastPath, SlownessRawUpdateMatchesAutograd) {
   const EpisodeLayout layout{40, 7, 2, 3, 0};
   EpisodeReplay replay(4, layout);
   torch::manual_seed(9);
@@ -250,7 +244,7 @@ TEST_F(FastPath, SlownessRawUpdateMatchesAutograd) {
 // SAC with its pieces shared with the worker gives the same bits as without it, whichever
 // thread takes which piece (the worker starts at once, or after a job already queued, as the
 // env step is in the trainer).
-TEST_F(FastPath, SacTwoThreadsSameBitsAsOne) {
+TEST(FastPath, SacTwoThreadsSameBitsAsOne) {
   for (bool separate : {false, true}) {
   const SacConfig config{.separate_critic_steps = separate};
   Rng i1(61), i2(61);
@@ -286,7 +280,7 @@ TEST_F(FastPath, SacTwoThreadsSameBitsAsOne) {
 // joint, every critic parameter by lr; separate, Q1 by lr (real step) + 0.670 lr (momentum
 // step at t = 2: 0.09 g / 0.19 over sqrt(0.000999 g^2 / 0.001999)) and Q2 by 0 (m = 0 at t = 1)
 // + 0.744 lr (its real step at t = 2: 0.1 g / 0.19 over sqrt(0.001 g^2 / 0.001999)).
-TEST_F(FastPath, SacSeparateCriticStepsMoveEachQAsAdamSays) {
+TEST(FastPath, SacSeparateCriticStepsMoveEachQAsAdamSays) {
   Rng i1(71), i2(71);
   Sac joint(11, 3, 2.5, SacConfig{}, i1),
       separate(11, 3, 2.5, SacConfig{.separate_critic_steps = true}, i2);

@@ -7,7 +7,6 @@
 
 #include <cmath>
 
-#include "lesson/exp/run.h"
 #include "lesson/rl/adam.h"
 #include "lesson/rl/ddpg.h"
 #include "lesson/rl/mlp.h"
@@ -19,12 +18,7 @@
 namespace lesson::rl {
 namespace {
 
-class Learners : public ::testing::Test {
- protected:
-  void SetUp() override { exp::configure_threads(1); }
-};
-
-TEST_F(Learners, SlownessLossReferenceAndPaperByHand) {
+TEST(Learners, SlownessLossReferenceAndPaperByHand) {
   // k = 2, two samples.
   const auto a = torch::tensor({{0.f, 0.f}, {1.f, 1.f}});
   const auto p = torch::tensor({{0.3f, 0.4f}, {1.f, 1.f}});
@@ -40,7 +34,7 @@ TEST_F(Learners, SlownessLossReferenceAndPaperByHand) {
   EXPECT_NEAR(q.loss.item<double>(), 0.5, 1e-5);
 }
 
-TEST_F(Learners, DistanceTransformValues) {
+TEST(Learners, DistanceTransformValues) {
   Rng rng(0);
   Ddpg ddpg(3, 2, 1, 1.0, DdpgConfig{.actor_hidden = {8}, .critic_hidden = {8}}, rng);
   const auto q = ddpg.distance_to_q(torch::tensor({0.0, 1.0, 10.0, 100.0, -10.0, 1e4}));
@@ -52,7 +46,7 @@ TEST_F(Learners, DistanceTransformValues) {
   EXPECT_NEAR(q[5].item<double>(), -100.0, 1e-3);  // bounded below by -1 / (1 - gamma)
 }
 
-TEST_F(Learners, SoftUpdateAndCopy) {
+TEST(Learners, SoftUpdateAndCopy) {
   Rng rng(1);
   ParamBuffer a, b;
   a.add_linear(3, 2, Init::kTorchDefault);
@@ -72,7 +66,7 @@ TEST_F(Learners, SoftUpdateAndCopy) {
 //   p0: g = 0.5, 0 | 0.25, 0   m = 0.05, 0.045, 0.0655, 0.05895     p = 0.9, 0.832994, 0.758084, 0.696723
 //   p1: g = 0, -1  | 0, 2      m = 0, -0.1, -0.09, 0.119            p = 2, 2.074414, 2.131936, 2.101003
 // (p -= lr * (m / (1 - b1^t)) / (sqrt(v / (1 - b2^t)) + eps) with t the step count 1..4.)
-TEST_F(Learners, AdamSubStepsByHand) {
+TEST(Learners, AdamSubStepsByHand) {
   Rng rng(1);
   ParamBuffer params;
   params.add_linear(1, 1, Init::kTorchDefault);  // weight, bias: two values
@@ -104,7 +98,7 @@ TEST_F(Learners, AdamSubStepsByHand) {
 // The same double step against LibTorch's own Adam run as the reference's SAC runs its critic
 // optimizer under PyTorch 1.4: zero the gradients (to zeros, not undefined), backpropagate L1,
 // step; zero, backpropagate L2, step (spec algorithm.md Quirk A4).
-TEST_F(Learners, AdamSubStepsMatchTwoTorchStepsWithZeroedGradients) {
+TEST(Learners, AdamSubStepsMatchTwoTorchStepsWithZeroedGradients) {
   Rng rng(3);
   ParamBuffer params;
   params.add_linear(4, 3, Init::kTorchDefault);  // 15 values: "Q1" = the first 9, "Q2" the rest
@@ -136,7 +130,7 @@ TEST_F(Learners, AdamSubStepsMatchTwoTorchStepsWithZeroedGradients) {
 
 // The flat-buffer path against torch::nn::Linear + torch::optim::Adam on identical inputs:
 // forward, gradients, clipping and several Adam steps with coupled weight decay.
-TEST_F(Learners, FlatPathMatchesPlainLibTorch) {
+TEST(Learners, FlatPathMatchesPlainLibTorch) {
   Rng rng(2);
   ParamBuffer params;
   Mlp mlp(params, {5, 16, 16, 3}, Init::kTorchDefault);
@@ -186,7 +180,7 @@ TEST_F(Learners, FlatPathMatchesPlainLibTorch) {
 
 // The oneDNN GEMM path against LibTorch's addmm: outputs, input gradients and weight gradients
 // (accumulated over two backward passes, as the flat gradient buffer does).
-TEST_F(Learners, OneDnnLinearMatchesAddmm) {
+TEST(Learners, OneDnnLinearMatchesAddmm) {
   Rng rng(8);
   ParamBuffer a, b;
   Mlp ma(a, {29, 400, 400, 8}, Init::kTorchDefault), mb(b, {29, 400, 400, 8}, Init::kTorchDefault);
@@ -214,7 +208,7 @@ TEST_F(Learners, OneDnnLinearMatchesAddmm) {
 
 // A contextual bandit: the goal g in [-0.8, 0.8], reward -(a - g)^2, every step terminal.
 // A correct DDPG learns a ~= g; a sign error or a dead actor gradient cannot.
-TEST_F(Learners, DdpgLearnsGoalConditionedBandit) {
+TEST(Learners, DdpgLearnsGoalConditionedBandit) {
   Rng rng(3);
   Ddpg ddpg(1, 1, 1, 1.0, DdpgConfig{.actor_hidden = {64, 64}, .critic_hidden = {64, 64},
                                      .lr_actor = 1e-3, .lr_critic = 1e-3},
@@ -237,7 +231,7 @@ TEST_F(Learners, DdpgLearnsGoalConditionedBandit) {
   EXPECT_LT(worst, 0.15);
 }
 
-TEST_F(Learners, SacLearnsGoalConditionedBandit) {
+TEST(Learners, SacLearnsGoalConditionedBandit) {
   Rng rng(5);
   Sac sac(1, 1, 1.0, SacConfig{.hidden = {64, 64}, .lr = 1e-3, .alpha = 0.01}, rng);
   const int64_t b = 128;
@@ -256,7 +250,7 @@ TEST_F(Learners, SacLearnsGoalConditionedBandit) {
   EXPECT_LT(worst, 0.15);
 }
 
-TEST_F(Learners, Td3LearnsGoalConditionedBandit) {
+TEST(Learners, Td3LearnsGoalConditionedBandit) {
   Rng rng(5);
   Td3 td3(1, 1, 1.0, Td3Config{.hidden = {64, 64}, .actor_lr = 1e-3, .critic_lr = 1e-3}, rng);
   const int64_t b = 128;
@@ -278,7 +272,7 @@ TEST_F(Learners, Td3LearnsGoalConditionedBandit) {
 // TD3 with its GEMMs on oneDNN (what NOR runs) against LibTorch's addmm: the same updates, from
 // the same init and the same target noise, within float rounding. A lost or doubled gradient
 // (onednn_linear writes weight gradients in place) would set them apart at once.
-TEST_F(Learners, Td3OnOneDnnMatchesAddmm) {
+TEST(Learners, Td3OnOneDnnMatchesAddmm) {
   Rng init_a(9), init_b(9), noise_a(10), noise_b(10);
   const Td3Config config{.hidden = {64, 48}, .actor_lr = 1e-3, .critic_lr = 1e-3};
   Td3 a(5, 2, 1.5, config, init_a), b(5, 2, 1.5, config, init_b);
@@ -305,7 +299,7 @@ TEST_F(Learners, Td3OnOneDnnMatchesAddmm) {
 
 // The critics regress onto r where mask = 0 (Huber: exact at the fixed point); the actor and the
 // targets move on every second update only; the actor's output stays in the action box.
-TEST_F(Learners, Td3DelaysTheActorAndTargetsAndRegressesOntoTheReward) {
+TEST(Learners, Td3DelaysTheActorAndTargetsAndRegressesOntoTheReward) {
   Rng rng(6);
   Td3 td3(2, 1, 2.0, Td3Config{.hidden = {32, 32}, .critic_lr = 3e-3}, rng);
   const auto obs = torch::tensor({{0.f, 1.f}, {1.f, 0.f}});
@@ -338,7 +332,7 @@ TEST_F(Learners, Td3DelaysTheActorAndTargetsAndRegressesOntoTheReward) {
   EXPECT_LE(td3.actor(torch::randn({64, 2}) * 100).abs().max().item<double>(), 2.0);
 }
 
-TEST_F(Learners, SacTargetWithoutBootstrapIsTheReward) {
+TEST(Learners, SacTargetWithoutBootstrapIsTheReward) {
   // mask = 0: the critic regresses onto r alone; after training Q1 and Q2 both read r.
   Rng rng(6);
   Sac sac(2, 1, 1.0, SacConfig{.hidden = {32}, .lr = 3e-3}, rng);
@@ -351,7 +345,7 @@ TEST_F(Learners, SacTargetWithoutBootstrapIsTheReward) {
   EXPECT_TRUE(torch::allclose(q2, r, 0, 0.05)) << q2;
 }
 
-TEST_F(Learners, SacLogProbMatchesTheSquashedGaussianDensity) {
+TEST(Learners, SacLogProbMatchesTheSquashedGaussianDensity) {
   Rng rng(7);
   Sac sac(3, 2, 10.0, SacConfig{.hidden = {16}}, rng);
   const auto obs = torch::randn({4, 3});

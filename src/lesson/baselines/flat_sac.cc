@@ -19,8 +19,8 @@ FlatLearner::FlatLearner(int obs_dim, int goal_dim, int act_dim, double action_m
                          Rng& init_rng)
     : config_(config.flat),
       obs_dim_(obs_dim),
-      action_max_(action_max),
       scale_(config.flat.unit_actions ? 1.0 : action_max),
+      to_env_(action_max / scale_),
       sac_(obs_dim + goal_dim, act_dim, scale_, config.flat.sac, init_rng),
       replay_(config.flat.buffer_size, obs_dim + goal_dim, act_dim) {
   sac_.use_onednn(config.run.onednn);
@@ -33,9 +33,7 @@ void FlatLearner::input(const envs::Obs& obs, std::vector<float>& x) const {
 }
 
 void FlatLearner::to_env(std::span<float> action) const {
-  if (scale_ == action_max_) return;
-  const float k = static_cast<float>(action_max_ / scale_);
-  for (float& a : action) a *= k;
+  if (to_env_ != 1) rl::scale_actions(action, action, to_env_);
 }
 
 void FlatLearner::explore(std::span<const float> x, long env_steps, std::span<float> action, Rng& explore_rng,

@@ -65,7 +65,8 @@ class FlatLearner {
  private:
   hrl::FlatSection config_;
   int obs_dim_;
-  double action_max_, scale_;
+  double scale_;
+  double to_env_;  // env action = to_env_ * the SAC's (action_max / scale_)
   rl::Sac sac_;
   rl::TransitionReplay replay_;
   rl::TransitionReplay::Batch sampled_;

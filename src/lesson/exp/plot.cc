@@ -168,7 +168,9 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
       "set style fill transparent solid 0.2 noborder\n",
       o.width, o.height, gnuplot_quoted(tmp_png.string()), gnuplot_quoted(title), coverage ? "episodes" : "environment steps",
       coverage ? "coverage (fraction of the 64 states)" : "success rate",
-      coverage ? "bottom right" : "top left",  // clear of curves that rise early (coverage) or late
+      // Coverage curves rise early and level off above the key; success curves rise at any
+      // time (NOR's at 79k on Point Maze), so their key goes under the plot, clear of them all.
+      coverage ? "bottom right" : "outside below",
       1.05);
   if (!coverage) script += "set format x '%.1s%c'\n";
   std::string plots;

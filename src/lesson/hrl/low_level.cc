@@ -134,15 +134,13 @@ void SacLowLevel::act(std::span<const float> obs, std::span<const float> goal, b
   std::copy(obs.begin(), obs.end(), input_.begin());
   std::copy(goal.begin(), goal.end(), input_.begin() + obs_dim_);
   sac_.act(input_, action, /*deterministic=*/!explore, rng);
-  if (to_env_ != 1)
-    for (float& a : action) a = static_cast<float>(a * to_env_);
+  if (to_env_ != 1) rl::scale_actions(action, action, to_env_);
 }
 
 float* SacLowLevel::learner_actions() {
   if (to_env_ == 1) return sampled_.action.data();
   unit_action_.resize(sampled_.action.size());
-  for (size_t i = 0; i < unit_action_.size(); ++i)
-    unit_action_[i] = static_cast<float>(sampled_.action[i] / to_env_);
+  rl::scale_actions(sampled_.action, unit_action_, 1 / to_env_);
   return unit_action_.data();
 }
 

@@ -23,6 +23,13 @@ class StateIo;
 // log(2 pi) / 2: the Gaussian log-density's constant, in both the autograd and the raw update.
 inline const double kHalfLog2Pi = 0.5 * std::log(2.0 * M_PI);
 
+// A SAC acts in its own box (+-scale); where the env's bound differs (a unit-box SAC on the
+// Ant's +-16), its actions go to the env times a factor, and stored env actions come back over
+// it. to[i] = from[i] * factor; from and to may be the same span.
+inline void scale_actions(std::span<const float> from, std::span<float> to, double factor) {
+  for (size_t i = 0; i < from.size(); ++i) to[i] = static_cast<float>(from[i] * factor);
+}
+
 struct SacConfig {
   std::vector<int> hidden{256, 256};
   double lr = 3e-4;
