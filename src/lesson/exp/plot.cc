@@ -170,9 +170,11 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
       coverage ? "coverage (fraction of the 64 states)" : "success rate",
       // Coverage curves rise early and level off above the key; success curves rise at any
       // time (NOR's at 79k on Point Maze), so their key goes under the plot, clear of them all.
-      coverage ? "bottom right" : "outside below",
+      coverage ? "bottom right" : "below center horizontal",
       1.05);
-  if (!coverage) script += "set format x '%.1s%c'\n";
+  // gnuplot's own bottom margin lets a key below overlap the x label: room for the tick labels,
+  // the label, and at least two entries a row.
+  if (!coverage) script += fmt::format("set format x '%.1s%c'\nset bmargin {}\n", 5 + (groups.size() + 1) / 2);
   std::string plots;
   const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"};
   for (size_t i = 0; i < groups.size(); ++i) {
