@@ -180,8 +180,9 @@ void add_analysis_commands(CLI::App& app) {
       const auto rows = exp::slowness_table(*trainer, transitions, rollouts, seed, compared);
       // What phi follows, from the episode buffer that hierarchical runs keep.
       auto* hierarchical = dynamic_cast<hrl::Trainer*>(trainer.get());
-      const auto follows = hierarchical ? exp::phi_dependence(*hierarchical, states, seed)
-                                        : std::vector<exp::DependenceRow>{};
+      const bool buffered = hierarchical && hierarchical->low_replay().size() > 0;  // not an export
+      const auto follows =
+          buffered ? exp::phi_dependence(*hierarchical, states, seed) : std::vector<exp::DependenceRow>{};
       if (json) {
         nlohmann::json j = nlohmann::json::array(), d = nlohmann::json::array();
         for (const auto& r : rows)

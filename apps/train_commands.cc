@@ -168,6 +168,19 @@ void add_train_commands(CLI::App& app) {
     });
   }
   {
+    auto* cmd = app.add_subcommand("export", "a run's trained agent without its replay buffers, to keep or share");
+    static std::string dir, out, checkpoint;
+    cmd->add_option("RUN", dir, "run directory")->required();
+    cmd->add_option("--out", out, "the new run directory (must not exist)")->required();
+    cmd->add_option("--checkpoint", checkpoint, "a checkpoint file of the run instead of its latest");
+    cmd->callback([] {
+      const exp::ExportResult r = exp::export_run(dir, out, checkpoint);
+      fmt::print("exported {} at {} env steps to {}: checkpoint {:.1f} MB (the run's: {:.1f} MB); it evaluates, "
+                 "renders and compares (lesson slowness --compare), and does not resume\n",
+                 dir, r.env_steps, out, r.export_bytes / 1e6, r.run_checkpoint_bytes / 1e6);
+    });
+  }
+  {
     auto* cfg = app.add_subcommand("config", "presets and configuration keys");
     cfg->require_subcommand(1);
     cfg->add_subcommand("keys", "every configuration key with its type, default and meaning")

@@ -73,6 +73,16 @@ python3 -c 'import json,sys; r=json.loads(sys.argv[1])["rows"]; assert r[1]["rep
   || fail "slowness --compare"
 if err=$("$lesson" slowness "$tmp/pm" --compare "$tmp/run" 2>&1); then fail "slowness --compare took an NChain run"; fi
 grep -q "is of env 'nchain'" <<<"$err" || fail "slowness --compare error on another env: $err"
+# An export: the agent without its replay buffers. It is compared and evaluated as the run itself,
+# and does not resume.
+"$lesson" export "$tmp/pm" --out "$tmp/pm-export" | grep -q "does not resume" || fail "export"
+json=$("$lesson" slowness "$tmp/pm" --compare "$tmp/pm-export" --transitions 20 --rollouts 1 --json)
+python3 -c 'import json,sys; r=json.loads(sys.argv[1])["rows"]; assert r[1]["slowness"]==r[0]["slowness"], r' "$json" \
+  || fail "slowness --compare of an export"
+[ "$("$lesson" eval "$tmp/pm" --episodes 2 --json | grep final_distance)" = \
+  "$("$lesson" eval "$tmp/pm-export" --episodes 2 --json | grep final_distance)" ] || fail "an export evaluates otherwise"
+if err=$("$lesson" train --resume "$tmp/pm-export" 2>&1); then fail "train --resume took an export"; fi
+grep -q "is an export" <<<"$err" || fail "train --resume error on an export: $err"
 # Kept checkpoints: evaluate one, and every mix of two checkpoints' parts (phi, low, high).
 "$lesson" train --preset point-maze --steps 600 --out "$tmp/kept" --quiet "${small[@]}" --set env.max_episode_steps=200 \
   --set eval.interval=1 --set eval.keep_all_checkpoints=true >/dev/null

@@ -13,8 +13,10 @@
 #include <thread>
 
 #include "lesson/io/archive.h"
+#include "lesson/io/atomic_file.h"
 #include "lesson/io/csv.h"
 #include "lesson/io/event_writer.h"
+#include "lesson/exp/methods.h"
 #include "lesson/exp/run.h"
 #include "lesson/rl/replay.h"
 
@@ -459,6 +461,73 @@ TEST(Trainer, RefusesToOverwriteARun) {
   const auto e = error_of([&] { run(small("nchain", 74), d); });
   EXPECT_NE(e.find("already holds a run"), std::string::npos) << e;
   fs::remove_all(d);
+}
+
+// An export (exp::export_run) is the agent saved without its replay buffers: every entry of the
+// checkpoint the same, the buffers' counters zero and their rows absent; and it evaluates as
+// the run. For every method, since each keeps its own buffers (NOR its meta-transitions, DCO
+// and flat SAC a transition ring, EMI its own).
+TEST(Export, DropsTheBuffersAndNothingElseForEveryMethod) {
+  for (const std::string& method : exp::method_names()) {
+    const auto config = small("point-maze", 100000, {"phi.method=" + method, "env.max_episode_steps=60",
+                                                     "flat.random_steps=50", "nor.initial_episodes=1"});
+    auto agent = exp::make_agent(config);
+    for (int i = 0; i < 3; ++i) agent->train_episode();
+    io::Archive full, light;
+    agent->save(full);
+    agent->save(light, /*with_buffers=*/false);
+    ASSERT_EQ(full.keys(), light.keys()) << method;
+    int emptied = 0;
+    for (const auto& k : full.keys()) {
+      if (full.raw(k) == light.raw(k)) continue;
+      if (k.ends_with(".counters")) {
+        EXPECT_EQ(light.i64s(k), (std::vector<int64_t>{0, 0})) << method << " " << k;
+      } else {
+        EXPECT_TRUE(light.raw(k).empty()) << method << ": " << k << " changed but is no buffer's rows";
+        ++emptied;
+      }
+    }
+    EXPECT_GE(emptied, 1) << method << ": no buffer was left out";
+    // Loaded, it acts as the full checkpoint does (the same networks and env seeds).
+    auto a = exp::make_agent(config), b = exp::make_agent(config);
+    a->load(full);
+    b->load(light);
+    const auto ea = a->evaluate_success(a->test_env(), 2), eb = b->evaluate_success(b->test_env(), 2);
+    EXPECT_EQ(ea.success, eb.success) << method;
+    EXPECT_EQ(ea.final_distance, eb.final_distance) << method;
+    EXPECT_EQ(b->env_steps(), agent->env_steps()) << method;
+  }
+}
+
+TEST(Export, IsARunDirectoryThatEvaluatesAndDoesNotResume) {
+  const auto src = fresh_dir("export_src"), out = fresh_dir("export_out");
+  run(small("point-maze", 600, {"env.max_episode_steps=200", "phi.start_episode=0"}), src);
+  const exp::ExportResult r = exp::export_run(src, out);
+  EXPECT_EQ(r.env_steps, 600);
+  EXPECT_LT(r.export_bytes, r.run_checkpoint_bytes);
+  for (const char* f : {"config.toml", "eval.csv", "progress.csv", "summary.json"})
+    EXPECT_EQ(io::read_file(src / f), io::read_file(out / f)) << f;
+  EXPECT_FALSE(fs::exists(out.string() + ".tmp-export"));
+  auto a = exp::load_run(src), b = exp::load_run(out);
+  const auto ea = a->evaluate_success(a->test_env(), 2), eb = b->evaluate_success(b->test_env(), 2);
+  EXPECT_EQ(ea.final_distance, eb.final_distance);
+  // Training on from empty buffers is not the run continued: refused, naming the way on.
+  exp::TrainOptions o;
+  o.out = out;
+  o.resume = true;
+  o.progress = false;
+  o.total_steps = 1200;
+  const std::string e = error_of([&] { exp::train_run(hrl::TrainConfig{}, o); });
+  EXPECT_NE(e.find("is an export"), std::string::npos) << e;
+  EXPECT_NE(e.find("--init-from"), std::string::npos) << e;
+  EXPECT_EQ(io::read_file(src / "eval.csv"), io::read_file(out / "eval.csv"));  // nothing touched
+  // An existing directory is not overwritten; a run without a checkpoint has nothing to export.
+  EXPECT_NE(error_of([&] { exp::export_run(src, out); }).find("already exists"), std::string::npos);
+  fs::remove_all(out / "checkpoints");
+  EXPECT_NE(error_of([&] { exp::export_run(out, fresh_dir("export_none")); }).find("no checkpoint yet"),
+            std::string::npos);
+  fs::remove_all(src);
+  fs::remove_all(out);
 }
 
 TEST(Trainer, EarlyStopFreezesPhiAndTheLowLevel) {

@@ -284,13 +284,19 @@ void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const Train
 
 }  // namespace
 
-void load_checkpoint(hrl::Agent& agent, const fs::path& file) {
+namespace {
+// The entry that marks an export's checkpoint (its replay buffers saved empty).
+constexpr const char* kExportKey = "export.without_buffers";
+}  // namespace
+
+bool load_checkpoint(hrl::Agent& agent, const fs::path& file) {
   const io::Archive archive = io::Archive::load(file);  // its errors name the file
   try {
     agent.load(archive);
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format("checkpoint {} is unusable: {}", file.string(), e.what()));
   }
+  return !archive.has(kExportKey);
 }
 
 std::unique_ptr<hrl::Agent> load_run(const fs::path& dir, const fs::path& checkpoint) {
@@ -309,6 +315,27 @@ std::unique_ptr<hrl::Agent> load_run(const fs::path& dir, const fs::path& checkp
                                          files.latest().string()));
   load_checkpoint(*agent, files.latest());
   return agent;
+}
+
+ExportResult export_run(const fs::path& dir, const fs::path& out, const fs::path& checkpoint) {
+  if (fs::exists(out)) throw std::runtime_error(fmt::format("export: {} already exists", out.string()));
+  const RunFiles from{dir}, to{out};
+  const fs::path file = checkpoint.empty() ? from.latest() : checkpoint;
+  std::unique_ptr<hrl::Agent> agent = load_run(dir, checkpoint);
+  io::Archive ar;
+  agent->save(ar, /*with_buffers=*/false);
+  ar.put_scalar<int64_t>(kExportKey, 1);
+  // Into a temporary sibling renamed at the end, so that `out` is either absent or complete.
+  const fs::path tmp = out.parent_path() / (out.filename().string() + ".tmp-export");
+  fs::remove_all(tmp);
+  const RunFiles staged{tmp};
+  fs::create_directories(staged.checkpoints());
+  for (const auto& [src, dst] : {std::pair{from.config(), staged.config()}, {from.eval(), staged.eval()},
+                                 {from.progress(), staged.progress()}, {from.summary(), staged.summary()}})
+    if (fs::exists(src)) io::write_file_atomic(dst, io::read_file(src));
+  ar.save(staged.latest());
+  fs::rename(tmp, out);
+  return {agent->env_steps(), fs::file_size(file), fs::file_size(to.latest())};
 }
 
 std::unique_ptr<hrl::Trainer> load_hierarchical_run(const fs::path& dir, const std::string& what) {
@@ -339,7 +366,12 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     config = config_from_toml_file(files.config());
     if (o.total_steps) config.run.total_steps = *o.total_steps;
     agent = make_agent(config);
-    if (fs::exists(files.latest())) load_checkpoint(*agent, files.latest());
+    if (fs::exists(files.latest()) && !load_checkpoint(*agent, files.latest()))
+      throw std::runtime_error(fmt::format(
+          "{} is an export (lesson export): its checkpoint holds no replay buffers, so training cannot go on "
+          "from it as the run would have; resume the run it was exported from, or start a new one with "
+          "--init-from {}",
+          o.out.string(), o.out.string()));
     // Rows past the checkpoint are redone: drop them so the CSVs match an uninterrupted run,
     // and the TensorBoard scalars past it too, so that no step is shown twice.
     const long episodes = agent->episode();

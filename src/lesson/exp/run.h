@@ -82,8 +82,9 @@ struct RunFiles {
   std::filesystem::path lock() const { return dir / "train.lock"; }  // held while training
 };
 
-// Loads a checkpoint file into the agent; every error names the file.
-void load_checkpoint(hrl::Agent& agent, const std::filesystem::path& file);
+// Loads a checkpoint file into the agent; every error names the file. Returns false where the
+// file is an export's (export_run: its replay buffers empty).
+bool load_checkpoint(hrl::Agent& agent, const std::filesystem::path& file);
 // Loads a run's latest checkpoint (or `checkpoint`, a file of it such as one that
 // eval.keep_all_checkpoints kept) into a fresh agent of its method.
 std::unique_ptr<hrl::Agent> load_run(const std::filesystem::path& dir,
@@ -92,6 +93,19 @@ std::unique_ptr<hrl::Agent> load_run(const std::filesystem::path& dir,
 // the error a flat run gets.
 std::unique_ptr<hrl::Trainer> load_hierarchical_run(const std::filesystem::path& dir,
                                                     const std::string& what);
+
+// A trained agent to share or keep: a new run directory `out` with the run's config.toml,
+// eval.csv, progress.csv and summary.json, and its latest checkpoint (or `checkpoint`) saved
+// again without the replay buffers, which hold most of its bytes. The export evaluates (`lesson eval`), renders, plots
+// and is measured (`lesson slowness`, also as a --compare run) as the run itself; `train
+// --resume` refuses it, since training on from empty buffers is not the run continued. Throws if
+// `out` exists, or `dir` is no run or has no checkpoint; returns both checkpoints' bytes.
+struct ExportResult {
+  int64_t env_steps = 0;
+  uintmax_t run_checkpoint_bytes = 0, export_bytes = 0;
+};
+ExportResult export_run(const std::filesystem::path& dir, const std::filesystem::path& out,
+                        const std::filesystem::path& checkpoint = {});
 
 const std::vector<std::string>& progress_columns();
 const std::vector<std::string>& eval_columns();

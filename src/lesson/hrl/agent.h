@@ -158,7 +158,8 @@ class Agent {
 
   // The whole run, one list for both directions (rl/state.h); the parts name their own entries.
   virtual void state(rl::StateIo& io) = 0;
-  void save(io::Archive& ar);
+  // with_buffers = false: every replay buffer saved as empty (rl::StateIo::saving_without_buffers).
+  void save(io::Archive& ar, bool with_buffers = true);
   void load(const io::Archive& ar);
   // Transfer (Fig. 6): what the method carries to a new task from another run's checkpoint.
   // Methods without a transferable part refuse.

@@ -116,7 +116,8 @@ void EpisodeReplay::restore_counters(int size, int position) {
 }
 
 void EpisodeReplay::state(StateIo& io) {
-  int64_t size = size_, position = position_;
+  const bool rows = io.loading() || io.buffers();
+  int64_t size = rows ? size_ : 0, position = rows ? position_ : 0;
   io.counters("counters", size, position);
   io.check_range("counters", "the episode count", size, 0, capacity_);
   // Until the buffer is full, the next write goes right after the last one.
@@ -127,7 +128,7 @@ void EpisodeReplay::state(StateIo& io) {
     restore_counters(static_cast<int>(size), static_cast<int>(position));
   }
   const auto& l = layout_;
-  const size_t n = static_cast<size_t>(size_);
+  const size_t n = static_cast<size_t>(size);
   io.floats("obs", obs_.data(), n * (l.T + 1) * l.obs_dim);
   io.floats("ag", ag_.data(), n * (l.T + 1) * l.goal_dim);
   io.floats("goal", goal_.data(), n * l.T * l.goal_dim);
@@ -172,14 +173,15 @@ void RowRing::restore_counters(int size, int position) {
 }
 
 void RowRing::state(StateIo& io) {
-  int64_t size = size_, position = position_;
+  const bool rows = io.loading() || io.buffers();
+  int64_t size = rows ? size_ : 0, position = rows ? position_ : 0;
   io.counters("counters", size, position);
   io.check_range("counters", "the transition count", size, 0, capacity_);
   // Until the buffer is full, the next write goes right after the last one.
   io.check_range("counters", "the write position", position, size < capacity_ ? size : 0,
                  size < capacity_ ? size : capacity_ - 1);
   if (io.loading()) restore_counters(static_cast<int>(size), static_cast<int>(position));
-  io.floats("data", data_.data(), static_cast<size_t>(size_) * width_);
+  io.floats("data", data_.data(), static_cast<size_t>(size) * width_);
 }
 
 TransitionReplay::TransitionReplay(int capacity, int obs_dim, int act_dim)

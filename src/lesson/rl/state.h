@@ -34,13 +34,19 @@ struct CorruptState : std::runtime_error {
 
 class StateIo {
  public:
-  static StateIo saving(io::Archive& ar) { return StateIo(&ar, nullptr, ""); }
-  static StateIo loading(const io::Archive& ar) { return StateIo(nullptr, &ar, ""); }
+  static StateIo saving(io::Archive& ar) { return StateIo(&ar, nullptr, "", true); }
+  // Saving as `saving`, but every replay buffer as if empty (its counters 0, no rows): an
+  // exported agent (exp::export_run), which evaluates, renders and is compared, but does not
+  // resume training. It loads as any checkpoint.
+  static StateIo saving_without_buffers(io::Archive& ar) { return StateIo(&ar, nullptr, "", false); }
+  static StateIo loading(const io::Archive& ar) { return StateIo(nullptr, &ar, "", true); }
 
   bool loading() const { return in_ != nullptr; }
+  // Whether a replay buffer walks its rows; false only while saving_without_buffers.
+  bool buffers() const { return buffers_; }
   // The same walk with keys under prefix + "." (a component's own names stay short).
   StateIo scope(const std::string& prefix) const {
-    return StateIo(out_, in_, key(prefix) + ".");
+    return StateIo(out_, in_, key(prefix) + ".", buffers_);
   }
 
   void params(const std::string& name, ParamBuffer& p);  // loading refreshes its transposes
@@ -70,13 +76,14 @@ class StateIo {
                    int64_t hi) const;
 
  private:
-  StateIo(io::Archive* out, const io::Archive* in, std::string prefix)
-      : out_(out), in_(in), prefix_(std::move(prefix)) {}
+  StateIo(io::Archive* out, const io::Archive* in, std::string prefix, bool buffers)
+      : out_(out), in_(in), prefix_(std::move(prefix)), buffers_(buffers) {}
   std::string key(const std::string& name) const { return prefix_ + name; }
 
   io::Archive* out_;
   const io::Archive* in_;
   std::string prefix_;
+  bool buffers_;
 };
 
 }  // namespace lesson::rl
