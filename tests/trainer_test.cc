@@ -463,10 +463,11 @@ TEST(Trainer, RefusesToOverwriteARun) {
   fs::remove_all(d);
 }
 
-// An export (exp::export_run) is the agent saved without its replay buffers: every entry of the
-// checkpoint the same, the buffers' counters zero and their rows absent; and it evaluates as
-// the run. For every method, since each keeps its own buffers (NOR its meta-transitions, DCO
-// and flat SAC a transition ring, EMI its own).
+// An export (exp::export_run) is the agent saved without its replay buffers, optimizer moments
+// and target networks: every other entry of the checkpoint the same, the buffers' counters zero;
+// loaded, its targets are its online networks and its moments zero, and it evaluates as the
+// run. For every method, since each keeps its own buffers and learners (NOR its
+// meta-transitions and TD3s, DCO and flat SAC a transition ring, EMI its own).
 TEST(Export, DropsTheBuffersAndNothingElseForEveryMethod) {
   for (const std::string& method : exp::method_names()) {
     const auto config = small("point-maze", 100000, {"phi.method=" + method, "env.max_episode_steps=60",
@@ -475,23 +476,38 @@ TEST(Export, DropsTheBuffersAndNothingElseForEveryMethod) {
     for (int i = 0; i < 3; ++i) agent->train_episode();
     io::Archive full, light;
     agent->save(full);
-    agent->save(light, /*with_buffers=*/false);
-    ASSERT_EQ(full.keys(), light.keys()) << method;
-    int emptied = 0;
+    agent->save(light, /*for_export=*/true);
+    std::vector<std::string> keys = full.keys();
+    keys.push_back(rl::StateIo::kExportKey);
+    std::sort(keys.begin(), keys.end());
+    ASSERT_EQ(keys, light.keys()) << method;
+    int emptied = 0, targets = 0;
     for (const auto& k : full.keys()) {
       if (full.raw(k) == light.raw(k)) continue;
       if (k.ends_with(".counters")) {
         EXPECT_EQ(light.i64s(k), (std::vector<int64_t>{0, 0})) << method << " " << k;
       } else {
-        EXPECT_TRUE(light.raw(k).empty()) << method << ": " << k << " changed but is no buffer's rows";
+        EXPECT_TRUE(light.raw(k).empty()) << method << ": " << k << " changed but was not left out";
         ++emptied;
       }
     }
-    EXPECT_GE(emptied, 1) << method << ": no buffer was left out";
+    EXPECT_GE(emptied, 3) << method << ": no buffer, moment or target was left out";
     // Loaded, it acts as the full checkpoint does (the same networks and env seeds).
     auto a = exp::make_agent(config), b = exp::make_agent(config);
     a->load(full);
     b->load(light);
+    io::Archive reloaded;
+    b->save(reloaded);
+    for (const auto& k : reloaded.keys()) {
+      if (k.ends_with("_target")) {
+        EXPECT_EQ(reloaded.raw(k), full.raw(k.substr(0, k.size() - 7))) << method << " " << k;
+        ++targets;
+      }
+      if (k.ends_with("adam.m") || k.ends_with("adam.v") || k.ends_with("_adam.m") || k.ends_with("_adam.v"))
+        for (float x : reloaded.floats(k)) ASSERT_EQ(x, 0.f) << method << " " << k;
+    }
+    if (method != "oracle" && method != "lowest-bit" && method != "random-bit")
+      EXPECT_GE(targets, 1) << method;
     const auto ea = a->evaluate_success(a->test_env(), 2), eb = b->evaluate_success(b->test_env(), 2);
     EXPECT_EQ(ea.success, eb.success) << method;
     EXPECT_EQ(ea.final_distance, eb.final_distance) << method;

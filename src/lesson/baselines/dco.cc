@@ -461,7 +461,7 @@ void Dco::state(rl::StateIo& io) {
   }
   rl::StateIo high = io.scope("dco.high");
   high.params("q", q_params_);
-  high.params("q_target", q_target_params_);
+  high.target("q_target", q_target_params_, q_params_);
   high.adam("adam", q_adam_);
   rl::StateIo options = io.scope("dco.option_replay");
   option_replay_.state(options);

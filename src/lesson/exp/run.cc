@@ -284,11 +284,6 @@ void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const Train
 
 }  // namespace
 
-namespace {
-// The entry that marks an export's checkpoint (its replay buffers saved empty).
-constexpr const char* kExportKey = "export.without_buffers";
-}  // namespace
-
 bool load_checkpoint(hrl::Agent& agent, const fs::path& file) {
   const io::Archive archive = io::Archive::load(file);  // its errors name the file
   try {
@@ -296,7 +291,7 @@ bool load_checkpoint(hrl::Agent& agent, const fs::path& file) {
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format("checkpoint {} is unusable: {}", file.string(), e.what()));
   }
-  return !archive.has(kExportKey);
+  return !archive.has(rl::StateIo::kExportKey);
 }
 
 std::unique_ptr<hrl::Agent> load_run(const fs::path& dir, const fs::path& checkpoint) {
@@ -323,8 +318,7 @@ ExportResult export_run(const fs::path& dir, const fs::path& out, const fs::path
   const fs::path file = checkpoint.empty() ? from.latest() : checkpoint;
   std::unique_ptr<hrl::Agent> agent = load_run(dir, checkpoint);
   io::Archive ar;
-  agent->save(ar, /*with_buffers=*/false);
-  ar.put_scalar<int64_t>(kExportKey, 1);
+  agent->save(ar, /*for_export=*/true);
   // Into a temporary sibling renamed at the end, so that `out` is either absent or complete.
   const fs::path tmp = out.parent_path() / (out.filename().string() + ".tmp-export");
   fs::remove_all(tmp);
@@ -368,9 +362,9 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     agent = make_agent(config);
     if (fs::exists(files.latest()) && !load_checkpoint(*agent, files.latest()))
       throw std::runtime_error(fmt::format(
-          "{} is an export (lesson export): its checkpoint holds no replay buffers, so training cannot go on "
-          "from it as the run would have; resume the run it was exported from, or start a new one with "
-          "--init-from {}",
+          "{} is an export (lesson export): its checkpoint holds no replay buffers, optimizer moments or target "
+          "networks, so training cannot go on from it as the run would have; resume the run it was exported "
+          "from, or start a new one with --init-from {}",
           o.out.string(), o.out.string()));
     // Rows past the checkpoint are redone: drop them so the CSVs match an uninterrupted run,
     // and the TensorBoard scalars past it too, so that no step is shown twice.

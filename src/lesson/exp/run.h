@@ -83,7 +83,7 @@ struct RunFiles {
 };
 
 // Loads a checkpoint file into the agent; every error names the file. Returns false where the
-// file is an export's (export_run: its replay buffers empty).
+// file is an export (export_run).
 bool load_checkpoint(hrl::Agent& agent, const std::filesystem::path& file);
 // Loads a run's latest checkpoint (or `checkpoint`, a file of it such as one that
 // eval.keep_all_checkpoints kept) into a fresh agent of its method.
@@ -95,11 +95,14 @@ std::unique_ptr<hrl::Trainer> load_hierarchical_run(const std::filesystem::path&
                                                     const std::string& what);
 
 // A trained agent to share or keep: a new run directory `out` with the run's config.toml,
-// eval.csv, progress.csv and summary.json, and its latest checkpoint (or `checkpoint`) saved
-// again without the replay buffers, which hold most of its bytes. The export evaluates (`lesson eval`), renders, plots
-// and is measured (`lesson slowness`, also as a --compare run) as the run itself; `train
-// --resume` refuses it, since training on from empty buffers is not the run continued. Throws if
-// `out` exists, or `dir` is no run or has no checkpoint; returns both checkpoints' bytes.
+// eval.csv, progress.csv and summary.json, and its latest checkpoint (or `checkpoint`) saved as
+// an export (rl::StateIo::exporting): every network that acts or represents, the counters and
+// the seeds, without the replay buffers, Adam's moments and the target networks (an Ant Maze
+// NOR run: 3.2 MB for a checkpoint of 124 MB at 309k steps, which grows with its buffers). The
+// export evaluates (`lesson eval`), renders, plots, is measured (`lesson slowness`, also as a
+// --compare run) and transfers (--init-from) as the run itself; `train --resume` refuses it,
+// since training on from it is not the run continued. Throws if `out` exists, or `dir` is no run
+// or has no checkpoint; returns both checkpoints' bytes.
 struct ExportResult {
   int64_t env_steps = 0;
   uintmax_t run_checkpoint_bytes = 0, export_bytes = 0;

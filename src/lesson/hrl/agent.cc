@@ -79,8 +79,8 @@ void Agent::env_state(rl::StateIo& io) {
   if (io.loading()) train_env_->set_extra_state(extra);
 }
 
-void Agent::save(io::Archive& ar, bool with_buffers) {
-  rl::StateIo io = with_buffers ? rl::StateIo::saving(ar) : rl::StateIo::saving_without_buffers(ar);
+void Agent::save(io::Archive& ar, bool for_export) {
+  rl::StateIo io = for_export ? rl::StateIo::exporting(ar) : rl::StateIo::saving(ar);
   state(io);
 }
 

@@ -158,8 +158,8 @@ class Agent {
 
   // The whole run, one list for both directions (rl/state.h); the parts name their own entries.
   virtual void state(rl::StateIo& io) = 0;
-  // with_buffers = false: every replay buffer saved as empty (rl::StateIo::saving_without_buffers).
-  void save(io::Archive& ar, bool with_buffers = true);
+  // for_export: what the agent needs to act and be measured (rl::StateIo::exporting).
+  void save(io::Archive& ar, bool for_export = false);
   void load(const io::Archive& ar);
   // Transfer (Fig. 6): what the method carries to a new task from another run's checkpoint.
   // Methods without a transferable part refuse.

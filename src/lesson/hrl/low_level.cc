@@ -98,8 +98,8 @@ void DdpgLowLevel::start_episode(long episode) {
 void DdpgLowLevel::state(rl::StateIo& io) {
   io.params("actor", ddpg_.actor_params());
   io.params("critic", ddpg_.critic_params());
-  io.params("actor_target", ddpg_.actor_target_params());
-  io.params("critic_target", ddpg_.critic_target_params());
+  io.target("actor_target", ddpg_.actor_target_params(), ddpg_.actor_params());
+  io.target("critic_target", ddpg_.critic_target_params(), ddpg_.critic_params());
   io.adam("actor_adam", ddpg_.actor_optimizer());
   io.adam("critic_adam", ddpg_.critic_optimizer());
 }
@@ -172,7 +172,7 @@ rl::LowLosses SacLowLevel::learn(int, Rng& sac_rng) {
 void SacLowLevel::state(rl::StateIo& io) {
   io.params("policy", sac_.policy_params());
   io.params("critic", sac_.critic_params());
-  io.params("critic_target", sac_.target_params());
+  io.target("critic_target", sac_.target_params(), sac_.critic_params());
   io.adam("policy_adam", sac_.policy_optimizer());
   io.adam("critic_adam", sac_.critic_optimizer());
 }

@@ -116,7 +116,7 @@ void EpisodeReplay::restore_counters(int size, int position) {
 }
 
 void EpisodeReplay::state(StateIo& io) {
-  const bool rows = io.loading() || io.buffers();
+  const bool rows = io.loading() || !io.exported();
   int64_t size = rows ? size_ : 0, position = rows ? position_ : 0;
   io.counters("counters", size, position);
   io.check_range("counters", "the episode count", size, 0, capacity_);
@@ -173,7 +173,7 @@ void RowRing::restore_counters(int size, int position) {
 }
 
 void RowRing::state(StateIo& io) {
-  const bool rows = io.loading() || io.buffers();
+  const bool rows = io.loading() || !io.exported();
   int64_t size = rows ? size_ : 0, position = rows ? position_ : 0;
   io.counters("counters", size, position);
   io.check_range("counters", "the transition count", size, 0, capacity_);

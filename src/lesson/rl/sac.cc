@@ -168,7 +168,7 @@ int64_t Sac::macs_per_update_row() const {
 void Sac::state(StateIo& io) {
   io.params("policy", policy_params_);
   io.params("critic", critic_params_);
-  io.params("critic_target", target_params_);
+  io.target("critic_target", target_params_, critic_params_);
   io.adam("policy_adam", policy_adam_);
   io.adam("critic_adam", critic_adam_);
 }

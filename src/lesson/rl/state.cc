@@ -22,6 +22,19 @@ void require_finite(const std::string& key, const float* v, size_t n) {
 
 }  // namespace
 
+StateIo StateIo::exporting(io::Archive& ar) {
+  ar.put_scalar<int64_t>(kExportKey, 1);
+  return StateIo(&ar, nullptr, "", true);
+}
+
+StateIo StateIo::loading(const io::Archive& ar) { return StateIo(nullptr, &ar, "", ar.has(kExportKey)); }
+
+void StateIo::target(const std::string& name, ParamBuffer& target, const ParamBuffer& online) {
+  if (!export_) return params(name, target);
+  if (loading()) return target.copy_from(online);
+  out_->put_floats(key(name), nullptr, 0);
+}
+
 void StateIo::params(const std::string& name, ParamBuffer& p) {
   if (!loading()) {
     require_finite(key(name), p.data(), p.numel());
@@ -33,17 +46,23 @@ void StateIo::params(const std::string& name, ParamBuffer& p) {
 
 void StateIo::adam(const std::string& name, FlatAdam& adam) {
   const std::string k = key(name);
+  // An export keeps the step count and the learning rate, not the moments (zero when loaded).
+  const size_t n = export_ ? 0 : adam.exp_avg().size();
   if (!loading()) {
-    require_finite(k + ".m", adam.exp_avg().data(), adam.exp_avg().size());
-    require_finite(k + ".v", adam.exp_avg_sq().data(), adam.exp_avg_sq().size());
-    out_->put_floats(k + ".m", adam.exp_avg().data(), adam.exp_avg().size());
-    out_->put_floats(k + ".v", adam.exp_avg_sq().data(), adam.exp_avg_sq().size());
+    require_finite(k + ".m", adam.exp_avg().data(), n);
+    require_finite(k + ".v", adam.exp_avg_sq().data(), n);
+    out_->put_floats(k + ".m", adam.exp_avg().data(), n);
+    out_->put_floats(k + ".v", adam.exp_avg_sq().data(), n);
     out_->put_scalar<int64_t>(k + ".steps", adam.steps());
     out_->put_scalar<double>(k + ".lr", adam.lr());
     return;
   }
-  in_->get_floats(k + ".m", adam.exp_avg().data(), adam.exp_avg().size());
-  in_->get_floats(k + ".v", adam.exp_avg_sq().data(), adam.exp_avg_sq().size());
+  if (export_) {
+    std::fill(adam.exp_avg().begin(), adam.exp_avg().end(), 0.f);
+    std::fill(adam.exp_avg_sq().begin(), adam.exp_avg_sq().end(), 0.f);
+  }
+  in_->get_floats(k + ".m", adam.exp_avg().data(), n);
+  in_->get_floats(k + ".v", adam.exp_avg_sq().data(), n);
   adam.set_steps(in_->scalar<int64_t>(k + ".steps"));
   adam.set_lr(in_->scalar<double>(k + ".lr"));
 }

@@ -34,22 +34,28 @@ struct CorruptState : std::runtime_error {
 
 class StateIo {
  public:
-  static StateIo saving(io::Archive& ar) { return StateIo(&ar, nullptr, "", true); }
-  // Saving as `saving`, but every replay buffer as if empty (its counters 0, no rows): an
-  // exported agent (exp::export_run), which evaluates, renders and is compared, but does not
-  // resume training. It loads as any checkpoint.
-  static StateIo saving_without_buffers(io::Archive& ar) { return StateIo(&ar, nullptr, "", false); }
-  static StateIo loading(const io::Archive& ar) { return StateIo(nullptr, &ar, "", true); }
+  static StateIo saving(io::Archive& ar) { return StateIo(&ar, nullptr, "", false); }
+  // An export (exp::export_run): the state an agent needs to act, to be measured and to be
+  // transferred from, and no more. Every entry keeps its key, but the replay buffers are saved as
+  // empty (counters 0, no rows), and Adam's moments and the target networks as empty entries.
+  // Loading one (`loading` recognizes it by kExportKey) zeroes the moments and sets each target
+  // to its online network. An export does not resume a run (exp::train_run refuses it).
+  static StateIo exporting(io::Archive& ar);
+  static StateIo loading(const io::Archive& ar);
+  static constexpr const char* kExportKey = "state.export";
 
   bool loading() const { return in_ != nullptr; }
-  // Whether a replay buffer walks its rows; false only while saving_without_buffers.
-  bool buffers() const { return buffers_; }
+  // Saving an export or loading one.
+  bool exported() const { return export_; }
   // The same walk with keys under prefix + "." (a component's own names stay short).
   StateIo scope(const std::string& prefix) const {
-    return StateIo(out_, in_, key(prefix) + ".", buffers_);
+    return StateIo(out_, in_, key(prefix) + ".", export_);
   }
 
   void params(const std::string& name, ParamBuffer& p);  // loading refreshes its transposes
+  // A target network, walked after its online network: an export leaves it out, and loading
+  // an export copies `online` into it.
+  void target(const std::string& name, ParamBuffer& target, const ParamBuffer& online);
   void adam(const std::string& name, FlatAdam& adam);     // moments, step count, lr
   void rng(const std::string& name, Rng& rng);
   void floats(const std::string& name, float* data, size_t n);  // n known before the walk
@@ -76,14 +82,14 @@ class StateIo {
                    int64_t hi) const;
 
  private:
-  StateIo(io::Archive* out, const io::Archive* in, std::string prefix, bool buffers)
-      : out_(out), in_(in), prefix_(std::move(prefix)), buffers_(buffers) {}
+  StateIo(io::Archive* out, const io::Archive* in, std::string prefix, bool exported)
+      : out_(out), in_(in), prefix_(std::move(prefix)), export_(exported) {}
   std::string key(const std::string& name) const { return prefix_ + name; }
 
   io::Archive* out_;
   const io::Archive* in_;
   std::string prefix_;
-  bool buffers_;
+  bool export_;
 };
 
 }  // namespace lesson::rl

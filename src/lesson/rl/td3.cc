@@ -133,8 +133,8 @@ Td3Losses Td3::update(const Td3Batch& b, Rng& rng) {
 void Td3::state(StateIo& io) {
   io.params("actor", actor_params_);
   io.params("critic", critic_params_);
-  io.params("actor_target", actor_target_params_);
-  io.params("critic_target", critic_target_params_);
+  io.target("actor_target", actor_target_params_, actor_params_);
+  io.target("critic_target", critic_target_params_, critic_params_);
   io.adam("actor_adam", actor_adam_);
   io.adam("critic_adam", critic_adam_);
   io.counters("updates", updates_);
