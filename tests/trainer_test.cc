@@ -503,7 +503,7 @@ TEST(Export, DropsTheBuffersAndNothingElseForEveryMethod) {
         EXPECT_EQ(reloaded.raw(k), full.raw(k.substr(0, k.size() - 7))) << method << " " << k;
         ++targets;
       }
-      if (k.ends_with("adam.m") || k.ends_with("adam.v") || k.ends_with("_adam.m") || k.ends_with("_adam.v"))
+      if (k.ends_with("adam.m") || k.ends_with("adam.v"))
         for (float x : reloaded.floats(k)) ASSERT_EQ(x, 0.f) << method << " " << k;
     }
     if (method != "oracle" && method != "lowest-bit" && method != "random-bit")
