@@ -112,7 +112,8 @@ void add_experiment_commands(CLI::App& app) {
     static std::vector<std::string> dirs;
     static exp::PlotOptions o;
     static std::string out;
-    cmd->add_option("DIR", dirs, "sweep or run directories")->required();
+    cmd->add_option("DIR", dirs, "sweep or run directories, or logs kept on their own (NAME.eval.csv, progress.csv)")
+        ->required();
     cmd->add_option("--out", out, "PNG file")->required();
     cmd->add_option("--metric", o.metric, "auto | hard_success | random_success | coverage")
         ->check(CLI::IsMember({"auto", "hard_success", "random_success", "coverage"}));

@@ -233,6 +233,25 @@ TEST(Plot, AggregatesSeedsAndWritesAPngOfTheRequestedSize) {
   EXPECT_EQ(labelled[8][0], "xy");
   o.labels = {"one"};
   EXPECT_THROW(plot_runs({root / "lesson-s0", root / "oracle-s0"}, o), std::runtime_error);
+
+  // A log kept on its own (docs/evidence/NAME.eval.csv) is a run of its own, named by its file,
+  // beside a run directory; a coverage log beside it is refused (one metric per figure).
+  fs::copy_file(root / "oracle-s0" / "eval.csv", root / "oracle-kept.eval.csv");
+  o.labels.clear();
+  plot_runs({root / "lesson-s0", root / "oracle-kept.eval.csv"}, o);
+  const auto kept = io::read_csv(o.csv);
+  ASSERT_EQ(kept.size(), 6u);  // header, 3 + 2 rows
+  EXPECT_EQ(kept[1][0], "lesson");
+  EXPECT_EQ(kept[4][0], "oracle-kept");
+  EXPECT_EQ(kept[4][1], "25000");
+  EXPECT_NEAR(std::stod(kept[5][3]), 0.1, 1e-12);
+  std::ofstream(root / "coverage.csv") << "episode,coverage\n0,0.25\n1,0.5\n";
+  EXPECT_EQ(read_run_curve(root / "coverage.csv", "auto").metric, "coverage");
+  EXPECT_EQ(read_run_curve(root / "coverage.csv", "auto").x, (std::vector<double>{1, 2}));
+  EXPECT_THROW(plot_runs({root / "lesson-s0", root / "coverage.csv"}, o), std::runtime_error);
+  std::ofstream(root / "empty.csv");
+  EXPECT_THROW(plot_runs({root / "empty.csv"}, o), std::runtime_error);
+  EXPECT_THROW(plot_runs({root / "missing.csv"}, o), std::runtime_error);
   fs::remove_all(root);
 }
 

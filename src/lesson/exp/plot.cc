@@ -28,18 +28,34 @@ std::string config_value(const io::FlatConfig& c, const std::string& key) {
 }  // namespace
 
 RunCurve read_run_curve(const fs::path& run, const std::string& metric_in) {
-  const io::FlatConfig config = io::flatten_toml_file(run / "config.toml");
   RunCurve c;
-  c.env = config_value(config, "run.env");
-  c.label = config_value(config, "phi.method");
-  if (config_value(config, "low.algo") == "sac") c.label += "-paper";
+  const bool log_file = fs::is_regular_file(run);
   std::string metric = metric_in;
-  if (metric == "auto") metric = c.env == "nchain" ? "coverage" : "hard_success";
-  const bool coverage = metric == "coverage";
-  const fs::path file = run / (coverage ? "progress.csv" : "eval.csv");
+  if (log_file) {
+    // A log on its own (an evidence file such as docs/evidence/NAME.eval.csv): named by its file,
+    // its metric read from its header (coverage for a progress.csv, else hard-goal success).
+    c.label = run.stem().string();
+    if (c.label.size() > 5 && c.label.ends_with(".eval")) c.label.resize(c.label.size() - 5);
+  } else {
+    const io::FlatConfig config = io::flatten_toml_file(run / "config.toml");
+    c.env = config_value(config, "run.env");
+    c.label = config_value(config, "phi.method");
+    if (config_value(config, "low.algo") == "sac") c.label += "-paper";
+  }
+  if (metric == "auto" && !log_file) metric = c.env == "nchain" ? "coverage" : "hard_success";
+  c.metric = metric;
+  const fs::path file = log_file ? run : run / (metric == "coverage" ? "progress.csv" : "eval.csv");
   if (!fs::exists(file)) return c;  // a run that has not logged yet
   const io::CsvTable table(file);
-  if (table.header().empty()) return c;
+  if (table.header().empty()) {
+    if (log_file) throw std::runtime_error(fmt::format("plot: {} is empty (no CSV header)", run.string()));
+    return c;
+  }
+  if (metric == "auto") {
+    const auto& h = table.header();
+    c.metric = metric = std::find(h.begin(), h.end(), "coverage") != h.end() ? "coverage" : "hard_success";
+  }
+  const bool coverage = metric == "coverage";
   const size_t xi = table.column(coverage ? "episode" : "env_steps");
   const size_t yi = table.column(metric);
   for (size_t r = 0; r < table.rows(); ++r) {
@@ -53,11 +69,12 @@ RunCurve read_run_curve(const fs::path& run, const std::string& metric_in) {
 std::vector<fs::path> find_runs(const std::vector<fs::path>& paths) {
   std::vector<fs::path> runs;
   for (const auto& p : paths) {
-    if (fs::exists(p / "config.toml")) {
+    if (fs::exists(p / "config.toml") || (fs::is_regular_file(p) && p.extension() == ".csv")) {
       runs.push_back(p);
       continue;
     }
-    if (!fs::is_directory(p)) throw std::runtime_error(fmt::format("{} is not a directory", p.string()));
+    if (!fs::is_directory(p))
+      throw std::runtime_error(fmt::format("{} is neither a run directory nor a .csv log", p.string()));
     std::vector<fs::path> found;
     for (const auto& e : fs::directory_iterator(p))
       if (e.is_directory() && fs::exists(e.path() / "config.toml")) found.push_back(e.path());
@@ -124,9 +141,14 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
       curves.push_back(read_run_curve(run, o.metric));
       if (!o.labels.empty()) curves.back().label = o.labels[i];
     }
-  const std::string env = curves.front().env;
-  std::string metric = o.metric;
-  if (metric == "auto") metric = env == "nchain" ? "coverage" : "hard_success";
+  std::string env;  // the first run's that names one (a log file on its own does not)
+  for (const auto& c : curves)
+    if (env.empty()) env = c.env;
+  const std::string metric = curves.front().metric;
+  for (const auto& c : curves)
+    if (c.metric != metric)
+      throw std::runtime_error(fmt::format("plot: {} logs {} where the first log has {}; one metric per figure",
+                                           c.label, c.metric, metric));
   const auto groups = aggregate(curves);
   std::map<std::string, int> seeds;
   for (const auto& c : curves) ++seeds[c.label];
@@ -154,7 +176,7 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
   const bool coverage = metric == "coverage";
   const std::string title =
       !o.title.empty() ? o.title
-                       : fmt::format("{}: {} (mean and 95% CI over seeds)", env,
+                       : fmt::format("{}{} (mean and 95% CI over seeds)", env.empty() ? "" : env + ": ",
                                      coverage ? "states visited" : metric == "hard_success"
                                                                        ? "hard-goal success rate"
                                                                        : "random-goal success rate");

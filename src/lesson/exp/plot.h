@@ -14,16 +14,19 @@ namespace lesson::exp {
 
 struct RunCurve {
   std::string label;   // the group it belongs to (method, with "-paper" for the paper variant)
-  std::string env;
+  std::string env;     // empty for a log file given on its own
+  std::string metric;  // the metric read (the one "auto" resolved to)
   std::vector<double> x, y;
 };
 
 // One run directory's curve. metric: hard_success | random_success (eval.csv, against
 // env_steps) or coverage (progress.csv, against episodes); "auto": coverage for NChain,
-// hard_success otherwise.
+// hard_success otherwise. `run` may also be a log file on its own (an eval.csv or progress.csv
+// kept as evidence): labelled by its file name without ".eval.csv", "auto" reading coverage
+// where the header has it.
 RunCurve read_run_curve(const std::filesystem::path& run, const std::string& metric);
 
-// Run directories under each path (a path that is itself a run counts as one).
+// Run directories under each path (a path that is itself a run, or a .csv log, counts as one).
 std::vector<std::filesystem::path> find_runs(const std::vector<std::filesystem::path>& paths);
 
 struct GroupCurve {
