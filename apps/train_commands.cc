@@ -57,7 +57,9 @@ void add_train_commands(CLI::App& app) {
     cmd->add_option("--steps", steps, "total env steps (with --resume: a new total)")
         ->check(CLI::PositiveNumber);
     cmd->add_option("--out", out, "run directory (default runs/<preset>-<method>-s<seed>-<time>)");
-    cmd->add_option("--set", req.sets, "override any key: section.key=value (see `lesson config keys`)");
+    cmd->add_option("--set", req.sets,
+                    "override any key: section.key=value (see `lesson config keys`); with --resume only "
+                    "run.learner_threads");
     cmd->add_option("--resume", resume, "continue the run in this directory from its latest checkpoint");
     cmd->add_option("--init-from", init_from, "transfer: initialise phi and the low level from this run");
     cmd->add_flag("--quiet", quiet, "no live progress line");
@@ -66,8 +68,9 @@ void add_train_commands(CLI::App& app) {
       o.progress = !quiet;
       o.total_steps = steps;
       if (!resume.empty()) {
-        if (!req.preset.empty() || !req.sets.empty() || seed)
-          throw ConfigError("--resume continues a run as configured; it takes no --preset, --set or --seed");
+        if (!req.preset.empty() || seed)
+          throw ConfigError("--resume continues a run as configured; it takes no --preset or --seed");
+        o.resume_sets = req.sets;  // run.learner_threads only (exp::kResumeKeys); others refused
         o.out = resume;
         o.resume = true;
         const auto r = exp::train_run(hrl::TrainConfig{}, o);

@@ -401,7 +401,7 @@ TEST(Trainer, CraftedCountersAreRefusedNamingTheEntry) {
 }
 
 TEST(Trainer, ResumedRunEqualsUninterruptedRun) {
-  const auto config = small("nchain", 74 * 11, {"phi.start_episode=1"});
+  const auto config = small("nchain", 74 * 11, {"phi.start_episode=1", "run.learner_threads=2"});
   const auto whole = fresh_dir("whole"), parts = fresh_dir("parts");
   run(config, whole);
   // Killed after 8 episodes: the last checkpoint is from the evaluation after episode 6, so
@@ -412,7 +412,16 @@ TEST(Trainer, ResumedRunEqualsUninterruptedRun) {
   o.out = parts;
   o.resume = true;
   o.progress = false;
+  // A resume takes --set for the keys that do not change what is computed, and refuses the rest
+  // naming the key, before it touches the run.
+  o.resume_sets = {"phi.margin=2"};
+  const std::string refused = error_of([&] { exp::train_run(hrl::TrainConfig{}, o); });
+  EXPECT_NE(refused.find("'phi.margin'"), std::string::npos) << refused;
+  EXPECT_NE(refused.find("run.learner_threads"), std::string::npos) << refused;
+  // The rest of the run on one learner thread instead of two: the same bits.
+  o.resume_sets = {"run.learner_threads=1"};
   const auto resumed = exp::train_run(hrl::TrainConfig{}, o);
+  EXPECT_NE(io::read_file(parts / "config.toml").find("learner_threads = 2"), std::string::npos);
   EXPECT_TRUE(resumed.finished);
   EXPECT_EQ(comparable(whole / "progress.csv"), comparable(parts / "progress.csv"));
   EXPECT_EQ(comparable(whole / "eval.csv"), comparable(parts / "eval.csv"));

@@ -359,6 +359,19 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     lock.emplace(files.lock());
     config = config_from_toml_file(files.config());
     if (o.total_steps) config.run.total_steps = *o.total_steps;
+    if (!o.resume_sets.empty()) {
+      for (const std::string& kv : o.resume_sets) {
+        const std::string key = kv.substr(0, kv.find('='));
+        if (std::find(std::begin(kResumeKeys), std::end(kResumeKeys), key) == std::end(kResumeKeys))
+          throw ConfigError(fmt::format(
+              "--resume continues a run as configured; '{}' would change what it computes (a resumed run "
+              "takes --set only for {})",
+              key, fmt::join(kResumeKeys, ", ")));
+      }
+      OptionBinder binder;
+      config.bind(binder, method_names());
+      binder.apply(o.resume_sets);  // this process only: config.toml keeps the run's own values
+    }
     agent = make_agent(config);
     if (fs::exists(files.latest()) && !load_checkpoint(*agent, files.latest()))
       throw std::runtime_error(fmt::format(

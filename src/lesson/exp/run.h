@@ -6,6 +6,7 @@
 #include <functional>
 #include <optional>
 #include <span>
+#include <string_view>
 #include <string>
 #include <vector>
 
@@ -54,10 +55,16 @@ struct TrainOptions {
   std::filesystem::path out;
   bool resume = false;
   std::optional<long> total_steps;  // on resume: a new total
+  // On resume: key=value overrides of keys that change how the run is computed, not what it
+  // computes (kResumeKeys: run.learner_threads, same bits on one thread or two), so a run started
+  // beside another on one thread can go on alone on two. Any other key is refused, naming it.
+  std::vector<std::string> resume_sets;
   std::optional<std::filesystem::path> init_from;  // transfer: phi + low level from that run
   bool progress = true;             // the live one-line display on stderr
   long stop_after_episodes = -1;    // testing: stop (as if killed) after this many episodes
 };
+
+inline constexpr std::string_view kResumeKeys[] = {"run.learner_threads"};
 
 struct TrainResult {
   long episodes = 0, env_steps = 0;
