@@ -348,7 +348,10 @@ TEST(Learners, SacTargetWithoutBootstrapIsTheReward) {
 TEST(Learners, SacLogProbMatchesTheSquashedGaussianDensity) {
   Rng rng(7);
   Sac sac(3, 2, 10.0, SacConfig{.hidden = {16}}, rng);
-  const auto obs = torch::randn({4, 3});
+  // Fixed, small observations keep u = mean + std * eps away from tanh's flat tails, where
+  // 1 - (a / scale)^2 recomputed from the float action loses every digit and the check below
+  // would test float rounding (which varies with the CPU's tanh kernel), not the density.
+  const auto obs = torch::linspace(-0.3, 0.3, 12).reshape({4, 3});
   const auto eps = torch::zeros({4, 2});
   auto [a, log_prob] = sac.sample(obs, eps);
   // With eps = 0, u = mean: log N(u; mean, std) = -log std - log sqrt(2 pi); the action is the
@@ -356,11 +359,16 @@ TEST(Learners, SacLogProbMatchesTheSquashedGaussianDensity) {
   EXPECT_TRUE(torch::allclose(a, sac.mean_action(obs), 1e-6, 1e-6));
   auto eps1 = torch::ones({4, 2});
   auto [a1, lp1] = sac.sample(obs, eps1);
+  ASSERT_LT(a1.abs().max().item<double>(), 0.9 * 10.0) << "the check needs unsaturated actions";
   // Moving eps from 0 to 1 changes the Gaussian part by -1/2 per dim: check via the Jacobian.
   auto jac = [](const torch::Tensor& act) {
-    return torch::log(10.0 * (1 - (act / 10.0).pow(2)) + 1e-6).sum(1, true);
+    const torch::Tensor t = act.to(torch::kDouble) / 10.0;
+    return torch::log(10.0 * (1 - t.pow(2)) + 1e-6).sum(1, true);
   };
-  EXPECT_TRUE(torch::allclose((lp1 + jac(a1)) - (log_prob + jac(a)), torch::full({4, 1}, -1.0), 1e-3, 1e-3));
+  const torch::Tensor change = (lp1.to(torch::kDouble) + jac(a1)) -
+                               (log_prob.to(torch::kDouble) + jac(a));
+  EXPECT_TRUE(torch::allclose(change, torch::full({4, 1}, -1.0, torch::kDouble), 1e-4, 1e-4))
+      << change;
 }
 
 }  // namespace
