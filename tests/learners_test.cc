@@ -1,5 +1,6 @@
 // The learners' arithmetic against hand-computed values and against plain LibTorch, and
 // learning on small problems that a broken learner cannot solve.
+#include <ATen/CPUGeneratorImpl.h>
 #include <gtest/gtest.h>
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/utils/clip_grad.h>
@@ -343,6 +344,16 @@ TEST(Learners, SacTargetWithoutBootstrapIsTheReward) {
   auto [q1, q2] = sac.twin_q(obs, act);
   EXPECT_TRUE(torch::allclose(q1, r, 0, 0.05)) << q1;
   EXPECT_TRUE(torch::allclose(q2, r, 0, 0.05)) << q2;
+}
+
+TEST(Learners, TorchDrawsStartFromTheSameSeedInEveryTest) {
+  // agent_main.cc reseeds LibTorch's default generator (seeded from the OS otherwise) as each
+  // test starts, so the tests drawing inputs with torch::randn see the same ones on every run.
+  const at::Generator& gen = at::detail::getDefaultCPUGenerator();
+  EXPECT_EQ(gen.current_seed(), 20261223u);
+  const torch::Tensor first = torch::randn({4});
+  at::manual_seed(20261223);
+  EXPECT_TRUE(first.equal(torch::randn({4})));
 }
 
 TEST(Learners, SacLogProbMatchesTheSquashedGaussianDensity) {
