@@ -96,6 +96,8 @@ add_library(lesson_agent STATIC
   src/lesson/rl/state.cc
   src/lesson/subgoal/fixed_features.cc
   src/lesson/subgoal/hess.cc
+  src/lesson/subgoal/hess_explore.cc
+  src/lesson/subgoal/hess_phi.cc
   src/lesson/subgoal/random_bit.cc
   src/lesson/subgoal/slowness.cc
   src/lesson/subgoal/slowness_raw.cc
@@ -181,7 +183,7 @@ target_compile_definitions(lesson_io_tests PRIVATE LESSON_SOURCE_CONFIGS="${CMAK
 gtest_discover_tests(lesson_io_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS fast TIMEOUT 60)
 add_executable(lesson_agent_tests tests/learners_test.cc tests/fast_path_test.cc tests/replay_test.cc tests/trainer_test.cc
   tests/experiment_test.cc tests/fuzz_agent_test.cc tests/flat_sac_test.cc tests/emi_test.cc
-  tests/nor_test.cc tests/dco_test.cc tests/hess_test.cc tests/agent_main.cc)
+  tests/nor_test.cc tests/dco_test.cc tests/hess_test.cc tests/hess_method_test.cc tests/agent_main.cc)
 target_link_libraries(lesson_agent_tests PRIVATE lesson_run GTest::gtest)
 target_compile_definitions(lesson_agent_tests PRIVATE LESSON_SOURCE_CONFIGS="${CMAKE_SOURCE_DIR}/configs")
 # tests/agent_main.cc sets one math thread, as `lesson train` does, so OpenMP's spinning pool does

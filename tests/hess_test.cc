@@ -104,12 +104,17 @@ TEST(Hess, StableLossAndItsScheduleByHand) {
   // Two states, two dims: phi - phi_old = (1, -2), (0, 3): (1 + 4 + 0 + 9) / 4 = 3.5.
   EXPECT_DOUBLE_EQ(stable_loss(V{1, 0, 2, 3}, V{0, 2, 2, 0}), 3.5);
   EXPECT_THROW(stable_loss(V{1, 2}, V{1}), std::invalid_argument);
-  EXPECT_EQ(stable_coefficient(100, false), 0.0);   // the first round: off
-  EXPECT_EQ(stable_coefficient(200, false), 0.001);
-  EXPECT_EQ(stable_coefficient(500, false), 0.001);  // strictly after 500
-  EXPECT_EQ(stable_coefficient(600, false), 0.1);
-  EXPECT_EQ(stable_coefficient(1000, true), 0.001);
-  EXPECT_EQ(stable_coefficient(1100, true), 0.1);
+  HessConfig c;
+  EXPECT_EQ(stable_coefficient(100, c), 0.0);   // the first round: off
+  EXPECT_EQ(stable_coefficient(200, c), 0.001);
+  EXPECT_EQ(stable_coefficient(500, c), 0.001);  // strictly after 500
+  EXPECT_EQ(stable_coefficient(600, c), 0.1);
+  HessConfig images;
+  images.stable_after = 1000;  // the reference's image runs
+  EXPECT_EQ(stable_coefficient(1000, images), 0.001);
+  EXPECT_EQ(stable_coefficient(1100, images), 0.1);
+  c.stable = false;
+  EXPECT_EQ(stable_coefficient(600, c), 0.0);
 }
 
 TEST(Hess, RoundPositionsTakeTheHighLossHalfAndAllButTheLowestThirtyPercent) {

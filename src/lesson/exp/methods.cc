@@ -70,7 +70,7 @@ const Baseline kBaselines[] = {
 std::vector<MethodInfo> methods() {
   std::vector<MethodInfo> all;
   for (const hrl::Method& m : hrl::methods())
-    all.push_back({std::string(m.name), std::string(m.summary), true, {}});
+    all.push_back({std::string(m.name), std::string(m.summary), true, m.defaults});
   for (const Baseline& b : kBaselines) all.push_back({b.name, b.summary, false, b.defaults});
   return all;
 }
@@ -78,6 +78,8 @@ std::vector<MethodInfo> methods() {
 std::vector<std::pair<std::string, std::string>> method_defaults(const std::string& method) {
   for (const Baseline& b : kBaselines)
     if (method == b.name) return b.defaults;
+  for (const hrl::Method& m : hrl::methods())
+    if (method == m.name) return m.defaults;
   return {};
 }
 

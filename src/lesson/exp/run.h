@@ -53,12 +53,36 @@ hrl::TrainConfig resolve_config(const PresetRequest& request);
 // had before they existed, as every new key's default must be). Files without config_format
 // (format 0) were written before it and hold every key of format 1.
 inline constexpr std::string_view kConfigFormatKey = "config_format";
-inline constexpr int kConfigFormat = 1;
+inline constexpr int kConfigFormat = 2;
 struct AddedKey {
   int format;           // the first format that writes it
   std::string_view key;
 };
-inline constexpr std::array<AddedKey, 0> kKeysAdded{};  // none yet: format 1 holds every key there is
+inline constexpr std::array<AddedKey, 22> kKeysAdded{{
+    // format 2: HESS (phi.method = hess), whose keys no run before it used
+    {2, "hess.round_every"},
+    {2, "hess.round_steps"},
+    {2, "hess.stable"},
+    {2, "hess.stable_weight_start"},
+    {2, "hess.stable_weight"},
+    {2, "hess.stable_after"},
+    {2, "hess.prioritized"},
+    {2, "hess.hi_ratio"},
+    {2, "hess.low_ratio"},
+    {2, "hess.active"},
+    {2, "hess.cell"},
+    {2, "hess.start_explore"},
+    {2, "hess.candidates"},
+    {2, "hess.radius"},
+    {2, "hess.potential_weight"},
+    {2, "hess.potential_after"},
+    {2, "hess.push"},
+    {2, "hess.future_every"},
+    {2, "hess.gamma"},
+    {2, "hess.future_last_writer"},
+    {2, "hess.success_every"},
+    {2, "hess.freeze_distance"},
+}};
 // The keys of `all` missing from `given` that a file of `format` must hold (those added after it
 // may be missing), for the error that names them.
 std::vector<std::string> missing_config_keys(const std::vector<std::string>& all, const std::set<std::string>& given,

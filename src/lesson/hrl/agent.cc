@@ -29,7 +29,7 @@ void running_mean(double& mean, double value, int n) {
 
 Agent::Agent(TrainConfig config)
     : config_(std::move(config)),
-      train_env_(make_run_env(config_, "train")),
+      train_env_(make_run_env(config_, config_.env.goal_mode.c_str())),  // eval: the hard goal in training too
       test_env_(make_run_env(config_, "eval")) {
   train_env_->rng().reseed(config_.run.seed);
   test_env_->rng().reseed(config_.run.seed);

@@ -248,6 +248,8 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
         "a high-level interval reaches its subgoal when it ends within this of it in phi space "
         "(the subgoal_reach column; logging only)",
         0.0, kBig);
+  b.set_prefix("hess.");
+  hess.bind(b);
   b.set_prefix("");
 }
 
@@ -260,8 +262,8 @@ void TrainConfig::validate(int episode_length) const {
   if (high.c >= episode_length)
     throw ConfigError(fmt::format("high.c = {} must be below the episode length {}", high.c,
                                   episode_length));
-  if (env.goal_mode != "train")
-    throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
+  // env.goal_mode = eval trains on the fixed hard goal (HESS's "single goal" runs); evaluation
+  // makes its own env either way.
 }
 
 }  // namespace lesson::hrl

@@ -11,6 +11,7 @@
 #include "lesson/rl/ddpg.h"
 #include "lesson/rl/sac.h"
 #include "lesson/rl/td3.h"
+#include "lesson/subgoal/hess.h"
 #include "lesson/subgoal/slowness.h"
 #include "lesson/util/options.h"
 
@@ -183,6 +184,7 @@ struct TrainConfig {
   EmiSection emi;
   NorSection nor;
   DcoSection dco;
+  subgoal::hess::HessConfig hess;  // phi.method = hess (subgoal/hess.h)
   EvalSection eval;
 
   // methods: the names phi.method accepts (exp::method_names(): the hierarchical ones of

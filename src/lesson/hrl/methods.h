@@ -8,9 +8,11 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "lesson/hrl/config.h"
+#include "lesson/subgoal/exploration.h"
 #include "lesson/subgoal/space.h"
 
 namespace lesson::hrl {
@@ -22,6 +24,10 @@ struct Method {
   // needs from the run's init stream.
   std::unique_ptr<subgoal::Space> (*make_space)(const TrainConfig& config, int obs_dim,
                                                 Rng& init_rng);
+  // Its own choice of subgoals beside the policy's, if it has one (null: the policy's only).
+  std::unique_ptr<subgoal::Exploration> (*make_exploration)(const TrainConfig& config) = nullptr;
+  // Keys it sets over the preset's values (and under --set), as exp/methods.h's baselines do.
+  std::vector<std::pair<std::string, std::string>> defaults = {};
 };
 
 std::span<const Method> methods();

@@ -20,12 +20,21 @@ namespace lesson::hrl {
 namespace {
 
 
-std::unique_ptr<subgoal::Space> make_space(const TrainConfig& c, int obs_dim, Rng& init_rng) {
+const Method& hierarchical_method(const TrainConfig& c) {
   for (const Method& m : methods())
-    if (m.name == c.phi.method) return m.make_space(c, obs_dim, init_rng);
+    if (m.name == c.phi.method) return m;
   throw ConfigError(fmt::format(
       "phi.method = '{}' has no subgoal space for the hierarchical trainer; its methods: {}",
       c.phi.method, fmt::join(method_names(), ", ")));
+}
+
+std::unique_ptr<subgoal::Space> make_space(const TrainConfig& c, int obs_dim, Rng& init_rng) {
+  return hierarchical_method(c).make_space(c, obs_dim, init_rng);
+}
+
+std::unique_ptr<subgoal::Exploration> make_exploration(const TrainConfig& c) {
+  const Method& m = hierarchical_method(c);
+  return m.make_exploration ? m.make_exploration(c) : nullptr;
 }
 
 int replay_capacity(const LowSection& low, int T) {
@@ -50,6 +59,7 @@ Trainer::Trainer(TrainConfig config)
       k_(space_->dim()),
       low_(make_low_level(obs_dim_, k_, act_dim_, action_max_, config_.low, init_rng_)),
       high_(std::make_unique<HighLevel>(obs_dim_ + goal_dim_, k_, T_, config_.high, init_rng_)),
+      explore_(make_exploration(config_)),
       low_replay_(replay_capacity(config_.low, T_),
                   {T_, obs_dim_, k_, act_dim_,
                    static_cast<int>(train_env_->spec().achieved_goal.dim())}) {
@@ -80,7 +90,8 @@ Trainer::Trainer(TrainConfig config)
 Trainer::~Trainer() = default;
 
 bool Trainer::phi_frozen() const {
-  return low_frozen_ || (config_.phi.freeze_at_step > 0 && env_steps_ >= config_.phi.freeze_at_step);
+  return low_frozen_ || (config_.phi.freeze_at_step > 0 && env_steps_ >= config_.phi.freeze_at_step) ||
+         (explore_ && explore_->freezes_phi());
 }
 
 void Trainer::high_input(const envs::Obs& obs, std::vector<float>& x) const {
@@ -113,14 +124,24 @@ void Trainer::update_low(EpisodeStats& st, int index) {
 
 void Trainer::learn_phi(EpisodeStats& st) {
   const auto t0 = LoopClock::now();
-  const subgoal::UpdateStats u = space_->learn();
+  record_phi(st, space_->learn());
+  timers_.phi_update += seconds_since(t0);
+}
+
+void Trainer::record_phi(EpisodeStats& st, const subgoal::UpdateStats& u) {
   running_mean(st.phi_loss, u.loss, st.phi_updates);
   running_mean(st.phi_slowness, u.slowness, st.phi_updates);
   running_mean(st.phi_push, u.push, st.phi_updates);
   running_mean(st.phi_hinge_active, u.hinge_active, st.phi_updates);
   ++st.phi_updates;
+  timers_.phi_updates += u.steps;
+}
+
+void Trainer::learn_phi_round(EpisodeStats& st, long episode) {
+  const auto t0 = LoopClock::now();
+  if (const std::optional<subgoal::UpdateStats> u = space_->learn_after_episode(low_replay_, episode, replay_rng_))
+    record_phi(st, *u);
   timers_.phi_update += seconds_since(t0);
-  ++timers_.phi_updates;
 }
 
 // ---- one training episode --------------------------------------------------------------------
@@ -133,7 +154,7 @@ class Trainer::EpisodeRun final : public StepParts {
   EpisodeRun(Trainer& trainer, bool collect_only)
       : tr_(trainer),
         collect_only_(collect_only),
-        phi_learns_(trainer.space_->learnable()),
+        phi_learns_(trainer.space_->learns_per_step()),
         low_learns_per_step_(trainer.config_.low.update_every_step && !collect_only &&
                              !trainer.low_frozen_) {
     st_.episode = trainer.episode_;
@@ -162,9 +183,17 @@ class Trainer::EpisodeRun final : public StepParts {
     tr.high_input(obs(), tr.x_);
     if (have_last_) tr.high_->store(tr.last_x_, tr.last_delta_, last_reward_, tr.x_, done_);
     const auto t0 = LoopClock::now();
-    tr.high_->choose(tr.x_, tr.episode_, tr.explore_rng_, tr.sac_rng_, tr.delta_);
-    absolute_subgoal(tr.ag_, tr.delta_, tr.config_.high.subgoal_clip, tr.subgoal_);
+    // The method's own subgoal (HESS's count-based one) is absolute and unclipped; the high
+    // level stores it as the delta from phi(s_t0), as the policy's.
+    if (tr.explore_ && !collect_only_ &&
+        tr.explore_->choose(tr.episode_, t0_, tr.ag_, tr.low_replay_, *tr.space_, tr.explore_rng_, tr.subgoal_)) {
+      for (int i = 0; i < tr.k_; ++i) tr.delta_[i] = tr.subgoal_[i] - tr.ag_[i];
+    } else {
+      tr.high_->choose(tr.x_, tr.episode_, tr.explore_rng_, tr.sac_rng_, tr.delta_);
+      absolute_subgoal(tr.ag_, tr.delta_, tr.config_.high.subgoal_clip, tr.subgoal_);
+    }
     tr.timers_.act += seconds_since(t0);
+    t0_ += tr.config_.high.c;
     interval_start_distance_ = l2_distance(tr.ag_, tr.subgoal_);
     delta_sum_ += l2_norm(tr.delta_);
     ++intervals_;
@@ -237,6 +266,7 @@ class Trainer::EpisodeRun final : public StepParts {
       reach_sum_ += to_subgoal <= tr.config_.eval.reach_distance ? 1 : 0;
       progress_sum_ += interval_start_distance_ > 0 ? 1 - to_subgoal / interval_start_distance_ : 0;
     }
+    if (tr.explore_) tr.explore_->visit(tr.episode_, tr.ag_);  // s_t
     const int k = tr.k_;
     std::copy(tr.ag_.begin(), tr.ag_.end(), tr.episode_data_.ag.begin() + t * k);
     std::copy(tr.subgoal_.begin(), tr.subgoal_.end(), tr.episode_data_.goal.begin() + t * k);
@@ -264,6 +294,14 @@ class Trainer::EpisodeRun final : public StepParts {
     if (auto* chain = dynamic_cast<envs::NChain*>(tr.train_env_.get())) st_.coverage = chain->coverage();
     if (!tr.low_frozen_ && !collect_only_ && !tr.config_.low.update_every_step)
       for (int n = 0; n < tr.config_.low.updates_per_episode; ++n) tr.update_low(st_, n);
+    // A space that learns in rounds (HESS), between the method's bookkeeping of the episode
+    // and its tables' rebuild with the new phi, in the reference's order.
+    if (tr.explore_ && !collect_only_) {
+      tr.explore_->visit(tr.episode_, tr.ag_);  // s_T
+      tr.explore_->episode_done(tr.episode_, st_.train_success > 0);
+    }
+    if (!phi_learns_ && !collect_only_ && !tr.phi_frozen()) tr.learn_phi_round(st_, tr.episode_);
+    if (tr.explore_ && !collect_only_) tr.explore_->after_phi_round(tr.episode_, tr.low_replay_, *tr.space_);
     return st_;
   }
 
@@ -278,6 +316,7 @@ class Trainer::EpisodeRun final : public StepParts {
   EpisodeStats st_;
   const bool collect_only_, phi_learns_, low_learns_per_step_;
   bool have_last_ = false, done_ = false, high_due_ = false, phi_pending_ = false;
+  int t0_ = 0;  // the next decision's step
   float last_reward_ = 0.f;  // the current interval's env rewards, up to its first success
   double interval_start_distance_ = 0, subgoal_distance_sum_ = 0, reach_sum_ = 0,
          progress_sum_ = 0, delta_sum_ = 0, phi_norm_sum_ = 0, phi_step_sum_ = 0;
@@ -424,6 +463,7 @@ void Trainer::state(rl::StateIo& io) {
   high_->state(io);  // high.* and high_replay.*
   rl::StateIo replay = io.scope("low_replay");
   low_replay_.state(replay);
+  if (explore_) explore_->state(io);  // hess.* entries (none for the methods without one)
 }
 
 void Trainer::load_transfer(const io::Archive& ar, bool with_low_critic) {

@@ -14,6 +14,7 @@
 #include "lesson/hrl/low_level.h"
 #include "lesson/rl/replay.h"
 #include "lesson/rl/state.h"
+#include "lesson/subgoal/exploration.h"
 #include "lesson/subgoal/space.h"
 
 namespace lesson::hrl {
@@ -69,6 +70,8 @@ class Trainer final : public Agent {
   void update_high(EpisodeStats& stats, concurrency::Worker* worker);
   void update_low(EpisodeStats& stats, int index);
   void learn_phi(EpisodeStats& stats);
+  void learn_phi_round(EpisodeStats& stats, long episode);  // a space that learns between episodes
+  void record_phi(EpisodeStats& stats, const subgoal::UpdateStats& update);
 
   // Early stopping (spec 2.9) on the hard-goal success of the evaluations so far.
   void after_evaluation(const EvalStats& e) override;
@@ -80,6 +83,7 @@ class Trainer final : public Agent {
   int k_;  // subgoal dimension, from the space
   std::unique_ptr<LowLevel> low_;
   std::unique_ptr<HighLevel> high_;
+  std::unique_ptr<subgoal::Exploration> explore_;  // the method's own subgoals, if any (HESS)
   std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2
   rl::EpisodeReplay low_replay_;
 

@@ -9,6 +9,40 @@
 
 namespace lesson::subgoal::hess {
 
+void HessConfig::bind(OptionBinder& b) {
+  constexpr double kBig = 1e12;
+  constexpr int kMany = 1 << 30;
+  b.add("round_every", &round_every, "phi trains in a round after every n-th episode", 1, kMany);
+  b.add("round_steps", &round_steps, "Adam steps per phi round", 0, kMany);
+  b.add("stable", &stable, "phi's loss adds the stability term weight * ||phi(s) - phi_old(s)||^2");
+  b.add("stable_weight_start", &stable_weight_start, "the stability weight up to hess.stable_after", 0.0, kBig);
+  b.add("stable_weight", &stable_weight, "the stability weight after episode hess.stable_after", 0.0, kBig);
+  b.add("stable_after", &stable_after, "episode after which hess.stable_weight applies", 0, kMany);
+  b.add("prioritized", &prioritized,
+        "phi's triplets from the highest-loss positions, its stability states from all but the lowest "
+        "(false: both uniform over the stored positions)");
+  b.add("hi_ratio", &hi_ratio, "fraction of positions, highest last loss first, that triplets come from", 1e-9, 1.0);
+  b.add("low_ratio", &low_ratio, "fraction of lowest-loss positions that stability states skip", 0.0, 1.0 - 1e-9);
+  b.add("active", &active, "count-based subgoals with probability count_prob (false: the SAC policy's always)");
+  b.add("cell", &cell, "side of the count grid in phi space", 1e-9, kBig);
+  b.add("start_explore", &start_explore, "counts and count-based subgoals once the episode is past this", 0, kMany);
+  b.add("candidates", &candidates, "buffer states drawn at each count-based decision", 1, 1 << 20);
+  b.add("radius", &radius, "count-based candidates lie within this of phi(s)", 1e-9, kBig);
+  b.add("potential_weight", &potential_weight, "weight of the success potential in the score", 0.0, kBig);
+  b.add("potential_after", &potential_after, "the potential and the push apply once the episode is past this", 0, kMany);
+  b.add("push", &push, "a count-based subgoal moves this much further from phi(s) (delta_r)", 0.0, kBig);
+  b.add("future_every", &future_every, "the future-count table is rebuilt every n episodes", 1, kMany);
+  b.add("gamma", &gamma, "discount of the future count", 0.0, 1.0);
+  b.add("future_last_writer", &future_last_writer,
+        "a cell hit by several states in one rebuild keeps the last one's count, as the reference's "
+        "numpy += (false: their sum)");
+  b.add("success_every", &success_every, "episodes per update of count_prob from the training success", 1, kMany);
+  b.add("freeze_distance", &freeze_distance,
+        "phi freezes once the missed distances of count-based subgoals over hess.success_every episodes sum "
+        "below this (0: never)",
+        0.0, kBig);
+}
+
 GridTable::Key GridTable::key(std::span<const float> z) const {
   if (z.size() != 2)
     throw std::invalid_argument(fmt::format("HESS grid: a point of {} coordinates (the grid is 2-D)", z.size()));
@@ -83,9 +117,9 @@ double stable_loss(std::span<const float> phi, std::span<const float> phi_old) {
   return sum / static_cast<double>(phi.size());
 }
 
-double stable_coefficient(long episode, bool images) {
-  if (episode <= 100) return 0.0;
-  return episode > (images ? 1000 : 500) ? 0.1 : 0.001;
+double stable_coefficient(long episode, const HessConfig& c) {
+  if (!c.stable || episode <= c.round_every) return 0.0;
+  return episode > c.stable_after ? c.stable_weight : c.stable_weight_start;
 }
 
 RoundPositions round_positions(std::span<const float> priority, double hi_ratio, double low_ratio) {

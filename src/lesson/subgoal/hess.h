@@ -14,8 +14,42 @@
 #include <vector>
 
 #include "lesson/rl/state.h"
+#include "lesson/util/options.h"
 
 namespace lesson::subgoal::hess {
+
+// Every HESS key (`hess.*`), with the reference's values (its hier_sac.py constants). The three
+// parts switch off one by one for the ablations: `stable` (the stability term), `prioritized`
+// (phi's batches by their last triplet losses) and `active` (count-based subgoals).
+struct HessConfig {
+  // phi's training: rounds of `round_steps` Adam steps after every `round_every`-th episode
+  // (from episode > phi.start_episode), instead of one step per env step.
+  int round_every = 100;
+  int round_steps = 50'000;
+  bool stable = true;              // + weight * ||phi(s) - phi_old(s)||^2 over stability states
+  double stable_weight_start = 0.001;
+  double stable_weight = 0.1;      // from the round after episode stable_after on
+  int stable_after = 500;          // 1000 in the reference's image runs
+  bool prioritized = true;         // triplets from the highest-loss hi_ratio, stability states
+  double hi_ratio = 0.5;           // from all but the lowest-loss low_ratio
+  double low_ratio = 0.3;
+  // Counts and the active choice of subgoals.
+  bool active = true;
+  double cell = 3.0;               // grid side in phi space
+  int start_explore = 100;         // counting and count-based subgoals once episode > this
+  int candidates = 1000;           // buffer states drawn per count-based decision
+  double radius = 20;
+  double potential_weight = 10;
+  int potential_after = 400;       // the potential in the score and the push, once episode > this
+  double push = 5;                 // delta_r
+  int future_every = 10;           // the future-count table is rebuilt every n episodes
+  double gamma = 0.99;             // the future count's discount
+  bool future_last_writer = true;  // the reference's last-writer-wins quirk (section 2)
+  int success_every = 50;          // episodes per count_prob update (the reference's eval interval)
+  double freeze_distance = 100;    // phi freezes once the missed distances of an interval's
+                                   // count-based subgoals sum below this (0: never)
+  void bind(OptionBinder& binder);
+};
 
 // A table over the cells of a square grid in phi space (side `cell`, 3.0 in HESS). A point's
 // cell is floor(z_i / cell) per coordinate (towards -inf, as numpy's // on floats). The
@@ -61,9 +95,10 @@ GridTable future_counts(const std::vector<std::vector<std::vector<float>>>& boun
 // The stability term of one batch: the mean over the batch and the dims of
 // (phi(s) - phi_old(s))^2, phi_old being phi as the previous round left it.
 double stable_loss(std::span<const float> phi, std::span<const float> phi_old);
-// Its weight at the round of episode e: 0 in the first round (e <= 100, the term is off), then
-// 0.001, and 0.1 once e > 500 (> 1000 with images).
-double stable_coefficient(long episode, bool images);
+// Its weight at the round of episode e: 0 in the first round (e <= round_every: the term is
+// off), then stable_weight_start, and stable_weight once e > stable_after (the reference: 0.001,
+// then 0.1 after episode 500, 1000 with images).
+double stable_coefficient(long episode, const HessConfig& config);
 // The positions a round draws from, from each position's last triplet loss `priority`: the
 // triplet anchors from the highest-loss half (hi_ratio 0.5), the stability states from all but
 // the lowest-loss 30 % (low_ratio 0.3: the reference's argsort(p)[0.3 N:], the 70 % highest,

@@ -49,27 +49,43 @@ void Slowness::sample(const rl::EpisodeReplay& replay, Rng& rng) {
   replay.sample_triplets(config_.batch, config_.c, rng, triplets_);
 }
 
-UpdateStats Slowness::learn() {
-  if (raw_) return learn_raw();
-  const int64_t b = config_.batch;
-  auto as_tensor = [&](std::vector<float>& v) {
-    return torch::from_blob(v.data(), {b, obs_dim_}, torch::kFloat32);
+UpdateStats Slowness::learn() { return learn_on(triplets_, config_.batch, nullptr, nullptr, 0, 0.0); }
+
+UpdateStats Slowness::learn_on(const rl::EpisodeReplay::TripletBatch& triplets, int n, const float* stable_obs,
+                               const float* stable_target, int n_stable, double weight, float* per_triplet) {
+  if (weight <= 0) n_stable = 0;
+  if (raw_) return learn_raw(triplets, n, stable_obs, stable_target, n_stable, weight, per_triplet);
+  const int64_t b = n;
+  auto as_tensor = [&](const float* v, int64_t rows) {
+    return torch::from_blob(const_cast<float*>(v), {rows, obs_dim_}, torch::kFloat32);
   };
-  // One forward over the stacked triplet, then the loss on its three slices.
-  const torch::Tensor phi = net_.forward(
-      torch::cat({as_tensor(triplets_.anchor), as_tensor(triplets_.positive),
-                  as_tensor(triplets_.negative)},
-                 0));
+  // One forward over the stacked triplet (and the stability states), then the loss on its slices.
+  std::vector<torch::Tensor> blocks{as_tensor(triplets.anchor.data(), b), as_tensor(triplets.positive.data(), b),
+                                    as_tensor(triplets.negative.data(), b)};
+  if (n_stable > 0) blocks.push_back(as_tensor(stable_obs, n_stable));
+  const torch::Tensor phi = net_.forward(torch::cat(blocks, 0));
   const SlownessLoss l = slowness_loss(phi.narrow(0, 0, b), phi.narrow(0, b, b),
                                        phi.narrow(0, 2 * b, b), config_.loss, config_.margin);
+  torch::Tensor loss = l.loss, stable;
+  if (n_stable > 0) {
+    const torch::Tensor target =
+        torch::from_blob(const_cast<float*>(stable_target), {n_stable, config_.dim}, torch::kFloat32);
+    stable = (phi.narrow(0, 3 * b, n_stable) - target).pow(2).mean();
+    loss = loss + weight * stable;
+  }
   params_.zero_grad();
-  l.loss.backward();
+  loss.backward();
   adam_.step();
+  if (per_triplet) {
+    const torch::Tensor each = (l.slowness + l.push).detach().contiguous();
+    std::copy_n(each.data_ptr<float>(), b, per_triplet);
+  }
   UpdateStats s;
-  s.loss = l.loss.item<double>();
+  s.loss = loss.item<double>();
   s.slowness = l.slowness.mean().item<double>();
   s.push = l.push.mean().item<double>();
   s.hinge_active = l.hinge_active.mean().item<double>();
+  if (n_stable > 0) s.stable = stable.item<double>();
   return s;
 }
 

@@ -37,10 +37,17 @@ class Slowness final : public Space {
   Slowness(int obs_dim, const SlownessConfig& config, Rng& init_rng);
   std::string name() const override { return "lesson"; }
   int dim() const override { return config_.dim; }
+  int batch() const { return config_.batch; }
   void encode(const float* obs, int n, float* out) const override;
   bool learnable() const override { return true; }
   void sample(const rl::EpisodeReplay& replay, Rng& rng) override;
   UpdateStats learn() override;
+  // One Adam step on n triplets (rows of obs_dim each) plus, with weight > 0, HESS's stability
+  // term weight * mean over states and dims of (phi(s) - target)^2 over n_stable states
+  // (targets: n_stable x dim). Each triplet's own loss (slowness + push) goes to per_triplet
+  // when given. learn() is this on the sampled batch without the term.
+  UpdateStats learn_on(const rl::EpisodeReplay::TripletBatch& triplets, int n, const float* stable_obs,
+                       const float* stable_target, int n_stable, double weight, float* per_triplet = nullptr);
   void state(rl::StateIo& io) override;
   void load_transfer(rl::StateIo& io) override;  // the weights; Adam starts fresh
 
@@ -59,7 +66,8 @@ class Slowness final : public Space {
   rl::Mlp net_;
   rl::FlatAdam adam_;
   rl::EpisodeReplay::TripletBatch triplets_;
-  UpdateStats learn_raw();
+  UpdateStats learn_raw(const rl::EpisodeReplay::TripletBatch& triplets, int n, const float* stable_obs,
+                        const float* stable_target, int n_stable, double weight, float* per_triplet);
   bool raw_ = false;
   rl::MlpPass pass_;
   mutable rl::MlpPass encode_pass_;

@@ -7,15 +7,19 @@
 namespace lesson::subgoal {
 
 // slowness_loss and its gradient by hand, on one pass over the stacked triplet.
-UpdateStats Slowness::learn_raw() {
-  const int b = config_.batch, k = config_.dim, d = obs_dim_;
+// With n_stable > 0 the stability states follow the triplet in the stacked pass, and their rows
+// of the output gradient carry weight * 2 (phi - target) / (n_stable k).
+UpdateStats Slowness::learn_raw(const rl::EpisodeReplay::TripletBatch& triplets, int b, const float* stable_obs,
+                                const float* stable_target, int n_stable, double weight, float* per_triplet) {
+  const int k = config_.dim, d = obs_dim_;
   const size_t block = static_cast<size_t>(b) * d;
-  stacked_.resize(3 * block);
-  std::copy_n(triplets_.anchor.data(), block, stacked_.data());
-  std::copy_n(triplets_.positive.data(), block, stacked_.data() + block);
-  std::copy_n(triplets_.negative.data(), block, stacked_.data() + 2 * block);
-  const float* phi = pass_.forward(net_, stacked_.data(), 3 * b);
-  g_phi_.assign(static_cast<size_t>(3) * b * k, 0.f);
+  stacked_.resize(3 * block + static_cast<size_t>(n_stable) * d);
+  std::copy_n(triplets.anchor.data(), block, stacked_.data());
+  std::copy_n(triplets.positive.data(), block, stacked_.data() + block);
+  std::copy_n(triplets.negative.data(), block, stacked_.data() + 2 * block);
+  if (n_stable > 0) std::copy_n(stable_obs, static_cast<size_t>(n_stable) * d, stacked_.data() + 3 * block);
+  const float* phi = pass_.forward(net_, stacked_.data(), 3 * b + n_stable);
+  g_phi_.assign(static_cast<size_t>(3 * b + n_stable) * k, 0.f);
   const bool paper = config_.loss == "paper";
   const float margin = static_cast<float>(config_.margin), inv_b = 1.f / static_cast<float>(b);
   double near_sum = 0, push_sum = 0, active = 0;
@@ -44,6 +48,7 @@ UpdateStats Slowness::learn_raw() {
       d_near = d_far = 1.f / static_cast<float>(k);
     }
     const float push = std::max(margin - far, 0.f);
+    if (per_triplet) per_triplet[i] = near + push;
     near_sum += near;
     push_sum += push;
     active += far < margin ? 1 : 0;
@@ -56,12 +61,26 @@ UpdateStats Slowness::learn_raw() {
       gn[j] = -g_far;
     }
   }
+  double stable_sum = 0;
+  if (n_stable > 0) {
+    const float* y = phi + static_cast<size_t>(3 * b) * k;
+    float* g = g_phi_.data() + static_cast<size_t>(3 * b) * k;
+    const size_t m = static_cast<size_t>(n_stable) * k;
+    const float scale = static_cast<float>(2 * weight / static_cast<double>(m));
+    for (size_t i = 0; i < m; ++i) {
+      const float diff = y[i] - stable_target[i];
+      stable_sum += double(diff) * diff;
+      g[i] = scale * diff;
+    }
+    stable_sum /= static_cast<double>(m);
+  }
   pass_.backward(g_phi_.data(), rl::WeightGrads::kOverwrite);
   adam_.step();
   UpdateStats s;
   s.slowness = near_sum / b;
   s.push = push_sum / b;
-  s.loss = s.slowness + s.push;
+  s.stable = stable_sum;
+  s.loss = s.slowness + s.push + weight * stable_sum;
   s.hinge_active = active / b;
   return s;
 }

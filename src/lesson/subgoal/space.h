@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -17,6 +18,8 @@ namespace lesson::subgoal {
 struct UpdateStats {
   double loss = 0, slowness = 0, push = 0;
   double hinge_active = 0;  // fraction of triplets whose margin term is active
+  double stable = 0;        // HESS's stability term, unweighted (0 without it)
+  long steps = 1;           // Adam steps these are the means of
 };
 
 class Space {
@@ -41,6 +44,15 @@ class Space {
   UpdateStats update(const rl::EpisodeReplay& replay, Rng& rng) {
     sample(replay, rng);
     return learn();
+  }
+  // Whether it learns by sample()/learn() beside each env step; false for a space that learns
+  // in rounds between episodes (HESS's), or not at all.
+  virtual bool learns_per_step() const { return learnable(); }
+  // After training episode `episode` (0-based) is stored: a space that learns in rounds takes
+  // its round here and returns the round's means; nullopt when no round was due.
+  virtual std::optional<UpdateStats> learn_after_episode(const rl::EpisodeReplay& replay, long episode,
+                                                         Rng& rng) {
+    return std::nullopt;
   }
   // Multiply-adds of one update (0 for fixed spaces), for GFLOP/s accounting.
   virtual int64_t macs_per_update() const { return 0; }
