@@ -152,6 +152,7 @@ void add_experiment_commands(CLI::App& app) {
 #include <nlohmann/json.hpp>
 
 #include "lesson/exp/analysis.h"
+#include "lesson/io/atomic_file.h"
 #include "lesson/exp/run.h"
 #include "lesson/exp/video.h"
 
@@ -217,6 +218,46 @@ void add_analysis_commands(CLI::App& app) {
                  states);
       const size_t shown = std::min<size_t>(follows.size(), 8);
       for (size_t i = 0; i < shown; ++i) fmt::print("  {:<20} {:10.3f}\n", follows[i].feature, follows[i].r2);
+    });
+  }
+  {
+    auto* cmd = app.add_subcommand(
+        "stability", "how far phi moves between evaluations (HESS's stability measure), from the phi snapshots "
+                     "that eval.phi_snapshots keeps");
+    static std::vector<std::string> dirs, labels;
+    static std::string csv, out, title = "phi's change between evaluations on a fixed set of states";
+    static int states = 2000;
+    static uint64_t seed = 0;
+    cmd->add_option("RUN", dirs, "run directories (trained with --set eval.phi_snapshots=true)")->required();
+    cmd->add_option("--label", labels, "one label per run (default: its directory's name)");
+    cmd->add_option("--states", states, "replay states phi is compared on")->check(CLI::Range(1, 1'000'000));
+    cmd->add_option("--seed", seed, "seed of the state sample");
+    cmd->add_option("--csv", csv, "also write the rows as CSV");
+    cmd->add_option("--out", out, "PNG of the relative change against env steps");
+    cmd->add_option("--title", title, "the figure's title");
+    cmd->callback([] {
+      if (!labels.empty() && labels.size() != dirs.size())
+        throw std::runtime_error(fmt::format("stability: {} labels for {} runs", labels.size(), dirs.size()));
+      std::vector<exp::StabilityCurve> curves;
+      for (size_t i = 0; i < dirs.size(); ++i) {
+        const auto snapshots = exp::RunFiles{dirs[i]}.phi_snapshots();
+        if (snapshots.size() < 2)
+          throw std::runtime_error(fmt::format(
+              "stability: {} has {} phi snapshot(s) in checkpoints/; it needs two or more (train or resume it "
+              "with --set eval.phi_snapshots=true)",
+              dirs[i], snapshots.size()));
+        auto trainer = exp::load_hierarchical_run(dirs[i], "stability");
+        exp::configure_threads(trainer->config().run.threads);
+        const std::string label = labels.empty() ? std::filesystem::path(dirs[i]).filename().string() : labels[i];
+        curves.push_back({label, exp::phi_stability(*trainer, snapshots, states, seed)});
+        fmt::print("{} ({}, {} snapshots, {} states)\n", dirs[i], trainer->representation()->name(), snapshots.size(),
+                   states);
+        fmt::print("  {:>12} {:>10} {:>10} {:>10}\n", "env_steps", "change", "spread", "relative");
+        for (const auto& r : curves.back().rows)
+          fmt::print("  {:>12} {:10.4f} {:10.4f} {:10.4f}\n", r.env_steps, r.change, r.spread, r.relative);
+      }
+      if (!csv.empty()) io::write_file_atomic(csv, exp::stability_csv(curves));
+      if (!out.empty()) exp::plot_stability(curves, out, title);
     });
   }
   {

@@ -9,7 +9,9 @@
 
 #include "run_util.h"
 
+#include "lesson/exp/analysis.h"
 #include "lesson/exp/methods.h"
+#include "lesson/io/csv.h"
 #include "lesson/exp/run.h"
 #include "lesson/hrl/trainer.h"
 #include "lesson/io/archive.h"
@@ -190,13 +192,14 @@ TEST(HessPhi, RoundsTrainEveryNthEpisodeAndRefreshTheDrawnPriorities) {
 }
 
 // A short HESS run on the Point maze with every part due within a few episodes.
-hrl::TrainConfig small_hess(int learner_threads) {
-  return test::small("point-maze", 100000,
+hrl::TrainConfig small_hess(int learner_threads, long steps = 100000, uint64_t seed = 1) {
+  return test::small("point-maze", steps,
                      {"phi.method=hess", "env.max_episode_steps=100", "high.c=10", "phi.start_episode=0",
                       "high.random_episodes=2", "high.batch=16", "hess.round_every=2", "hess.round_steps=20",
                       "hess.start_explore=1", "hess.candidates=50", "hess.future_every=2", "hess.success_every=3",
                       "hess.potential_after=3", "hess.stable_after=4", "hess.freeze_distance=0",
-                      fmt::format("run.learner_threads={}", learner_threads)});
+                      fmt::format("run.learner_threads={}", learner_threads)},
+                     seed);
 }
 
 TEST(HessTrainer, TakesTheScriptsSettingsAndResumesExactly) {
@@ -228,13 +231,44 @@ TEST(HessTrainer, LearnerThreadsDoNotChangeTheRun) {
   EXPECT_GT(test::expect_same_run(one, two, 9, "hess threads").phi_updates, 0);
 }
 
+TEST(HessTrainer, AKilledAndResumedRunWritesTheSameFiles) {
+  test::expect_resume_continues_exactly(small_hess(1, 1300), small_hess(1, 1300, 2), "hess", 7);
+}
+
+TEST(Stability, PhiSnapshotsAtEveryEvaluationAndTheChangeBetweenThem) {
+  const auto dir = test::fresh_dir("stability");
+  test::run(test::small("point-maze", 1000, {"env.max_episode_steps=100", "phi.start_episode=0",
+                                             "eval.phi_snapshots=true"}),
+            dir);
+  const exp::RunFiles files{dir};
+  const auto snapshots = files.phi_snapshots();
+  const io::CsvTable eval(files.eval());
+  ASSERT_EQ(snapshots.size(), eval.rows());  // one per evaluation, the closing one included
+  EXPECT_EQ(snapshots.front().filename(), "phi-step-0000000400.ckpt");
+  EXPECT_LT(std::filesystem::file_size(snapshots.front()), 10'000u);  // phi's weights alone
+  // The last snapshot again, later: phi did not move between the two.
+  std::filesystem::copy_file(snapshots.back(), files.phi_snapshot(99999));
+  auto trainer = exp::load_hierarchical_run(dir, "the test");
+  const auto rows = exp::phi_stability(*trainer, files.phi_snapshots(), 500, 0);
+  ASSERT_EQ(rows.size(), snapshots.size() + 1);
+  EXPECT_TRUE(std::isnan(rows[0].change));
+  for (size_t i = 1; i + 1 < rows.size(); ++i) {
+    EXPECT_GT(rows[i].change, 0) << i;  // phi learns at every step
+    EXPECT_NEAR(rows[i].relative, rows[i].change / rows[i].spread, 1e-12);
+  }
+  EXPECT_EQ(rows.back().env_steps, 99999);
+  EXPECT_EQ(rows.back().change, 0.0);
+  // A run without snapshots has none to compare.
+  std::filesystem::remove_all(dir);
+}
+
 TEST(HessConfig, EveryHessKeyIsListedAsAddedInFormatTwo) {
   hrl::TrainConfig config;
   OptionBinder binder;
   config.bind(binder, exp::method_names());
   size_t hess_keys = 0;
   for (const std::string& key : binder.keys()) {
-    if (!key.starts_with("hess.")) continue;
+    if (!key.starts_with("hess.") && key != "eval.phi_snapshots") continue;
     ++hess_keys;
     bool listed = false;
     for (const exp::AddedKey& a : exp::kKeysAdded) listed |= a.key == key && a.format == 2;

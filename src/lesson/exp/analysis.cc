@@ -12,6 +12,7 @@
 
 #include "lesson/envs/maze/maze_env.h"
 #include "lesson/io/archive.h"
+#include "lesson/io/csv.h"
 #include "lesson/exp/plot.h"
 #include "lesson/exp/run.h"
 #include "lesson/subgoal/fixed_features.h"
@@ -223,6 +224,95 @@ std::vector<DependenceRow> phi_dependence(hrl::Trainer& trainer, int states, uin
   std::sort(coords.begin(), coords.end(), [](const auto& a, const auto& b) { return a.r2 > b.r2; });
   rows.insert(rows.end(), coords.begin(), coords.end());
   return rows;
+}
+
+std::vector<StabilityRow> phi_stability(hrl::Trainer& trainer, const std::vector<fs::path>& snapshots, int states,
+                                        uint64_t seed) {
+  const rl::EpisodeReplay& replay = trainer.low_replay();
+  if (replay.size() == 0)
+    throw std::runtime_error("stability: the run's replay buffer is empty (an export keeps none), nothing to encode");
+  const auto& layout = replay.layout();
+  Rng rng(seed);
+  std::vector<float> obs;
+  for (int i = 0; i < states; ++i) {
+    const float* o = replay.obs(static_cast<int>(rng.below(replay.size())), static_cast<int>(rng.below(layout.T + 1)));
+    obs.insert(obs.end(), o, o + layout.obs_dim);
+  }
+  subgoal::Space& phi = trainer.space();
+  const int k = phi.dim();
+  std::vector<float> last, z(static_cast<size_t>(states) * k);
+  std::vector<StabilityRow> rows;
+  for (const fs::path& file : snapshots) {
+    const std::string name = file.filename().string();
+    StabilityRow row;
+    try {
+      row.env_steps = std::stol(name.substr(std::string("phi-step-").size()));
+    } catch (const std::exception&) {
+      throw std::runtime_error(fmt::format("stability: {} is not named phi-step-N.ckpt", file.string()));
+    }
+    const io::Archive ar = io::Archive::load(file);
+    try {
+      rl::StateIo io = rl::StateIo::loading(ar).scope("phi");
+      phi.load_transfer(io);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(fmt::format("stability: {}: {}", file.string(), e.what()));
+    }
+    phi.encode(obs.data(), states, z.data());
+    std::vector<double> mean(k, 0.0);
+    for (int i = 0; i < states; ++i)
+      for (int j = 0; j < k; ++j) mean[j] += z[static_cast<size_t>(i) * k + j] / states;
+    double spread = 0, change = 0;
+    for (int i = 0; i < states; ++i) {
+      double d2 = 0, m2 = 0;
+      for (int j = 0; j < k; ++j) {
+        const size_t at = static_cast<size_t>(i) * k + j;
+        m2 += (z[at] - mean[j]) * (z[at] - mean[j]);
+        if (!last.empty()) d2 += double(z[at] - last[at]) * (z[at] - last[at]);
+      }
+      spread += m2 / states;
+      change += std::sqrt(d2) / states;
+    }
+    row.spread = std::sqrt(spread);
+    row.change = last.empty() ? hrl::kNaN : change;
+    row.relative = last.empty() || row.spread == 0 ? hrl::kNaN : change / row.spread;
+    rows.push_back(row);
+    last = z;
+  }
+  return rows;
+}
+
+std::string stability_csv(const std::vector<StabilityCurve>& curves) {
+  std::string text = "label,env_steps,change,spread,relative\n";
+  for (const auto& c : curves)
+    for (const auto& r : c.rows)
+      text += fmt::format("{},{},{},{},{}\n", c.label, r.env_steps, io::fmt_num(r.change), io::fmt_num(r.spread),
+                          io::fmt_num(r.relative));
+  return text;
+}
+
+void plot_stability(const std::vector<StabilityCurve>& curves, const fs::path& png, const std::string& title) {
+  std::string data;
+  for (const auto& c : curves) {
+    for (const auto& r : c.rows)
+      if (!std::isnan(r.relative)) data += fmt::format("{} {}\n", r.env_steps, r.relative);
+    data += "\n\n";
+  }
+  run_gnuplot(
+      [&](const fs::path& tmp_png, const fs::path& data_file) {
+        std::string script = fmt::format(
+            "set terminal pngcairo size 900,520 enhanced font 'sans,11'\nset output '{}'\n"
+            "set title '{}' noenhanced\nset xlabel 'environment steps'\n"
+            "set ylabel 'mean ||phi_k(s) - phi_{{k-1}}(s)|| / spread of phi_k'\nset format x '%.1s%c'\n"
+            "set key top right box opaque noenhanced\nset grid\nset logscale y\n",
+            gnuplot_quoted(tmp_png.string()), gnuplot_quoted(title));
+        const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"};
+        std::string plots;
+        for (size_t i = 0; i < curves.size(); ++i)
+          plots += fmt::format("{}'{}' index {} using 1:2 with lines lw 2 lc rgb '{}' title '{}'", plots.empty() ? "" : ", ",
+                               gnuplot_quoted(data_file.string()), i, colors[i % 7], gnuplot_quoted(curves[i].label));
+        return script + "plot " + plots + "\n";
+      },
+      png, data);
 }
 
 namespace {

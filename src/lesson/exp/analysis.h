@@ -47,6 +47,28 @@ struct DependenceRow {
 };
 std::vector<DependenceRow> phi_dependence(hrl::Trainer& trainer, int states, uint64_t seed);
 
+// How much phi moves during training (HESS's stability measure): a fixed set of `states` states
+// drawn from the run's replay, encoded by each of its phi snapshots (eval.phi_snapshots, in step
+// order), and per snapshot the mean ||phi_k(s) - phi_k-1(s)||_2 over the set (NaN for the first),
+// with that change over phi_k's spread sqrt(mean ||phi_k(s) - mean phi_k||^2) so that spaces of
+// different scales compare. The trainer's phi is left at the last snapshot's weights.
+struct StabilityRow {
+  long env_steps = 0;
+  double change = 0, spread = 0, relative = 0;
+};
+std::vector<StabilityRow> phi_stability(hrl::Trainer& trainer, const std::vector<std::filesystem::path>& snapshots,
+                                        int states, uint64_t seed);
+
+// The rows of several runs as one CSV (label,env_steps,change,spread,relative) and, with a png,
+// one line each of the relative change against env steps.
+struct StabilityCurve {
+  std::string label;
+  std::vector<StabilityRow> rows;
+};
+std::string stability_csv(const std::vector<StabilityCurve>& curves);
+void plot_stability(const std::vector<StabilityCurve>& curves, const std::filesystem::path& png,
+                    const std::string& title);
+
 // Which learned part makes a checkpoint succeed or fail: the run's agent at checkpoint `a`
 // with every subset of its parts (phi, low, high) taken from checkpoint `b` instead, each
 // combination evaluated by the run's protocol from the same env state (a's), `episodes`

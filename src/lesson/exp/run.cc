@@ -172,6 +172,21 @@ std::vector<std::string> missing_config_keys(const std::vector<std::string>& all
   return missing;
 }
 
+fs::path RunFiles::phi_snapshot(long env_steps) const {
+  return checkpoints() / fmt::format("phi-step-{:010d}.ckpt", env_steps);
+}
+
+std::vector<fs::path> RunFiles::phi_snapshots() const {
+  std::vector<fs::path> found;
+  if (!fs::is_directory(checkpoints())) return found;
+  for (const auto& entry : fs::directory_iterator(checkpoints())) {
+    const std::string name = entry.path().filename().string();
+    if (name.starts_with("phi-step-") && name.ends_with(".ckpt")) found.push_back(entry.path());
+  }
+  std::sort(found.begin(), found.end());  // zero-padded steps: name order is step order
+  return found;
+}
+
 void check_run_files(const RunFiles& files) {
   auto ours = [](const std::string& name) {
     return name == "config.toml" || name == "progress.csv" || name == "eval.csv" || name == "summary.json" ||
@@ -316,7 +331,8 @@ class CheckpointWriter {
   ~CheckpointWriter() {
     if (pending_.valid()) pending_.wait();  // an error here was already reported, or is moot
   }
-  void write(hrl::Agent& agent, const RunFiles& files, bool keep_copy) {
+  // phi_snapshot: phi's weights alone (the phi.params entries) beside, for `lesson stability`.
+  void write(hrl::Agent& agent, const RunFiles& files, bool keep_copy, bool phi_snapshot = false) {
     wait();
     auto ar = std::make_shared<io::Archive>();
     try {
@@ -332,10 +348,18 @@ class CheckpointWriter {
     const fs::path copy =
         keep_copy ? files.checkpoints() / fmt::format("step-{:010d}.ckpt", agent.env_steps())
                   : fs::path();
-    pending_ = std::async(std::launch::async, [ar, latest, copy] {
+    std::shared_ptr<io::Archive> phi;
+    if (phi_snapshot) {
+      phi = std::make_shared<io::Archive>();
+      for (const std::string& key : ar->keys())
+        if (key.starts_with("phi.params")) phi->put_raw(key, ar->raw(key).size()) = ar->raw(key);
+    }
+    const fs::path phi_path = phi ? files.phi_snapshot(agent.env_steps()) : fs::path();
+    pending_ = std::async(std::launch::async, [ar, latest, copy, phi, phi_path] {
       pthread_setname_np(pthread_self(), "lesson-ckpt");  // visible in top, gdb and /proc
       ar->save(latest);
       if (!copy.empty()) ar->save(copy);
+      if (phi && phi->keys().size() > 0) phi->save(phi_path);
     });
   }
   void wait() {
@@ -560,7 +584,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
       // dropped at the resume).
       const bool closing = !agent->evaluation_due();
       if (closing) {
-        checkpoints.write(*agent, files, config.eval.keep_all_checkpoints);
+        checkpoints.write(*agent, files, config.eval.keep_all_checkpoints, config.eval.phi_snapshots);
         checkpointed = true;
       }
       {
@@ -574,7 +598,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
                                        : std::max(result.best_hard_success, e.hard_success);
       }
       if (!closing) {
-        checkpoints.write(*agent, files, config.eval.keep_all_checkpoints);
+        checkpoints.write(*agent, files, config.eval.keep_all_checkpoints, config.eval.phi_snapshots);
         checkpointed = true;
       }
     }

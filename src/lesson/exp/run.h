@@ -58,7 +58,7 @@ struct AddedKey {
   int format;           // the first format that writes it
   std::string_view key;
 };
-inline constexpr std::array<AddedKey, 22> kKeysAdded{{
+inline constexpr std::array<AddedKey, 23> kKeysAdded{{
     // format 2: HESS (phi.method = hess), whose keys no run before it used
     {2, "hess.round_every"},
     {2, "hess.round_steps"},
@@ -82,6 +82,7 @@ inline constexpr std::array<AddedKey, 22> kKeysAdded{{
     {2, "hess.future_last_writer"},
     {2, "hess.success_every"},
     {2, "hess.freeze_distance"},
+    {2, "eval.phi_snapshots"},
 }};
 // The keys of `all` missing from `given` that a file of `format` must hold (those added after it
 // may be missing), for the error that names them.
@@ -100,15 +101,16 @@ struct TrainOptions {
   bool resume = false;
   std::optional<long> total_steps;  // on resume: a new total
   // On resume: key=value overrides of keys that change how the run is computed, not what it
-  // computes (kResumeKeys: run.learner_threads, same bits on one thread or two), so a run started
-  // beside another on one thread can go on alone on two. Any other key is refused, naming it.
+  // computes (kResumeKeys: run.learner_threads, same bits on one thread or two, so a run started
+  // beside another on one thread can go on alone on two; eval.phi_snapshots, which only writes).
+  // Any other key is refused, naming it.
   std::vector<std::string> resume_sets;
   std::optional<std::filesystem::path> init_from;  // transfer: phi + low level from that run
   bool progress = true;             // the live one-line display on stderr
   long stop_after_episodes = -1;    // testing: stop (as if killed) after this many episodes
 };
 
-inline constexpr std::string_view kResumeKeys[] = {"run.learner_threads"};
+inline constexpr std::string_view kResumeKeys[] = {"run.learner_threads", "eval.phi_snapshots"};
 
 struct TrainResult {
   long episodes = 0, env_steps = 0;
@@ -129,6 +131,9 @@ struct RunFiles {
   std::filesystem::path eval() const { return dir / "eval.csv"; }
   std::filesystem::path checkpoints() const { return dir / "checkpoints"; }
   std::filesystem::path latest() const { return checkpoints() / "latest.ckpt"; }
+  // phi's weights at an evaluation (eval.phi_snapshots), named by the env step.
+  std::filesystem::path phi_snapshot(long env_steps) const;
+  std::vector<std::filesystem::path> phi_snapshots() const;  // in step order
   std::filesystem::path summary() const { return dir / "summary.json"; }
   std::filesystem::path lock() const { return dir / "train.lock"; }  // held while training
 };

@@ -244,6 +244,9 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
   b.add("early_stop_episode", &eval.early_stop_episode,
         "with early_stop, also freeze past this episode (0: never)", 0, 1 << 30);
   b.add("keep_all_checkpoints", &eval.keep_all_checkpoints, "keep a checkpoint per evaluation");
+  b.add("phi_snapshots", &eval.phi_snapshots,
+        "keep phi's weights at every evaluation (checkpoints/phi-step-N.ckpt, a few KB each) for lesson "
+        "stability");
   b.add("reach_distance", &eval.reach_distance,
         "a high-level interval reaches its subgoal when it ends within this of it in phi space "
         "(the subgoal_reach column; logging only)",

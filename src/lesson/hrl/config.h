@@ -169,6 +169,8 @@ struct EvalSection {
   double early_stop_success = 0.9;   // ... average at least this: freeze (spec 2.9)
   int early_stop_episode = 0;  // 0: never by time
   bool keep_all_checkpoints = false;
+  // phi's weights alone at every evaluation, checkpoints/phi-step-N.ckpt (for `lesson stability`).
+  bool phi_snapshots = false;
   // Diagnostics only: an interval "reaches" its subgoal when it ends within this of it in phi
   // space (progress.csv subgoal_reach).
   double reach_distance = 1.0;
