@@ -92,6 +92,7 @@ add_library(lesson_agent STATIC
   src/lesson/rl/sac.cc
   src/lesson/rl/td3.cc
   src/lesson/rl/ddpg.cc
+  src/lesson/rl/dqn.cc
   src/lesson/rl/replay.cc
   src/lesson/rl/state.cc
   src/lesson/subgoal/fixed_features.cc
@@ -194,11 +195,12 @@ add_executable(lesson_render_tests tests/render_test.cc)
 target_link_libraries(lesson_render_tests PRIVATE lesson_render GTest::gtest_main)
 gtest_discover_tests(lesson_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS render TIMEOUT 120)
 add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)
-add_test(NAME layer_order COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.py ${CMAKE_SOURCE_DIR}/src)
+add_test(NAME layer_order COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.py ${CMAKE_SOURCE_DIR})
+add_test(NAME layer_order_catches_planted_includes COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.py --self-test ${CMAKE_SOURCE_DIR})
 # Labels: fast (no LibTorch, seconds in all: `ctest -L fast`), agent (learners and trainer; each
 # test process loads LibTorch), cli (the tool end to end), render (OSMesa pictures: outside the
 # sanitizer runs, whose leak checker would report Mesa's own allocations). Timeouts per test.
-set_tests_properties(layer_order PROPERTIES LABELS fast TIMEOUT 30)
+set_tests_properties(layer_order layer_order_catches_planted_includes PROPERTIES LABELS fast TIMEOUT 60)
 add_test(NAME stop_resume COMMAND ${CMAKE_SOURCE_DIR}/tests/stop_resume.sh $<TARGET_FILE:lesson>)
 # kill -9 soak, short form (the long form: tests/kill_soak.py build/lesson --kills 60 --steps 150000).
 add_test(NAME kill_soak COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/kill_soak.py $<TARGET_FILE:lesson> --kills 6)

@@ -88,7 +88,7 @@ void add_train_commands(CLI::App& app) {
         ->check(CLI::Validator([](const std::string& v) { return v.empty() ? "an empty path" : ""; }, "DIR"));
     cmd->add_option("--set", req.sets,
                     "override any key: section.key=value (see `lesson config keys`); with --resume only "
-                    "run.learner_threads");
+                    "run.learner_threads and eval.phi_snapshots (exp::kResumeKeys)");
     cmd->add_option("--resume", resume, "continue the run in this directory from its latest checkpoint");
     cmd->add_option("--init-from", init_from, "transfer: initialise phi and the low level from this run");
     cmd->add_flag("--quiet", quiet, "no live progress line");
@@ -99,7 +99,7 @@ void add_train_commands(CLI::App& app) {
       if (!resume.empty()) {
         if (!req.preset.empty() || seed)
           throw ConfigError("--resume continues a run as configured; it takes no --preset or --seed");
-        o.resume_sets = req.sets;  // run.learner_threads only (exp::kResumeKeys); others refused
+        o.resume_sets = req.sets;  // exp::kResumeKeys only; others refused
         o.out = resume;
         o.resume = true;
         const auto r = exp::train_run(hrl::TrainConfig{}, o);

@@ -1,4 +1,4 @@
-// Online DCO (baselines spec 4): both eigenfunction losses and their gradients against values
+// Online DCO (baselines.md 4): both eigenfunction losses and their gradients against values
 // worked by hand, the percentile thresholds, that training f on a chain orders the chain (the
 // Fiedler vector's property), the SMDP target and epsilon schedule by hand, and the agent: its
 // option schedule, termination and initiation rules, the cap, and a bit-identical resume.
@@ -151,7 +151,7 @@ std::vector<float> chain_f(const std::string& loss, int seed, double* spread) {
 }
 
 // The Fiedler vector of a path graph is monotone along the path: the default (laplacian) form
-// orders the chain. The paper form of spec 4.2 collapses to the constant +-sqrt(delta / 2) that
+// orders the chain. The paper form of baselines.md 4.2 collapses to the constant +-sqrt(delta / 2) that
 // minimises it (dco_eigenfunction.h); this pins that finding.
 TEST(DcoEigen, TrainedOnAChainItOrdersTheChain) {
   for (int seed : {1, 2, 3}) {

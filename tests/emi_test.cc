@@ -1,4 +1,4 @@
-// EMI (baselines spec 5): its loss terms against hand-computed values, that its model learns
+// EMI (baselines.md 5): its loss terms against hand-computed values, that its model learns
 // linear dynamics (a sign or gradient error does not), that the bonus it adds is eta times the
 // normalised prediction error, and that `--method emi` runs and resumes as every method does.
 #include "lesson/baselines/emi.h"

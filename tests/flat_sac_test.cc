@@ -1,4 +1,4 @@
-// Flat SAC (baselines spec 1) in the harness: what it stores, that it runs and resumes as every
+// Flat SAC (baselines.md 1) in the harness: what it stores, that it runs and resumes as every
 // method does, and that it learns to approach the goal (a sign or gradient error fails).
 #include "lesson/baselines/flat_sac.h"
 

@@ -98,7 +98,7 @@ TEST(Learners, AdamSubStepsByHand) {
 
 // The same double step against LibTorch's own Adam run as the reference's SAC runs its critic
 // optimizer under PyTorch 1.4: zero the gradients (to zeros, not undefined), backpropagate L1,
-// step; zero, backpropagate L2, step (spec algorithm.md Quirk A4).
+// step; zero, backpropagate L2, step (algorithm.md Quirk A4).
 TEST(Learners, AdamSubStepsMatchTwoTorchStepsWithZeroedGradients) {
   Rng rng(3);
   ParamBuffer params;

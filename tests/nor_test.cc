@@ -1,4 +1,4 @@
-// NOR's representation (baselines spec 3.2): the horizon distribution, the distance, the
+// NOR's representation (baselines.md 3.2): the horizon distribution, the distance, the
 // negative memory and the loss against hand-computed values (both stop-gradients included), and
 // that an update makes each inverse-goal prediction pick out its own target (a sign or gradient
 // error does not).
@@ -28,7 +28,7 @@ TEST(NorRepr, HorizonsWeighGammaToTheKWithTheTailOnTheLast) {
   const auto p = baselines::nor_horizon_probs(10, 0.99);
   ASSERT_EQ(p.size(), 10u);
   // gamma^k for k < c-1 and gamma^(c-1) / (1 - gamma) for the last sum to 1 / (1 - gamma): so
-  // P(k) = (1 - gamma) gamma^k and P(c - 1) = gamma^(c - 1), about 91% (spec 3.2).
+  // P(k) = (1 - gamma) gamma^k and P(c - 1) = gamma^(c - 1), about 91% (baselines.md 3.2).
   for (int k = 0; k < 9; ++k) EXPECT_NEAR(p[k], 0.01 * std::pow(0.99, k), 1e-12) << k;
   EXPECT_NEAR(p[9], std::pow(0.99, 9), 1e-12);
 }

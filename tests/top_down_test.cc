@@ -1,4 +1,4 @@
-// The top-down view against the spec's worked examples (environments.md 7).
+// The top-down view against worked examples (environments.md 7).
 #include "lesson/envs/maze/top_down.h"
 
 #include <gtest/gtest.h>

@@ -116,7 +116,7 @@ TEST(TrainConfig, EveryPresetResolvesInBothVariants) {
 }
 
 // The reference's low-level schedule: each rate halves at every multiple of lr_decay_every,
-// from its own base (spec 2.4 step 1; the critic's was once replaced by the actor's).
+// from its own base (algorithm.md 2.4 step 1; the critic's was once replaced by the actor's).
 TEST(LowLevel, LearningRatesHalveEveryNEpisodesFromTheirOwnBase) {
   EXPECT_EQ(hrl::decayed_lr(2e-4, 0, 3000), 2e-4);
   EXPECT_EQ(hrl::decayed_lr(2e-4, 2999, 3000), 2e-4);
@@ -142,7 +142,7 @@ TEST(LowLevel, LearningRatesHalveEveryNEpisodesFromTheirOwnBase) {
   EXPECT_EQ(l.ddpg().critic_optimizer().lr(), 7.5e-5);
 }
 
-// The low level's reward and terminal rule (spec 2.6), by hand and from a stored episode.
+// The low level's reward and terminal rule (algorithm.md 2.6), by hand and from a stored episode.
 TEST(LowLevel, RewardIsMinusCoeffTimesTheDistanceFromTheNextAgToTheSubgoal) {
   const std::vector<float> g{1.f, 2.f};
   const auto r = hrl::low_reward(std::vector<float>{4.f, 6.f}, g, 0.1, 0.1);  // d = 5
@@ -186,7 +186,7 @@ TEST(LowLevel, RewardIsMinusCoeffTimesTheDistanceFromTheNextAgToTheSubgoal) {
   EXPECT_GT(terminal, 0);
 }
 
-// low.fresh_phi (the spec's option for Quirk A1): the subgoal and the achieved goal are
+// low.fresh_phi (algorithm.md's option for Quirk A1): the subgoal and the achieved goal are
 // recomputed with phi as it is at sample time, keeping each interval's delta. The episode was
 // stored with phi = identity (ag_t = s_t = (t, 0)) and subgoals g_t = ag_t0 + (3, 0) for
 // c = 10, t0 = 10 floor(t / 10); phi is now 2 s. So g' = (2 t0 + 3, 0), ag' = (2 t + 2, 0) and

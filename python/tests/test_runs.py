@@ -25,7 +25,7 @@ def test_load_run_gives_the_config_and_the_csvs(point_run):
     assert run.config["run"]["env"] == "point-maze" and run.config["run"]["seed"] == 3
     assert run.config["eval"]["interval"] == 1
     assert len(run.progress) == 3 and list(run.progress["episode"]) == [0, 1, 2]
-    assert list(run.eval["env_steps"]) == [1000, 1500]  # none after episode 0 (spec 2.4 step 19)
+    assert list(run.eval["env_steps"]) == [1000, 1500]  # none after episode 0 (algorithm.md 2.4 step 19)
     assert np.all((run.eval["hard_success"] >= 0) & (run.eval["hard_success"] <= 1))
 
 

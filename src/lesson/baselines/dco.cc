@@ -156,7 +156,6 @@ Dco::Dco(hrl::TrainConfig config)
       replay_rng_(stream_seed(config_.run.seed, 3)),
       sac_rng_(stream_seed(config_.run.seed, 4)),
       flat_(obs_dim_, goal_dim_, act_dim_, action_max_, config_, init_rng_),
-      q_adam_(q_params_, {.lr = config_.dco.high_lr}),
       option_replay_(config_.dco.high_buffer, obs_dim_, goal_dim_),
       x_(x_dim_),
       next_x_(x_dim_),
@@ -174,14 +173,10 @@ Dco::Dco(hrl::TrainConfig config)
     c.sac->use_raw(config_.run.raw_passes);
     covering_.push_back(std::move(c));
   }
-  const std::vector<int> dims = rl::mlp_dims(x_dim_, d.high_hidden, num_options());
-  q_ = rl::Mlp(q_params_, dims, rl::Init::kTorchDefault);
-  q_target_ = rl::Mlp(q_target_params_, dims, rl::Init::kTorchDefault);
-  q_params_.finalize(init_rng_);
-  q_target_params_.finalize(init_rng_);
-  q_target_params_.copy_from(q_params_);
-  q_params_.set_onednn(config_.run.onednn);
-  q_target_params_.set_onednn(config_.run.onednn);
+  q_ = std::make_unique<rl::Dqn>(
+      x_dim_, num_options(),
+      rl::DqnConfig{.hidden = d.high_hidden, .lr = d.high_lr, .tau = d.high_tau, .loss = d.high_loss}, init_rng_);
+  q_->use_onednn(config_.run.onednn);
   worker_ = learner_worker(config_.run);
   space_ = std::make_unique<DcoSpace>(*this);
 }
@@ -205,10 +200,7 @@ bool Dco::option_ends(int option, int steps, std::span<const float> s) const {
   return f.terminal(f.value(s.data()));
 }
 
-void Dco::q_values(std::span<const float> x, std::vector<float>& out) const {
-  const float* q = q_pass_.forward(q_, x.data(), 1);
-  out.assign(q, q + num_options());
-}
+void Dco::q_values(std::span<const float> x, std::vector<float>& out) const { q_->q_values(x, out); }
 
 int Dco::choose(std::span<const float> x, double epsilon, Rng* rng) const {
   const std::span<const float> s = x.first(obs_dim_);
@@ -287,22 +279,15 @@ Dco::HighLosses Dco::update_high() {
   {
     at::NoGradGuard no_grad;  // not InferenceMode: the loss's backward keeps y
     y = smdp_target(torch::from_blob(high_batch_.reward.data(), {n}), torch::from_blob(high_batch_.steps.data(), {n}),
-                    torch::from_blob(high_batch_.mask.data(), {n}), q_target_.forward(next_x), applicable_at(next_x),
+                    torch::from_blob(high_batch_.mask.data(), {n}), q_->q_target(next_x), applicable_at(next_x),
                     d.high_gamma);
     // For the log: the greedy policy's value at the start states, max over applicable options.
-    greedy_q = std::get<0>(q_.forward(x).masked_fill(applicable_at(x).logical_not(), -1e30f).max(1))
+    greedy_q = std::get<0>(q_->q(x).masked_fill(applicable_at(x).logical_not(), -1e30f).max(1))
                    .mean()
                    .item<double>();
   }
-  const torch::Tensor option = torch::from_blob(high_batch_.option.data(), {n, 1}, torch::kInt64);
-  const torch::Tensor q = q_.forward(x).gather(1, option).squeeze(1);
-  const torch::Tensor loss =
-      d.high_loss == "huber" ? torch::huber_loss(q, y, at::Reduction::Mean, 1.0) : (q - y).pow(2).mean();
-  q_params_.zero_grad();
-  loss.backward();
-  q_adam_.step();
-  q_target_params_.soft_update_from(q_params_, 1.0 - d.high_tau);
-  return {loss.item<double>(), q.mean().item<double>(), -greedy_q};
+  const rl::Dqn::Losses l = q_->update(x, torch::from_blob(high_batch_.option.data(), {n, 1}, torch::kInt64), y);
+  return {l.loss, l.q_mean, -greedy_q};
 }
 
 Eigenfunction::Stats Dco::create_option() {
@@ -368,7 +353,7 @@ EpisodeStats Dco::train_episode(bool collect_only) {
     }
     const auto [s, done] = flat_.step(*train_env_, x_, action_, next_x_, st, timers_);
     ++env_steps_;
-    ret += discount * s.reward;  // R = sum_i gamma^i r_i (not the code's R + gamma^n + r, spec 4.4)
+    ret += discount * s.reward;  // R = sum_i gamma^i r_i (not the code's R + gamma^n + r, baselines.md 4.4)
     discount *= d.high_gamma;
     ++steps;
     const bool over = done || s.truncated;
@@ -449,7 +434,7 @@ double Dco::update_flops() const {
   return 2.0 * (static_cast<double>(config_.flat.batch) * static_cast<double>(flat_.sac().macs_per_update_row()) *
                     static_cast<double>(timers_.low_updates) +
                 static_cast<double>(d.option_batch) * option_macs * static_cast<double>(option_updates_timed_) +
-                static_cast<double>(d.high_batch) * 4.0 * static_cast<double>(q_.macs()) *
+                static_cast<double>(d.high_batch) * 4.0 * static_cast<double>(q_->macs()) *
                     static_cast<double>(timers_.high_updates));
 }
 
@@ -473,9 +458,7 @@ void Dco::state(rl::StateIo& io) {
     covering_[i - 1].sac->state(sac);
   }
   rl::StateIo high = io.scope("dco.high");
-  high.params("q", q_params_);
-  high.target("q_target", q_target_params_, q_params_);
-  high.adam("adam", q_adam_);
+  q_->state(high);
   rl::StateIo options = io.scope("dco.option_replay");
   option_replay_.state(options);
 }

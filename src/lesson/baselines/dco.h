@@ -1,4 +1,4 @@
-// Online DCO (`--method dco`; Jinnai et al., ICLR 2020; baselines spec 4, the layout of 4.5,
+// Online DCO (`--method dco`; Jinnai et al., ICLR 2020; baselines.md 4, the layout of 4.5,
 // which is ours: LESSON's train_covering.py is unreleased).
 //
 // Options O = {o0, o1..on}. o0, the primitive option, is the flat learner of FlatSac (SAC on
@@ -25,8 +25,8 @@
 // error), Adam 1e-4 and a Polyak target (tau = 0.005 per update). An option still running at an
 // episode's end (done or time limit) ends with it; a time-limit end is not terminal.
 //
-// [ASSUMPTION]s beyond spec 4.5, each a dco.* key:
-// * The eigenfunction loss (dco.f_loss). Spec 4.2's paper form is minimised by a constant f
+// [ASSUMPTION]s beyond baselines.md 4.5, each a dco.* key:
+// * The eigenfunction loss (dco.f_loss). baselines.md 4.2's paper form is minimised by a constant f
 //   (dco_eigenfunction.h; its f collapses to +-sqrt(delta / 2) on a chain, tests/dco_test.cc),
 //   which makes every option's termination set noise and its reward zero. The default is Wu et
 //   al.'s objective for (1, f), the same smoothness and (f^2 - delta)(f~^2 - delta) with the
@@ -75,16 +75,14 @@
 #include "lesson/baselines/dco_eigenfunction.h"
 #include "lesson/baselines/flat_sac.h"
 #include "lesson/hrl/agent.h"
-#include "lesson/rl/adam.h"
-#include "lesson/rl/fast/raw_mlp.h"
-#include "lesson/rl/mlp.h"
+#include "lesson/rl/dqn.h"
 #include "lesson/rl/replay.h"
 #include "lesson/rl/sac.h"
 #include "lesson/subgoal/space.h"
 
 namespace lesson::baselines {
 
-// The SMDP target of n option-level transitions (spec 4.4-4.5), all [n] but q_next and
+// The SMDP target of n option-level transitions (baselines.md 4.4-4.5), all [n] but q_next and
 // applicable [n, options]:
 //   y = reward + mask * gamma^steps * max_{o : applicable[., o]} q_next[., o]
 // Every row needs one applicable option (o0 always is).
@@ -183,14 +181,11 @@ class Dco final : public hrl::Agent {
   FlatLearner flat_;
   std::vector<Covering> covering_;
   int created_ = 0;
-  rl::ParamBuffer q_params_, q_target_params_;
-  rl::Mlp q_, q_target_;
-  rl::FlatAdam q_adam_;
+  std::unique_ptr<rl::Dqn> q_;  // the policy over options (made after the options, from the init stream)
   OptionReplay option_replay_;
   std::unique_ptr<concurrency::Worker> worker_;
   std::unique_ptr<subgoal::Space> space_;  // the created f_i, for `lesson slowness`
   // Scratch.
-  mutable rl::MlpPass q_pass_;
   mutable std::vector<float> q_scratch_;
   rl::TransitionReplay::Batch sampled_, option_batch_;
   OptionReplay::Batch high_batch_;

@@ -1,4 +1,4 @@
-// Deep covering options' eigenfunction (Jinnai et al., ICLR 2020; baselines spec 4.2-4.3): a
+// Deep covering options' eigenfunction (Jinnai et al., ICLR 2020; baselines.md 4.2-4.3): a
 // one-output network f(s) trained to approximate the second eigenfunction of the state graph's
 // Laplacian (the Fiedler vector) from transitions, and the percentile thresholds that turn it
 // into an option's termination set. The losses are free functions so that tests can pin them;
@@ -21,7 +21,7 @@ struct EigenLoss {
   torch::Tensor total, smoothness, repulsion;  // total = smoothness + repulsion
 };
 
-// The paper form (spec 4.2), f = f(s), f_next = f(s') over transitions and f_other = f(s~) over
+// The paper form (baselines.md 4.2), f = f(s), f_next = f(s') over transitions and f_other = f(s~) over
 // states drawn independently of them, all [B, 1]:
 //   smoothness = 1/2 mean (f - f_next)^2
 //   repulsion  = beta mean[(f^2 - delta)(f_other^2 - delta) + f^2 f_other^2]
@@ -30,7 +30,7 @@ EigenLoss eigen_loss_paper(const torch::Tensor& f, const torch::Tensor& f_next, 
 // The paper form has a constant minimiser: its repulsion depends on E f^2 alone, (E f^2 - delta)^2
 // + (E f^2)^2, so f = +-sqrt(delta / 2) everywhere makes both terms minimal and nothing keeps f
 // off the constant first eigenfunction (tests/dco_test.cc shows it collapsing). The default
-// (dco.f_loss = laplacian) takes the cross terms j != k of Wu et al.'s repulsion (spec 4.1) for
+// (dco.f_loss = laplacian) takes the cross terms j != k of Wu et al.'s repulsion (baselines.md 4.1) for
 // F = (1, f), the constant first eigenfunction held fixed, 2 (1 f(s)) (1 f(s~)), in place of
 // f(s)^2 f(s~)^2:
 //   repulsion  = beta mean[(f^2 - delta)(f_other^2 - delta) + 2 f f_other]
@@ -41,7 +41,7 @@ EigenLoss eigen_loss_paper(const torch::Tensor& f, const torch::Tensor& f_next, 
 // would; it is ours, not Wu's exact objective.
 EigenLoss eigen_loss_laplacian(const torch::Tensor& f, const torch::Tensor& f_next, const torch::Tensor& f_other,
                                double beta, double delta);
-// The code form (spec 4.2 [P≠C], Jinnai's SpectrumNetwork), with y = f(s') a constant (detached
+// The code form (baselines.md 4.2 [P≠C], Jinnai's SpectrumNetwork), with y = f(s') a constant (detached
 // here, whatever the caller passes):
 //   smoothness = mean (f - y)^2
 //   repulsion  = beta [mean((f - delta)(y - delta)) + mean(f^2 y^2) + mean(f - y)]

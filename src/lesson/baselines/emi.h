@@ -1,8 +1,8 @@
-// EMI (Kim et al., ICML 2019; baselines spec 5): state and action embeddings phi(s), psi(a) in
+// EMI (Kim et al., ICML 2019; baselines.md 5): state and action embeddings phi(s), psi(a) in
 // R^d with linear dynamics phi(s') ~ phi(s) + psi(a) + e(s, a), trained with two Jensen-Shannon
 // mutual-information bounds, a penalty on the error model e and a Gaussian prior on psi; its
 // intrinsic reward rewards transitions the embedding predicts badly (or, as a variant, moving to
-// less-visited regions of phi). Flat SAC adds it to the env reward (`--method emi`, spec 5.4):
+// less-visited regions of phi). Flat SAC adds it to the env reward (`--method emi`, baselines.md 5.4):
 // the Bonus interface below is what FlatSac knows of it.
 #pragma once
 
@@ -43,7 +43,7 @@ class Bonus {
   virtual const subgoal::Space* representation() const { return nullptr; }
 };
 
-// The terms of the EMI loss (spec 5.1) for one batch, each a scalar tensor; total is the
+// The terms of the EMI loss (baselines.md 5.1) for one batch, each a scalar tensor; total is the
 // weighted sum. Inputs: phi(s), phi(s'), psi(a), e(s, a) as [B, d], and the two discriminators'
 // outputs [B, 1] on joint and on marginal tuples.
 struct EmiLoss {

@@ -1,4 +1,4 @@
-// Flat goal-conditioned SAC (baselines spec 1; `--method sac`): the paper's base learner without
+// Flat goal-conditioned SAC (baselines.md 1; `--method sac`): the paper's base learner without
 // a hierarchy. One SAC over x = s ⊕ G acts in the env with its actuator bound as the action
 // scale, learns from the env's reward with done (mask 0) at success only (time-limit ends are
 // not terminal), takes flat.updates_per_step updates per env step once its buffer holds more

@@ -382,7 +382,7 @@ EpisodeStats Nor::train_episode(bool collect_only) {
   };
   double delta_sum = 0;
   int decisions = 0;
-  // The first decision: the context stays zero for this step (spec 3.4).
+  // The first decision: the context stays zero for this step (baselines.md 3.4).
   high_input(obs, x_hi);
   meta_action(x_hi, /*explore=*/true, pending);
   begin_period(obs, pending);

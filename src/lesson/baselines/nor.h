@@ -1,11 +1,11 @@
-// NOR (`--method nor`; baselines spec 3, the minimal faithful version of 3.7): efficient-hrl's
+// NOR (`--method nor`; baselines.md 3, the minimal faithful version of 3.7): efficient-hrl's
 // hierarchy with NOR's learned subgoal space, in the LESSON envs.
 //
 // Every c env steps the high level (TD3 on s + G) picks g in [-range, range]^2, a goal relative
 // to z = f(s) (nor_repr.h). Between decisions the low level's context is carried as
 // g_t+1 = g_t + f(s_t) - f(s_t+1), with f as it was at collection, so the absolute target
 // f(s_decision) + g stays put; the first step of an episode acts on a zero context and the
-// first meta action takes over from the second step (spec 3.4). The low level (TD3 on s + g)
+// first meta action takes over from the second step (baselines.md 3.4). The low level (TD3 on s + g)
 // learns from -sqrt(||f(s') - f(s) - g||^2 + 1e-10), recomputed with the current f at each
 // update; its transitions never end (gamma on every step). The high level learns from the
 // period's summed env reward, done at success, with the period's goal relabelled by the
@@ -76,7 +76,7 @@ class Nor final : public hrl::Agent {
 
   // The low level's reward of n stored transitions (x = s + g, x' = s' + g') with the current f.
   void low_rewards(const std::vector<float>& x, const std::vector<float>& next_x, int n, std::vector<float>& out) const;
-  // The off-policy correction (spec 3.4): for each of n sampled periods, the candidate goal (drawn
+  // The off-policy correction (baselines.md 3.4): for each of n sampled periods, the candidate goal (drawn
   // around f(s_end) - f(s_start), that mean, or the original) under which the current low-level
   // actor best reproduces the period's actions; written over meta_actions.
   void correct_goals(const MetaBatch& batch, std::vector<float>& meta_actions, Rng& rng) const;

@@ -147,7 +147,7 @@ NorRepresentation::Stats NorRepresentation::learn(const MetaBatch& batch, Rng& r
   };
   const torch::Tensor p = predict(view(batch.start, obs_dim_), view(batch.actions, int64_t{config_.c} * act_dim_));
   const torch::Tensor z = targets(batch, k);
-  memory_.push(z);  // before use (spec 3.2 step 4)
+  memory_.push(z);  // before use (baselines.md 3.2 step 4)
   const NorLoss l = nor_loss(p, z, memory_.rows(), config_.tau, config_.kappa);
   params_.zero_grad();
   l.total.backward();

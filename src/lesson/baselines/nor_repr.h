@@ -1,4 +1,4 @@
-// NOR's representation (Nachum et al., ICLR 2019, as efficient-hrl implements it; baselines spec
+// NOR's representation (Nachum et al., ICLR 2019, as efficient-hrl implements it; baselines.md
 // 3.2-3.3): a subgoal space z = f(s) learned with an inverse goal model
 // phi(s_t, a_t:t+c) = f(s_t) + Psi(a_t:t+c, s_t), trained so that phi predicts f(s_t+k+1) for a
 // sampled horizon k, against a log-partition over a memory of recent targets. The pieces are
@@ -29,7 +29,7 @@ struct NorReprConfig {
 };
 
 // P(k) for k = 0..c-1: gamma^k for k < c - 1 and gamma^(c-1) / (1 - gamma) for k = c - 1,
-// normalised (spec 3.2 step 1: the code's form of the gamma^(k-1) w_k weights of Claim 4).
+// normalised (baselines.md 3.2 step 1: the code's form of the gamma^(k-1) w_k weights of Claim 4).
 std::vector<double> nor_horizon_probs(int c, double gamma);
 
 // D of every pair of rows: x [..., d] and y [..., d] broadcast against each other, summed over d.
@@ -56,7 +56,7 @@ struct NorLoss {
   torch::Tensor total, close, far;
   torch::Tensor log_z;  // per sample, no gradient
 };
-// Spec 3.2 steps 5-8, with the memory already holding this batch's targets:
+// baselines.md 3.2 steps 5-8, with the memory already holding this batch's targets:
 //   log Z_b = logsumexp_j(-D(p_b, M_j)) - log |M|
 //   close   = mean_b D(p_b, z+_b)
 //   far     = mean_{b >= 1} exp(-D(p_b, z+_{b-1}) - sg(log Z_b))   (the previous sample's target)

@@ -18,7 +18,7 @@
 namespace lesson::concurrency {
 
 // How long a hand-off spins before it sleeps on a futex (LESSON_SPIN_US overrides it, for the
-// contention benchmark, bench/contention.sh). A spin saves the wake-up where the other thread
+// contention benchmark, bench/contention.py). A spin saves the wake-up where the other thread
 // is about to finish; where the machine's cores are shared it burns the time that thread needs.
 inline constexpr int kDefaultSpinMicroseconds = 1500;
 int spin_microseconds();

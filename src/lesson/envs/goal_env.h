@@ -1,4 +1,4 @@
-// The goal-conditioned environment interface every agent talks to (spec environments.md 2, 8).
+// The goal-conditioned environment interface every agent talks to (environments.md 2, 8).
 //
 // An environment owns its RNG and its output buffers: reset() and step() fill those buffers in
 // place and return references to them, so a training loop allocates nothing per step.
@@ -26,7 +26,7 @@ struct EnvSpec {
   BoxSpace achieved_goal;
   BoxSpace desired_goal;
   BoxSpace action;
-  double action_max = 1.0;  // the single bound agents scale their outputs by (spec 9)
+  double action_max = 1.0;  // the single bound agents scale their outputs by (environments.md 9)
   int max_episode_steps = 0;
   double success_distance = 0.0;  // 0 where success is not a distance (NChain)
   // Maze envs report done at success, so evaluation rollouts stop there; NChain never does.
@@ -47,7 +47,7 @@ struct Step {
 };
 
 enum class GoalMode {
-  kTrain,  // a fresh goal per episode, sampled as the spec says
+  kTrain,  // a fresh goal per episode, sampled as environments.md 2.2 says
   kEval,   // the fixed hard goal (the reference's "Test" env)
 };
 
@@ -75,7 +75,7 @@ class GoalEnv {
   // `desired` (goal relabelling, Gymnasium's compute_reward). Mazes: -scale * ||achieved -
   // desired||, from the float goals (a step's own reward uses the double-precision position).
   // NChain: the large reward where the achieved state is the goal state, 0 elsewhere; its
-  // reward also depends on the action, which this cannot see (spec environments.md 7).
+  // reward also depends on the action, which this cannot see (environments.md 8).
   virtual double compute_reward(std::span<const float> achieved,
                                 std::span<const float> desired) const = 0;
 

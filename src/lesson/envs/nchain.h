@@ -1,4 +1,4 @@
-// NChain (spec environments.md 8): a chain of n states, binary-encoded, with action slip.
+// NChain (environments.md 8): a chain of n states, binary-encoded, with action slip.
 #pragma once
 
 #include <vector>

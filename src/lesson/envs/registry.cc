@@ -34,7 +34,7 @@ const std::vector<MazeTask>& maze_tasks() {
       {"ant-maze", "maze1", "ant", 4.0, 500, false},
       {"ant-push", "push", "ant", 4.0, 500, false},
       {"ant-fall", "fall", "ant", 4.0, 500, false},
-      // The authors' successor code trains Ant FourRoom at scaling 2 (spec 4.5).
+      // The authors' successor code trains Ant FourRoom at scaling 2 (environments.md 4.5).
       {"ant-fourrooms", "fourrooms", "ant", 2.0, 1000, false},
       {"point-maze-img", "maze1", "point", 4.0, 500, true},
       {"ant-maze-img", "maze1", "ant", 4.0, 500, true},

@@ -15,7 +15,7 @@ namespace lesson::envs {
 // Every environment's options, each declared and documented beside its environment's code
 // (maze::MazeOptions with its robot's and model's, NChainOptions) under one flat env.* key
 // namespace; only the goal mode and the episode length are common. Defaults reproduce the
-// reference implementation, quirks included (spec environments.md 12).
+// reference implementation, quirks included (environments.md 12).
 struct EnvOptions {
   std::string goal_mode = "train";  // train: sampled goals; eval: the fixed hard goal
   int max_episode_steps = 0;        // 0: the task's own (500; 1000 four rooms; n + 10 NChain)

@@ -30,13 +30,13 @@ const std::vector<std::pair<std::string, std::string>> kFlatDefaults{
     {"env.point_scale_stored_action", "false"}};
 
 const Baseline kBaselines[] = {
-    {"sac", "flat goal-conditioned SAC on s + G, no hierarchy (baselines spec 1; flat.* keys)",
+    {"sac", "flat goal-conditioned SAC on s + G, no hierarchy (baselines.md 1; flat.* keys)",
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> {
        return std::make_unique<baselines::FlatSac>(c);
      },
      kFlatDefaults, &baselines::FlatSac::memory_estimate},
     {"emi",
-     "EMI on flat SAC: an embedding model's prediction error as an intrinsic reward (baselines spec "
+     "EMI on flat SAC: an embedding model's prediction error as an intrinsic reward (baselines.md "
      "5.4; flat.* and emi.* keys)",
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> {
        return std::make_unique<baselines::FlatSac>(c, &baselines::make_emi);
@@ -48,14 +48,14 @@ const Baseline kBaselines[] = {
        return e;
      }},
     {"nor",
-     "NOR: efficient-hrl's TD3 hierarchy with goals relative to a learned f(s), c = 10 (baselines "
-     "spec 3.7; nor.* keys)",
+     "NOR: efficient-hrl's TD3 hierarchy with goals relative to a learned f(s), c = 10 (baselines.md "
+     "3.7; nor.* keys)",
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> { return std::make_unique<baselines::Nor>(c); },
      {},  // efficient-hrl's Point stores the action as taken: NOR never applied E2
      &baselines::Nor::memory_estimate},
     {"dco",
      "online DCO: a DQN over the primitive flat SAC and covering options that descend learned Laplacian "
-     "eigenfunctions (baselines spec 4.5; flat.* and dco.* keys)",
+     "eigenfunctions (baselines.md 4.5; flat.* and dco.* keys)",
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> { return std::make_unique<baselines::Dco>(c); },
      kFlatDefaults,
      [](const hrl::TrainConfig& c, const envs::EnvSpec& env) {

@@ -574,7 +574,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     progress.row(as_row(values));
     log_scalars(events, "train", progress_columns(), values, s.env_steps);
     // Evaluate every eval.interval episodes and once more at the end, so a run's last eval.csv
-    // row is its final result (spec 2.8 evaluates only on the interval).
+    // row is its final result (algorithm.md 2.8 evaluates only on the interval).
     bool checkpointed = false;
     if (agent->evaluation_due() || agent->finished()) {
       // The closing evaluation of a run that ends off the interval is checkpointed before it

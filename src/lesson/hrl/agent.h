@@ -1,5 +1,5 @@
 // What a method is to the harness (DESIGN.md "Methods"): an Agent trains episode by episode on
-// its run's envs, is evaluated by one shared protocol (spec algorithm.md 2.8, baselines.md 0.3)
+// its run's envs, is evaluated by one shared protocol (algorithm.md 2.8, baselines.md 0.3)
 // and lists its whole state for checkpoints. exp::train_run, sweeps, `lesson eval` and the
 // benchmark see only this interface; the hierarchical Trainer (trainer.h) is one Agent, flat SAC
 // (baselines/flat_sac.h) another. A new method is a new Agent, or a new subgoal space for the
@@ -175,7 +175,7 @@ class Agent {
 
  protected:
   // Makes the run's envs (training, hard-goal evaluation and, where asked, a separate
-  // random-goal one) and seeds them from the run seed, as the reference seeds both (env spec 10).
+  // random-goal one) and seeds them from the run seed, as the reference seeds both (environments.md 10).
   explicit Agent(TrainConfig config);
   // Called by evaluate() with its result (the Trainer's early stopping).
   virtual void after_evaluation(const EvalStats&) {}

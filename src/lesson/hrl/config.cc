@@ -193,7 +193,7 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
         1 << 20);
   b.add("f_hidden", &dco.f_hidden, "DCO: hidden widths of each eigenfunction f_i", 1, 1 << 16);
   b.add("f_loss", &dco.f_loss,
-        "DCO: eigenfunction loss: laplacian (Wu et al.'s objective for (1, f): E f = 0, E f^2 = delta), paper (spec "
+        "DCO: eigenfunction loss: laplacian (Wu et al.'s objective for (1, f): E f = 0, E f^2 = delta), paper (baselines.md "
         "4.2's display; its minimiser is a constant) or code (Jinnai's, y = f(s') fixed)",
         {"laplacian", "paper", "code"});
   b.add("f_lr", &dco.f_lr, "DCO: Adam learning rate of f_i", 0.0, 1.0);

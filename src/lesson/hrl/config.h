@@ -1,6 +1,6 @@
 // Every hyperparameter of a hierarchical run, in one struct per component, bound to
 // "section.key" options (TOML presets, --set overrides, the resolved config.toml).
-// Defaults are the reference implementation's Ant Maze values (spec algorithm.md 3).
+// Defaults are the reference implementation's Ant Maze values (algorithm.md 3).
 #pragma once
 
 #include <cstdint>
@@ -69,7 +69,7 @@ struct PhiSection {
   long freeze_at_step = 0;   // stop phi updates at this env step (0: never; Fig. 9)
 };
 
-// Flat SAC (phi.method = sac; baselines spec 1): one SAC over s + G acting in the env, on the
+// Flat SAC (phi.method = sac; baselines.md 1): one SAC over s + G acting in the env, on the
 // env's reward, done (mask 0) at success only.
 struct FlatSection {
   rl::SacConfig sac{.hidden = {256, 256}, .lr = 3e-4};
@@ -83,7 +83,7 @@ struct FlatSection {
   bool unit_actions = true;
 };
 
-// EMI on flat SAC (`--method emi`, baselines spec 5.4; the MuJoCo example's weights, 5.5).
+// EMI on flat SAC (`--method emi`, baselines.md 5.4; the MuJoCo example's weights, 5.5).
 struct EmiSection {
   int dim = 2;  // d of phi(s) and psi(a)
   std::vector<int> phi_hidden{64, 32}, psi_hidden{64}, error_hidden{256}, critic_hidden{64, 64};
@@ -98,7 +98,7 @@ struct EmiSection {
   int diversity_pool = 1024;        // states drawn from the replay for its kbar [ASSUMPTION]
 };
 
-// NOR (phi.method = nor; baselines spec 3, its minimal faithful version 3.7): efficient-hrl's
+// NOR (phi.method = nor; baselines.md 3, its minimal faithful version 3.7): efficient-hrl's
 // hierarchy over the LESSON envs. Two TD3 levels; the high level picks a goal g in a learned 2-d
 // space z = f(s) every c steps, relative to f(s) and carried as g + f(s_t) - f(s_t+1); the low
 // level is rewarded -||f(s') - f(s) - g|| with the current f.
@@ -123,18 +123,18 @@ struct NorSection {
   double repr_horizon_gamma = 0.99;
 };
 
-// Online DCO (phi.method = dco; baselines spec 4.5, our layout): the primitive option o0 (the
+// Online DCO (phi.method = dco; baselines.md 4.5, our layout): the primitive option o0 (the
 // flat learner, flat.* keys) and num_options covering options, each a task-agnostic SAC on s
 // that descends a frozen eigenfunction f_i, under a DQN over the applicable options on s + G.
-// Every value below spec 4.5 leaves open is marked [ASSUMPTION] in baselines/dco.h.
+// Every value below baselines.md 4.5 leaves open is marked [ASSUMPTION] in baselines/dco.h.
 struct DcoSection {
   int num_options = 4;                  // covering options o1..on (o0, the primitive, besides)
   long first_option_steps = 50'000;     // env steps before the first covering option
   long option_every_steps = 250'000;    // and between the next ones
   int max_option_steps = 50;            // a covering option's cap (c_max)
-  // The eigenfunctions f_i (spec 4.2), each trained once when its option is created.
+  // The eigenfunctions f_i (baselines.md 4.2), each trained once when its option is created.
   std::vector<int> f_hidden{64, 64};
-  std::string f_loss = "laplacian";     // laplacian, paper (spec 4.2) or code (Jinnai's, y = f(s'))
+  std::string f_loss = "laplacian";     // laplacian, paper (baselines.md 4.2) or code (Jinnai's, y = f(s'))
   double f_lr = 1e-3;
   int f_window = 100'000;               // the most recent low-level transitions it trains on
   int f_batches = 1000, f_batch = 128;
@@ -166,7 +166,7 @@ struct EvalSection {
   bool random_on_train_env = true;  // Quirk A25: the random-goal evaluation uses the training env
   bool early_stop = false;
   int early_stop_window = 5;         // the last n hard-goal evaluations ...
-  double early_stop_success = 0.9;   // ... average at least this: freeze (spec 2.9)
+  double early_stop_success = 0.9;   // ... average at least this: freeze (algorithm.md 2.9)
   int early_stop_episode = 0;  // 0: never by time
   bool keep_all_checkpoints = false;
   // phi's weights alone at every evaluation, checkpoints/phi-step-N.ckpt (for `lesson stability`).

@@ -1,4 +1,4 @@
-// The high level (spec algorithm.md 2.5): a SAC over x = s ⊕ G that, every c steps, picks
+// The high level (algorithm.md 2.5): a SAC over x = s ⊕ G that, every c steps, picks
 // delta, an offset in the subgoal space (uniformly random for the first random_episodes
 // episodes); the subgoal is phi(s_t) + delta, clipped. It learns from transitions
 // (x_t, delta_t, the env rewards summed over the interval, x_{t+c}, not done).

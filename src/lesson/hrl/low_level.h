@@ -1,5 +1,5 @@
 // The low-level learner behind one interface: the reference's DDPG-style learner or the
-// paper's SAC (spec algorithm.md 2.6, Appendix B).
+// paper's SAC (algorithm.md 2.6, Appendix B).
 #pragma once
 
 #include <memory>
@@ -18,11 +18,11 @@ class Space;
 
 namespace lesson::hrl {
 
-// The reference's low-level learning-rate schedule (spec algorithm.md 2.4 step 1): the base
+// The reference's low-level learning-rate schedule (algorithm.md 2.4 step 1): the base
 // rate halved every `every` episodes, base * 0.5^floor(episode / every); every <= 0: never.
 double decayed_lr(double base, long episode, int every);
 
-// The low level's reward and terminal flag for one stored transition (spec 2.6): with
+// The low level's reward and terminal flag for one stored transition (algorithm.md 2.6): with
 // d = ||ag_{t+1} - g_t|| (both as stored at collection time, Quirk A1), r = -coeff * d, and the
 // transition is terminal (not_done = 0) when d <= done_distance.
 struct LowReward {
@@ -51,7 +51,7 @@ class LowLevel {
 
   // Its checkpointed state, one list for both directions (rl/state.h).
   virtual void state(rl::StateIo& io) = 0;
-  // Transfer (spec 2.11, 5.5): the policy (and optionally the critic) from another run's
+  // Transfer (algorithm.md 2.11, 5.5): the policy (and optionally the critic) from another run's
   // state; targets synced to the loaded weights, optimizers fresh.
   virtual void load_transfer(rl::StateIo& io, bool with_critic) = 0;
 
@@ -60,7 +60,7 @@ class LowLevel {
   // Hand-written passes (rl/fast/) for acting and updates, and the second thread they may use.
   virtual void use_raw(bool on, concurrency::Worker* worker) = 0;
 
-  // The spec's option for Quirk A1 (low.fresh_phi): each sampled row's subgoal and achieved goal
+  // algorithm.md's option for Quirk A1 (low.fresh_phi): each sampled row's subgoal and achieved goal
   // are recomputed with the current phi before its reward and terminal flag, keeping the
   // interval's delta: g' = clip(phi(s_t0) + (g_t - ag_t0), +-clip) with t0 = c floor(t / c),
   // ag' = phi(s_{t+1}); the learner sees g'. nullptr (the reference): the stored values.
@@ -99,7 +99,7 @@ class LowLevel {
   concurrency::Worker* worker_ = nullptr;
 };
 
-// The reference's learner (spec 2.6): deterministic actor, distance-transformed critic,
+// The reference's learner (algorithm.md 2.6): deterministic actor, distance-transformed critic,
 // Gaussian + epsilon-random exploration, a halving learning rate.
 class DdpgLowLevel final : public LowLevel {
  public:
@@ -108,7 +108,7 @@ class DdpgLowLevel final : public LowLevel {
   void act(std::span<const float> obs, std::span<const float> goal, bool explore, Rng& rng,
            std::span<float> action) override;
   // At each multiple of lr_decay_every, the actor's and the critic's rates become decayed_lr of
-  // their own base rates (spec 2.4 step 1).
+  // their own base rates (algorithm.md 2.4 step 1).
   void start_episode(long episode) override;
   void state(rl::StateIo& io) override;
   void load_transfer(rl::StateIo& io, bool with_critic) override;

@@ -53,17 +53,17 @@ const std::vector<std::pair<std::string, std::string>> kHessDefaults{
     {"eval.early_stop_episode", "10000"}};
 
 const Method kMethods[] = {
-    {"lesson", "LESSON: phi learned with the slowness objective (spec 2.7)", lesson_space},
+    {"lesson", "LESSON: phi learned with the slowness objective (algorithm.md 2.7)", lesson_space},
     {"hess",
      "HESS: LESSON's phi trained in rounds with a stability term and prioritised batches, and count-based "
      "subgoals (Li et al., ICLR 2022; hess.* keys)",
      hess_space, hess_exploration, kHessDefaults},
     {"oracle", "the robot's (x, y) as the subgoal space (the paper's Oracle)", oracle_space},
-    {"lowest-bit", "NChain: the observation's lowest bit (spec 4.3)",
+    {"lowest-bit", "NChain: the observation's lowest bit (algorithm.md 4.3)",
      [](const TrainConfig&, int obs_dim, Rng&) -> std::unique_ptr<subgoal::Space> {
        return std::make_unique<subgoal::FixedFeatures>("lowest-bit", obs_dim, std::vector<int>{0});
      }},
-    {"random-bit", "NChain: one observation bit drawn once per run (spec 4.3)",
+    {"random-bit", "NChain: one observation bit drawn once per run (algorithm.md 4.3)",
      [](const TrainConfig&, int obs_dim, Rng& init_rng) {
        return subgoal::make_random_bit(obs_dim, init_rng);
      }},

@@ -162,7 +162,7 @@ class Trainer::EpisodeRun final : public StepParts {
 
   bool low_learns_per_step() const { return low_learns_per_step_; }
 
-  // s_0 and phi(s_0) (spec 2.4 step 2).
+  // s_0 and phi(s_0) (algorithm.md 2.4 steps 2-4).
   void reset() {
     auto t0 = LoopClock::now();
     const envs::Obs& first = tr_.train_env_->reset();
@@ -175,7 +175,7 @@ class Trainer::EpisodeRun final : public StepParts {
     std::copy(first.achieved_goal.begin(), first.achieved_goal.end(), tr_.episode_data_.pos.begin());
   }
 
-  // A high-level decision at step t0 (steps 3-4): the previous interval's transition is
+  // A high-level decision at step t0 (step 6): the previous interval's transition is
   // stored now that its next state is known; the new subgoal is phi(s_t0) + delta, with phi
   // as encoded at the previous step (Quirk A1b).
   void decide() {
@@ -230,8 +230,8 @@ class Trainer::EpisodeRun final : public StepParts {
               tr.episode_data_.pos.begin() + (t + 1) * pos_dim);
   }
 
-  // Steps 7-12: the previous step's phi update, this interval's high-level update (once, at its
-  // first step), this step's phi batch, the paper's per-step low-level update.
+  // Steps 14 and 6.5: the previous step's phi update, this interval's high-level update (once, at
+  // its first step), this step's phi batch, the paper's per-step low-level update.
   void learn(int t, concurrency::Worker* worker) override {
     Trainer& tr = tr_;
     ++tr.env_steps_;

@@ -1,4 +1,4 @@
-// The hierarchical training loop of the reference implementation (spec algorithm.md 2.4),
+// The hierarchical training loop of the reference implementation (algorithm.md 2.4),
 // its evaluation (2.8) and early stopping (2.9). One Trainer = one run's whole state; state()
 // lists all of it, so a resumed run continues exactly.
 #pragma once
@@ -30,9 +30,9 @@ class Trainer final : public Agent {
   // it is allocated.
   static MemoryEstimate memory_estimate(const TrainConfig& config, const envs::EnvSpec& env);
 
-  // One training episode, with its updates, as spec 2.4 steps 1-18.
+  // One training episode, with its updates, as algorithm.md 2.4 steps 1-18.
   EpisodeStats train_episode(bool collect_only = false) override;
-  // Evaluation's policy (spec 2.8): the high level's greedy delta every c steps, the low
+  // Evaluation's policy (algorithm.md 2.8): the high level's greedy delta every c steps, the low
   // level's greedy action towards phi(s_decision) + delta.
   std::unique_ptr<Policy> greedy_policy() override;
   // Its two halves: at a decision, x = s + G, the greedy delta, phi(s) and the subgoal; at
@@ -73,7 +73,7 @@ class Trainer final : public Agent {
   void learn_phi_round(EpisodeStats& stats, long episode);  // a space that learns between episodes
   void record_phi(EpisodeStats& stats, const subgoal::UpdateStats& update);
 
-  // Early stopping (spec 2.9) on the hard-goal success of the evaluations so far.
+  // Early stopping (algorithm.md 2.9) on the hard-goal success of the evaluations so far.
   void after_evaluation(const EvalStats& e) override;
 
   int obs_dim_, goal_dim_, act_dim_, T_;

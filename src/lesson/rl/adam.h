@@ -34,7 +34,7 @@ class FlatAdam {
   // All the sub-steps of begin_step(n) on one range, in order: the real gradient at sub-step
   // `real`, a zero gradient (a momentum-only step) at the others. This is what the reference's
   // twin critic gets from PyTorch <= 1.4, where zero_grad() zeroes rather than drops gradients
-  // and two step() calls on one optimizer each move both Q networks (spec algorithm.md Quirk A4).
+  // and two step() calls on one optimizer each move both Q networks (algorithm.md Quirk A4).
   void apply_one_of(int64_t begin, int64_t end, int real, float grad_scale = 1.f);
   void set_lr(double lr) { config_.lr = lr; }
   double lr() const { return config_.lr; }

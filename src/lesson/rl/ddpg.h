@@ -1,4 +1,4 @@
-// The reference's low-level learner (spec algorithm.md 2.6): a deterministic goal-conditioned
+// The reference's low-level learner (algorithm.md 2.6): a deterministic goal-conditioned
 // actor and a single critic whose raw output d is read as a distance in steps,
 // Q = -(1 - gamma^d) / (1 - gamma). Gradient-norm clipping, coupled critic weight decay.
 #pragma once

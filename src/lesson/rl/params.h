@@ -1,7 +1,7 @@
 // One network's parameters (or several networks trained by one optimizer) in one flat float
 // buffer, with its gradient in a second flat buffer. Each weight and bias is a leaf tensor that
 // views the buffer, so autograd works as usual while Adam, gradient clipping and target updates
-// are single passes over contiguous memory (spec performance.md: per-tensor optimizer chains
+// are single passes over contiguous memory (docs/speed.md: per-tensor optimizer chains
 // dominate small-network updates in LibTorch).
 #pragma once
 

@@ -1,4 +1,4 @@
-// Replay memories (spec algorithm.md 2.5-2.7).
+// Replay memories (algorithm.md 2.5-2.7).
 //   EpisodeReplay: the low-level buffer, whole episodes of fixed length T, FIFO by episode. It
 //     also serves the representation's triplets.
 //   TransitionReplay: the high-level buffer, a ring of transitions sampled without replacement.
@@ -46,7 +46,7 @@ class EpisodeReplay {
   void sample_transitions(int batch, Rng& rng, TransitionBatch& out, int c = 0) const;
 
   // Triplets from one episode each: anchor s_t, positive s_{t+1}, negative s_{t+c}, with
-  // t uniform in [0, T - c) (spec 2.7).
+  // t uniform in [0, T - c) (algorithm.md 2.7).
   struct TripletBatch {
     std::vector<float> anchor, positive, negative;
   };

@@ -1,5 +1,5 @@
 // Soft actor-critic with a tanh-squashed Gaussian policy and a twin Q critic, fixed entropy
-// coefficient (spec algorithm.md 2.5). LESSON's high level, and the paper's Appendix-B low level.
+// coefficient (algorithm.md 2.5). LESSON's high level, and the paper's Appendix-B low level.
 #pragma once
 
 #include <torch/types.h>

@@ -1,4 +1,4 @@
-// TD3 as efficient-hrl's TD3Agent runs it (the learner of NOR's two levels; baselines spec 0.4,
+// TD3 as efficient-hrl's TD3Agent runs it (the learner of NOR's two levels; baselines.md 0.4,
 // 3.3): twin critics whose action enters the first and the second layer, a tanh actor scaled to
 // the action box, target actions smoothed by clipped absolute-unit noise, Huber critic losses,
 // and the actor and the targets updated on every policy_delay-th update only.

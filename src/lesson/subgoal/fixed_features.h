@@ -1,6 +1,6 @@
 // Fixed subgoal spaces: phi(s) = selected raw coordinates, never trained.
 //   Oracle = the robot's (x, y) (observation entries 0, 1);
-//   NChain lowest bit = entry 0; NChain random bit = one entry drawn once per run (spec 4.3).
+//   NChain lowest bit = entry 0; NChain random bit = one entry drawn once per run (algorithm.md 4.3).
 #pragma once
 
 #include <vector>

@@ -1,4 +1,4 @@
-// NChain's random-bit feature (spec 4.3, Fig. 2b): phi(s) = one coordinate of the binary
+// NChain's random-bit feature (algorithm.md 4.3, Fig. 2b): phi(s) = one coordinate of the binary
 // observation, drawn once per run from the run's init stream. The draw is checkpointed with
 // the space (FixedFeatures::state).
 #pragma once

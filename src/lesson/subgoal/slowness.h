@@ -1,4 +1,4 @@
-// LESSON's learned subgoal space: phi trained with slowness + margin (spec algorithm.md 1.2, 2.7).
+// LESSON's learned subgoal space: phi trained with slowness + margin (algorithm.md 1.2, 2.7).
 #pragma once
 
 #include <torch/types.h>

@@ -1,4 +1,4 @@
-// The slowness update by hand (spec performance.md): Slowness::learn_raw, the same step as
+// The slowness update by hand (docs/speed.md): Slowness::learn_raw, the same step as
 // Slowness::learn (slowness.cc, the definition), without autograd or tensors.
 #include <cmath>
 

@@ -58,7 +58,7 @@ class Space {
   virtual int64_t macs_per_update() const { return 0; }
   // Its checkpointed state, one list for both directions (rl/state.h).
   virtual void state(rl::StateIo& io) {}
-  // Transfer (spec 2.11, 5.5): what defines phi, from another run's state; optimizers fresh.
+  // Transfer (algorithm.md 2.11, 5.5): what defines phi, from another run's state; optimizers fresh.
   virtual void load_transfer(rl::StateIo& io) { state(io); }
 };
 

@@ -1,4 +1,4 @@
-// The Ant (spec environments.md 5): a sphere torso with four three-segment legs, 8 motors,
+// The Ant (environments.md 5): a sphere torso with four three-segment legs, 8 motors,
 // frame_skip 10 on a 0.02 s RK4 step.
 #include <fmt/format.h>
 
@@ -19,7 +19,7 @@ struct Leg {
   const char* ankle_range;
 };
 
-// Leg k = 1..4 (spec 5.1 table).
+// Leg k = 1..4 (environments.md 5.1 table).
 constexpr Leg kLegs[4] = {
     {"front_left_leg", +1, +1, "left_leg_geom", "left_ankle_geom", "-1 1 0", "30 70"},
     {"front_right_leg", -1, +1, "right_leg_geom", "right_ankle_geom", "1 1 0", "-70 -30"},

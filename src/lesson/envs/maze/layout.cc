@@ -24,7 +24,7 @@ namespace {
 constexpr Cell W = Cell::kWall, _ = Cell::kFree, R = Cell::kRobot, G = Cell::kGoal,
                C = Cell::kChasm, XY = Cell::kMoveXY, YZ = Cell::kMoveYZ;
 
-// The paper's layouts (spec 4.1-4.4), row 0 first.
+// The paper's layouts (environments.md 4.1-4.4), row 0 first.
 const std::vector<std::vector<Cell>> kMaze1 = {
     {W, W, W, W, W},
     {W, R, _, _, W},

@@ -1,4 +1,4 @@
-// Maze layouts as data tables (spec environments.md 3-4) and the position tests built on them.
+// Maze layouts as data tables (environments.md 3-4) and the position tests built on them.
 //
 // Cell (i, j) = (row, column). World x follows the column and y the row, and the maze is built
 // around the robot: the robot's start cell is centred on the world origin.
@@ -54,7 +54,7 @@ class Layout {
 
   // World centre of cell (row, col).
   std::pair<double, double> center(int row, int col) const;
-  // Interior of the outer wall ring (spec 2.1): the goal box.
+  // Interior of the outer wall ring (environments.md 2.1): the goal box.
   double x_low() const, x_high() const, y_low() const, y_high() const;
 
   bool elevated() const;     // any chasm: the floor is raised on platforms
@@ -65,7 +65,7 @@ class Layout {
   // The fixed evaluation goal: centre of the 'g' cell (+ z = height_offset + 0.5 if elevated).
   std::vector<double> hard_goal() const;
 
-  // The reference's ceil-based cell lookup (half-open cells, spec 3.4).
+  // The reference's ceil-based cell lookup (half-open cells, environments.md 3.4).
   CellIndex lookup(double x, double y) const;
   // Is (x, y) inside a cell of a kind that `pred` accepts? Closed-square test for Push
   // (E10), cell lookup otherwise.

@@ -120,7 +120,7 @@ void MazeEnv::sample_goal() {
     goal_ = layout_.hard_goal();
     return;
   }
-  // Uniform over the interior box, redrawn while it falls on a wall or chasm (spec 2.2).
+  // Uniform over the interior box, redrawn while it falls on a wall or chasm (environments.md 2.2).
   // Bounded: the free cells are a good part of every layout's box, so a million misses in a
   // row means a broken generator state or layout, not bad luck.
   double x = 0, y = 0;

@@ -1,4 +1,4 @@
-// A robot in a maze with a goal (spec environments.md 2-3): the reference's
+// A robot in a maze with a goal (environments.md 2-3): the reference's
 // TimeLimit(GoalWrapper(MazeEnv(robot))) in one class.
 #pragma once
 

@@ -25,7 +25,7 @@ std::string maze_mjcf(const Robot& robot, const Layout& layout, const MjcfOption
   x += robot.mjcf_torso(robot.torso_start_height() + h);
 
   // Maze geometry after the robot's subtree: static geoms in the world body, one per cell (a
-  // separate static body or merged boxes change the contact order, spec 14).
+  // separate static body or merged boxes change the contact order, environments.md 14).
   for (int i = 0; i < layout.rows(); ++i)
     for (int j = 0; j < layout.cols(); ++j) {
       const Cell c = layout.at(i, j);

@@ -1,4 +1,4 @@
-// Generates one self-contained MJCF document for a robot in a maze (spec environments.md 3.3, 14).
+// Generates one self-contained MJCF document for a robot in a maze (environments.md 3.3, 14).
 #pragma once
 
 #include <string>

@@ -1,4 +1,4 @@
-// The Point (spec environments.md 6): a sphere with a heading, moved kinematically ("teleport"
+// The Point (environments.md 6): a sphere with a heading, moved kinematically ("teleport"
 // control) and then by one physics step; walls are enforced by the manual revert.
 #include <fmt/format.h>
 
@@ -33,7 +33,7 @@ class Point final : public Robot {
   }
 
   std::string mjcf_torso(double torso_z) const override {
-    // The sphere stays exactly tangent to the floor (centre 0.5, radius 0.5): spec 13.
+    // The sphere stays exactly tangent to the floor (centre 0.5, radius 0.5): environments.md 13.
     return fmt::format(R"(    <body name="torso" pos="0 0 {}">
       <geom name="pointbody" type="sphere" size="0.5" pos="0 0 0.5"/>
       <geom name="pointarrow" type="box" size="0.5 0.1 0.1" pos="0.6 0 0.5"/>
@@ -87,7 +87,7 @@ class Point final : public Robot {
     d->qpos[2] = heading;
     mj_forward(m, d);  // qvel kept as it is
     mj_step(m, d);     // zero controls
-    if (layout.in_wall(d->qpos[0], d->qpos[1])) {  // manual revert of xy only (spec 3.5)
+    if (layout.in_wall(d->qpos[0], d->qpos[1])) {  // manual revert of xy only (environments.md 3.5)
       d->qpos[0] = x0;
       d->qpos[1] = y0;
       mj_forward(m, d);

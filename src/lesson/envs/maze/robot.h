@@ -50,9 +50,9 @@ class Robot {
 
   // Called once the model is compiled.
   virtual void bind(const mjModel* model) = 0;
-  // Writes the noisy initial state (spec 5.4 / 6.3) and runs a forward pass.
+  // Writes the noisy initial state (environments.md 5.4 / 6.3) and runs a forward pass.
   virtual void reset(const mjModel* m, mjData* d, Rng& rng) const = 0;
-  // One env step. The layout provides the manual wall test (spec 3.5).
+  // One env step. The layout provides the manual wall test (environments.md 3.5).
   virtual void step(const mjModel* m, mjData* d, std::span<const float> action,
                     const Layout& layout) const = 0;
   virtual void observe(const mjData* d, float* out) const = 0;

@@ -1,4 +1,4 @@
-// The "Images" variants' 5x5x3 top-down view (spec environments.md 7): computed from the maze
+// The "Images" variants' 5x5x3 top-down view (environments.md 7): computed from the maze
 // grid, the movable blocks and the robot position, not rendered.
 #pragma once
 

@@ -1,4 +1,4 @@
-// The hand-written DDPG update over raw arrays (spec performance.md): Ddpg::update_raw, the same
+// The hand-written DDPG update over raw arrays (docs/speed.md): Ddpg::update_raw, the same
 // update as Ddpg::update (ddpg.cc, the definition), with its actor and critic halves on two
 // threads where a worker is given.
 #include <cmath>

@@ -1,5 +1,5 @@
 // y = x W^T + b with all three GEMMs (forward, input gradient, weight gradient) on oneDNN's
-// sgemm, as a LibTorch autograd function (spec performance.md: ~2x OpenBLAS's AVX2 kernel at
+// sgemm, as a LibTorch autograd function (docs/speed.md: ~2x OpenBLAS's AVX2 kernel at
 // these shapes). Weight and bias gradients are accumulated straight into the ParamBuffer's
 // flat gradient (beta = 1), so no gradient tensor is allocated or added afterwards.
 #pragma once

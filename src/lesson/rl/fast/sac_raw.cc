@@ -1,4 +1,4 @@
-// The hand-written SAC passes (spec performance.md): the policy's forward and backward over raw
+// The hand-written SAC passes (docs/speed.md): the policy's forward and backward over raw
 // arrays and Sac::update_raw, the same update as Sac::update (sac.cc, the definition), which
 // the tests compare it with bit for bit where the GEMMs allow and to float tolerance otherwise.
 #include <algorithm>
