@@ -299,19 +299,19 @@ Eigenfunction::Stats Dco::create_option() {
   const int w = static_cast<int>(window.reward.size());
   states_of(window.obs, w, x_dim_, obs_dim_, s);
   states_of(window.next_obs, w, x_dim_, obs_dim_, next);
-  const Eigenfunction::Stats st = c.f->train(s, next, replay_rng_);
+  const Eigenfunction::Stats stats = c.f->train(s, next, replay_rng_);
   flat_.replay().recent(d.threshold_states, window);
   states_of(window.obs, static_cast<int>(window.reward.size()), x_dim_, obs_dim_, s);
   c.f->set_thresholds(s);
   ++created_;
   if (flat_.replay().size() >= d.option_batch)
     for (int u = 0; u < d.option_initial_updates; ++u) update_option(created_);
-  return st;
+  return stats;
 }
 
 EpisodeStats Dco::train_episode(bool collect_only) {
-  EpisodeStats st;
-  st.episode = episode_;
+  EpisodeStats stats;
+  stats.episode = episode_;
   const auto started = LoopClock::now();
   const hrl::DcoSection& d = config_.dco;
   auto t0 = LoopClock::now();
@@ -334,7 +334,7 @@ EpisodeStats Dco::train_episode(bool collect_only) {
     option_action(option, x_, /*deterministic=*/false, action_);
     timers_.act += seconds_since(t0);
     if (!collect_only) {
-      flat_.update(st, timers_, replay_rng_, sac_rng_, worker_.get());
+      flat_.update(stats, timers_, replay_rng_, sac_rng_, worker_.get());
       if (created_ > 0 && env_steps_ % d.option_update_every == 0 && flat_.replay().size() >= d.option_batch) {
         t0 = LoopClock::now();
         for (int i = 1; i <= created_; ++i) update_option(i);
@@ -343,15 +343,15 @@ EpisodeStats Dco::train_episode(bool collect_only) {
       if (env_steps_ % d.high_update_every == 0 && option_replay_.size() >= d.high_batch) {
         t0 = LoopClock::now();
         const HighLosses l = update_high();
-        hrl::running_mean(st.high_critic_loss, l.loss, st.high_updates);
-        hrl::running_mean(st.high_q, l.q_mean, st.high_updates);
-        hrl::running_mean(st.high_policy_loss, l.policy, st.high_updates);
-        ++st.high_updates;
+        hrl::running_mean(stats.high_critic_loss, l.loss, stats.high_updates);
+        hrl::running_mean(stats.high_q, l.q_mean, stats.high_updates);
+        hrl::running_mean(stats.high_policy_loss, l.policy, stats.high_updates);
+        ++stats.high_updates;
         ++timers_.high_updates;
         timers_.high_update += seconds_since(t0);
       }
     }
-    const auto [s, done] = flat_.step(*train_env_, x_, action_, next_x_, st, timers_);
+    const auto [s, done] = flat_.step(*train_env_, x_, action_, next_x_, stats, timers_);
     ++env_steps_;
     ret += discount * s.reward;  // R = sum_i gamma^i r_i (not the code's R + gamma^n + r, baselines.md 4.4)
     discount *= d.high_gamma;
@@ -375,10 +375,10 @@ EpisodeStats Dco::train_episode(bool collect_only) {
     if (!collect_only && created_ < d.num_options && env_steps_ >= creation_step(created_ + 1)) {
       t0 = LoopClock::now();
       const Eigenfunction::Stats f = create_option();
-      st.phi_loss = f.loss;
-      st.phi_slowness = f.smoothness;
-      st.phi_push = f.repulsion;
-      st.phi_updates += d.f_batches;
+      stats.phi_loss = f.loss;
+      stats.phi_slowness = f.smoothness;
+      stats.phi_push = f.repulsion;
+      stats.phi_updates += d.f_batches;
       timers_.phi_updates += d.f_batches;
       timers_.phi_update += seconds_since(t0);
     }
@@ -386,12 +386,12 @@ EpisodeStats Dco::train_episode(bool collect_only) {
     if (over) break;
   }
   timers_.stepping += seconds_since(started);
-  if (covering_runs > 0) st.subgoal_reach = static_cast<double>(reached) / covering_runs;
-  st.final_distance = hrl::goal_distance(train_env_->obs());
-  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) st.coverage = chain->coverage();
+  if (covering_runs > 0) stats.subgoal_reach = static_cast<double>(reached) / covering_runs;
+  stats.final_distance = hrl::goal_distance(train_env_->obs());
+  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) stats.coverage = chain->coverage();
   ++episode_;
-  st.env_steps = env_steps_;
-  return st;
+  stats.env_steps = env_steps_;
+  return stats;
 }
 
 // ---- evaluation ----------------------------------------------------------------------------

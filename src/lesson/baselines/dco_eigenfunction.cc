@@ -69,7 +69,7 @@ Eigenfunction::Stats Eigenfunction::train(const std::vector<float>& s, const std
   const bool code = config_.loss == "code";
   const int b = config_.batch;
   torch::Tensor picked = torch::empty({b}, torch::kInt64), other = torch::empty({b}, torch::kInt64);
-  Stats st;
+  Stats stats;
   const int tail = std::max(1, config_.batches / 10);
   for (int step = 0; step < config_.batches; ++step) {
     int64_t* p = picked.data_ptr<int64_t>();
@@ -90,12 +90,12 @@ Eigenfunction::Stats Eigenfunction::train(const std::vector<float>& s, const std
     l.total.backward();
     adam.step();
     if (step >= config_.batches - tail) {
-      st.loss += l.total.item<double>() / tail;
-      st.smoothness += l.smoothness.item<double>() / tail;
-      st.repulsion += l.repulsion.item<double>() / tail;
+      stats.loss += l.total.item<double>() / tail;
+      stats.smoothness += l.smoothness.item<double>() / tail;
+      stats.repulsion += l.repulsion.item<double>() / tail;
     }
   }
-  return st;
+  return stats;
 }
 
 void Eigenfunction::set_thresholds(const std::vector<float>& states) {

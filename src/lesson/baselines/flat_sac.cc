@@ -46,7 +46,7 @@ void FlatLearner::explore(std::span<const float> x, long env_steps, std::span<fl
   }
 }
 
-void FlatLearner::update(EpisodeStats& st, hrl::LoopTimers& timers, Rng& replay_rng, Rng& sac_rng,
+void FlatLearner::update(EpisodeStats& stats, hrl::LoopTimers& timers, Rng& replay_rng, Rng& sac_rng,
                          concurrency::Worker* worker, Bonus* bonus, Rng* bonus_rng) {
   if (replay_.size() <= config_.batch) return;
   const auto t0 = LoopClock::now();
@@ -54,23 +54,23 @@ void FlatLearner::update(EpisodeStats& st, hrl::LoopTimers& timers, Rng& replay_
     rl::SacLosses l;
     if (bonus) {
       replay_.sample(config_.batch, replay_rng, sampled_);
-      hrl::running_mean(st.intrinsic_reward, bonus->reshape(sampled_, config_.batch, replay_, *bonus_rng),
-                        st.low_updates);
+      hrl::running_mean(stats.intrinsic_reward, bonus->reshape(sampled_, config_.batch, replay_, *bonus_rng),
+                        stats.low_updates);
       l = sac_.update_sampled(sampled_, config_.batch, sac_rng, worker);
     } else {
       l = sac_.update_from(replay_, config_.batch, replay_rng, sac_rng, sampled_, worker);
     }
-    hrl::running_mean(st.low_actor_loss, l.policy, st.low_updates);
-    hrl::running_mean(st.low_critic_loss, l.critic, st.low_updates);
-    hrl::running_mean(st.low_q, l.q_mean, st.low_updates);
-    ++st.low_updates;
+    hrl::running_mean(stats.low_actor_loss, l.policy, stats.low_updates);
+    hrl::running_mean(stats.low_critic_loss, l.critic, stats.low_updates);
+    hrl::running_mean(stats.low_q, l.q_mean, stats.low_updates);
+    ++stats.low_updates;
     ++timers.low_updates;
   }
   timers.low_update += seconds_since(t0);
 }
 
 FlatLearner::Stepped FlatLearner::step(envs::GoalEnv& env, std::span<const float> x, std::span<const float> action,
-                                       std::vector<float>& next_x, EpisodeStats& st, hrl::LoopTimers& timers) {
+                                       std::vector<float>& next_x, EpisodeStats& stats, hrl::LoopTimers& timers) {
   replay_action_.assign(action.begin(), action.end());
   env_action_.assign(action.begin(), action.end());
   to_env(env_action_);
@@ -82,8 +82,8 @@ FlatLearner::Stepped FlatLearner::step(envs::GoalEnv& env, std::span<const float
   input(*out.step.obs, next_x);
   out.done = out.step.success && env.spec().success_ends_episode;
   replay_.push(x, replay_action_, static_cast<float>(out.step.reward), next_x, out.done ? 0.f : 1.f);
-  st.high_reward += out.step.reward;
-  if (out.step.success) st.train_success = 1;
+  stats.high_reward += out.step.reward;
+  if (out.step.success) stats.train_success = 1;
   return out;
 }
 
@@ -134,8 +134,8 @@ FlatSac::FlatSac(hrl::TrainConfig config, BonusMaker bonus)
 FlatSac::~FlatSac() = default;
 
 EpisodeStats FlatSac::train_episode(bool collect_only) {
-  EpisodeStats st;
-  st.episode = episode_;
+  EpisodeStats stats;
+  stats.episode = episode_;
   const auto started = LoopClock::now();
   auto t0 = LoopClock::now();
   flat_.input(train_env_->reset(), x_);
@@ -144,25 +144,25 @@ EpisodeStats FlatSac::train_episode(bool collect_only) {
     t0 = LoopClock::now();
     flat_.explore(x_, env_steps_, action_, explore_rng_, sac_rng_);
     timers_.act += seconds_since(t0);
-    if (!collect_only) flat_.update(st, timers_, replay_rng_, sac_rng_, worker_.get(), bonus_.get(), &bonus_rng_);
+    if (!collect_only) flat_.update(stats, timers_, replay_rng_, sac_rng_, worker_.get(), bonus_.get(), &bonus_rng_);
     if (bonus_ && !collect_only && flat_.replay().size() >= bonus_->batch()) {
       t0 = LoopClock::now();
-      hrl::running_mean(st.phi_loss, bonus_->learn(flat_.replay(), bonus_rng_).loss, st.phi_updates);
-      ++st.phi_updates;
+      hrl::running_mean(stats.phi_loss, bonus_->learn(flat_.replay(), bonus_rng_).loss, stats.phi_updates);
+      ++stats.phi_updates;
       ++timers_.phi_updates;
       timers_.phi_update += seconds_since(t0);
     }
-    const auto [s, done] = flat_.step(*train_env_, x_, action_, next_x_, st, timers_);
+    const auto [s, done] = flat_.step(*train_env_, x_, action_, next_x_, stats, timers_);
     ++env_steps_;
     std::swap(x_, next_x_);
     if (done || s.truncated) break;
   }
   timers_.stepping += seconds_since(started);
-  st.final_distance = hrl::goal_distance(train_env_->obs());
-  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) st.coverage = chain->coverage();
+  stats.final_distance = hrl::goal_distance(train_env_->obs());
+  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) stats.coverage = chain->coverage();
   ++episode_;
-  st.env_steps = env_steps_;
-  return st;
+  stats.env_steps = env_steps_;
+  return stats;
 }
 
 namespace {

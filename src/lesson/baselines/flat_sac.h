@@ -42,19 +42,19 @@ class FlatLearner {
   // steps, a SAC draw after.
   void explore(std::span<const float> x, long env_steps, std::span<float> action, Rng& explore_rng, Rng& sac_rng) const;
   // flat.updates_per_step updates once the replay holds more than a batch, a bonus reshaping
-  // each batch's rewards first; their losses into st's low_* columns and timers.
-  void update(hrl::EpisodeStats& st, hrl::LoopTimers& timers, Rng& replay_rng, Rng& sac_rng,
+  // each batch's rewards first; their losses into stats's low_* columns and timers.
+  void update(hrl::EpisodeStats& stats, hrl::LoopTimers& timers, Rng& replay_rng, Rng& sac_rng,
               concurrency::Worker* worker, Bonus* bonus = nullptr, Rng* bonus_rng = nullptr);
   // One env step with the learner's action at x, as FlatSac takes it: the step (timed) with
   // to_env(action), its transition stored (the learner's action in the env's replay form, Quirk
-  // E2; mask 0 at a success that ends the episode), its reward and success into st;
+  // E2; mask 0 at a success that ends the episode), its reward and success into stats;
   // next_x = s' ⊕ G. The caller counts the step.
   struct Stepped {
     envs::Step step;
     bool done = false;  // a success that ends the episode
   };
   Stepped step(envs::GoalEnv& env, std::span<const float> x, std::span<const float> action,
-               std::vector<float>& next_x, hrl::EpisodeStats& st, hrl::LoopTimers& timers);
+               std::vector<float>& next_x, hrl::EpisodeStats& stats, hrl::LoopTimers& timers);
   // flat.* (the networks and optimizers) and flat_replay.*.
   void state(rl::StateIo& io);
 

@@ -77,7 +77,7 @@ MetaReplay::MetaReplay(int capacity, int obs_dim, int goal_dim, int act_dim, int
       goal_dim_(goal_dim),
       act_dim_(act_dim),
       c_(c),
-      k_(k),
+      z_dim_(k),
       // start, goal, g, reward, end, mask, length, states, actions
       rows_(capacity, 2 * obs_dim + goal_dim + k + 3 + c * (obs_dim + act_dim)) {}
 
@@ -109,14 +109,14 @@ void MetaReplay::sample(int n, Rng& rng, MetaBatch& b, rl::TransitionReplay::Bat
   high.next_obs.resize(static_cast<size_t>(n) * x);
   high.reward.resize(n);
   high.mask.resize(n);
-  meta_actions.resize(static_cast<size_t>(n) * k_);
+  meta_actions.resize(static_cast<size_t>(n) * z_dim_);
   for (int i = 0; i < n; ++i) {
     const float* row = rows_.row(picked[i]);
     const float* start = row;
     const float* goal = start + obs_dim_;
     const float* g = goal + goal_dim_;
-    const float reward = g[k_];
-    const float* end = g + k_ + 1;
+    const float reward = g[z_dim_];
+    const float* end = g + z_dim_ + 1;
     const float mask = end[obs_dim_];
     const float stored = end[obs_dim_ + 1];
     if (!(stored >= 1 && stored <= c_))
@@ -135,7 +135,7 @@ void MetaReplay::sample(int n, Rng& rng, MetaBatch& b, rl::TransitionReplay::Bat
     std::copy_n(goal, goal_dim_, high.next_obs.begin() + i * x + obs_dim_);
     high.reward[i] = reward;
     high.mask[i] = mask;
-    std::copy_n(g, k_, meta_actions.begin() + i * k_);
+    std::copy_n(g, z_dim_, meta_actions.begin() + i * z_dim_);
   }
 }
 
@@ -174,7 +174,7 @@ Nor::Nor(hrl::TrainConfig config)
       goal_dim_(static_cast<int>(train_env_->spec().desired_goal.dim())),
       act_dim_(static_cast<int>(train_env_->spec().action.dim())),
       c_(config_.nor.c),
-      k_(config_.nor.dim),
+      z_dim_(config_.nor.dim),
       action_max_(train_env_->spec().action_max),
       init_rng_(stream_seed(config_.run.seed, 1)),
       explore_rng_(stream_seed(config_.run.seed, 2)),
@@ -182,10 +182,10 @@ Nor::Nor(hrl::TrainConfig config)
       learn_rng_(stream_seed(config_.run.seed, 4)),
       repr_rng_(stream_seed(config_.run.seed, 6)),
       repr_(obs_dim_, act_dim_, repr_config(config_.nor), init_rng_),
-      low_(obs_dim_ + k_, act_dim_, action_max_, config_.nor.low, init_rng_),
-      high_(obs_dim_ + goal_dim_, k_, config_.nor.high_range, config_.nor.high, init_rng_),
-      low_replay_(config_.nor.low_buffer, obs_dim_ + k_, act_dim_),
-      meta_replay_(config_.nor.meta_buffer, obs_dim_, goal_dim_, act_dim_, c_, k_) {
+      low_(obs_dim_ + z_dim_, act_dim_, action_max_, config_.nor.low, init_rng_),
+      high_(obs_dim_ + goal_dim_, z_dim_, config_.nor.high_range, config_.nor.high, init_rng_),
+      low_replay_(config_.nor.low_buffer, obs_dim_ + z_dim_, act_dim_),
+      meta_replay_(config_.nor.meta_buffer, obs_dim_, goal_dim_, act_dim_, c_, z_dim_) {
   if (config_.env.goal_mode != "train")
     throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
   const int T = train_env_->spec().max_episode_steps;
@@ -200,7 +200,7 @@ Nor::Nor(hrl::TrainConfig config)
 Nor::~Nor() = default;
 
 void Nor::low_input(std::span<const float> s, std::span<const float> g, std::vector<float>& x) const {
-  x.resize(obs_dim_ + k_);
+  x.resize(obs_dim_ + z_dim_);
   std::copy(s.begin(), s.end(), x.begin());
   std::copy(g.begin(), g.end(), x.begin() + obs_dim_);
 }
@@ -230,18 +230,18 @@ void Nor::meta_action(std::span<const float> x, bool explore, std::span<float> g
 void Nor::low_rewards(const std::vector<float>& x, const std::vector<float>& next_x, int n,
                       std::vector<float>& out) const {
   c10::InferenceMode guard;
-  const int w = obs_dim_ + k_;
+  const int w = obs_dim_ + z_dim_;
   const torch::Tensor s = view(x, n, w), next = view(next_x, n, w);
   const torch::Tensor z = repr_.f(s.narrow(1, 0, obs_dim_).contiguous());
   const torch::Tensor z_next = repr_.f(next.narrow(1, 0, obs_dim_).contiguous());
-  const torch::Tensor g = s.narrow(1, obs_dim_, k_);
+  const torch::Tensor g = s.narrow(1, obs_dim_, z_dim_);
   const torch::Tensor r = -((z_next - z - g).pow(2).sum(1) + 1e-10).sqrt();
   out.assign(r.data_ptr<float>(), r.data_ptr<float>() + n);
 }
 
 void Nor::correct_goals(const MetaBatch& b, std::vector<float>& meta_actions, Rng& rng) const {
   c10::InferenceMode guard;
-  const int n = b.n, c = c_, k = k_, candidates = config_.nor.correction_samples + 2;
+  const int n = b.n, c = c_, k = z_dim_, candidates = config_.nor.correction_samples + 2;
   const double range = config_.nor.high_range, sigma = 0.5 * range;
   const torch::Tensor z_start = repr_.f(view(b.start, n, obs_dim_));
   const torch::Tensor z_end = repr_.f(view(b.end, n, obs_dim_));
@@ -296,7 +296,7 @@ void Nor::correct_goals(const MetaBatch& b, std::vector<float>& meta_actions, Rn
     std::copy_n(cands + (i * candidates + pick[i]) * k, k, meta_actions.begin() + i * k);
 }
 
-void Nor::update(EpisodeStats& st, bool high_due) {
+void Nor::update(EpisodeStats& stats, bool high_due) {
   const hrl::NorSection& n = config_.nor;
   const bool low_due = low_replay_.size() >= n.batch, repr_due = meta_replay_.size() >= n.batch;
   // Both batches first, in the order of replay_rng_'s draws: the low level's, with its rewards
@@ -315,12 +315,12 @@ void Nor::update(EpisodeStats& st, bool high_due) {
   auto low_step = [&] {
     if (!low_due) return;
     const auto t = LoopClock::now();
-    const int w = obs_dim_ + k_;
+    const int w = obs_dim_ + z_dim_;
     const rl::Td3Losses l = low_.update({view(low_batch_.obs, n.batch, w), view(low_batch_.action, n.batch, act_dim_),
                                          view(low_batch_.reward, n.batch, 1), view(low_batch_.next_obs, n.batch, w),
                                          view(low_batch_.mask, n.batch, 1)},
                                         learn_rng_);
-    record(l, st.low_actor_loss, st.low_critic_loss, st.low_q, st.low_updates, low_actor_steps_,
+    record(l, stats.low_actor_loss, stats.low_critic_loss, stats.low_q, stats.low_updates, low_actor_steps_,
            last_actor_losses_[0]);
     ++timers_.low_updates;
     timers_.low_update += seconds_since(t);
@@ -329,10 +329,10 @@ void Nor::update(EpisodeStats& st, bool high_due) {
     if (!repr_due) return;
     const auto t = LoopClock::now();
     const NorRepresentation::Stats r = repr_.learn(meta_batch_, repr_rng_);
-    hrl::running_mean(st.phi_loss, r.loss, st.phi_updates);
-    hrl::running_mean(st.phi_slowness, r.close, st.phi_updates);  // the attractive term
-    hrl::running_mean(st.phi_push, r.far, st.phi_updates);        // the repulsive term
-    ++st.phi_updates;
+    hrl::running_mean(stats.phi_loss, r.loss, stats.phi_updates);
+    hrl::running_mean(stats.phi_slowness, r.close, stats.phi_updates);  // the attractive term
+    hrl::running_mean(stats.phi_push, r.far, stats.phi_updates);        // the repulsive term
+    ++stats.phi_updates;
     ++timers_.phi_updates;
     timers_.phi_update += seconds_since(t);
   };
@@ -342,19 +342,19 @@ void Nor::update(EpisodeStats& st, bool high_due) {
   meta_replay_.sample(n.batch, replay_rng_, meta_batch_, high_batch_, meta_actions_);
   if (n.off_policy_correction) correct_goals(meta_batch_, meta_actions_, repr_rng_);
   const int x = obs_dim_ + goal_dim_;
-  const rl::Td3Losses l = high_.update({view(high_batch_.obs, n.batch, x), view(meta_actions_, n.batch, k_),
+  const rl::Td3Losses l = high_.update({view(high_batch_.obs, n.batch, x), view(meta_actions_, n.batch, z_dim_),
                                         view(high_batch_.reward, n.batch, 1), view(high_batch_.next_obs, n.batch, x),
                                         view(high_batch_.mask, n.batch, 1)},
                                        learn_rng_);
-  record(l, st.high_policy_loss, st.high_critic_loss, st.high_q, st.high_updates, high_actor_steps_,
+  record(l, stats.high_policy_loss, stats.high_critic_loss, stats.high_q, stats.high_updates, high_actor_steps_,
          last_actor_losses_[1]);
   ++timers_.high_updates;
   timers_.high_update += seconds_since(t0);
 }
 
 EpisodeStats Nor::train_episode(bool collect_only) {
-  EpisodeStats st;
-  st.episode = episode_;
+  EpisodeStats stats;
+  stats.episode = episode_;
   const auto started = LoopClock::now();
   const hrl::NorSection& n = config_.nor;
   const bool learning = !collect_only && episode_ >= n.initial_episodes;
@@ -363,8 +363,8 @@ EpisodeStats Nor::train_episode(bool collect_only) {
   envs::Obs obs = train_env_->reset();
   timers_.env += seconds_since(t0);
   const bool success_ends = train_env_->spec().success_ends_episode;
-  std::vector<float> x_hi, x_lo, next_x_lo, action(act_dim_), g(k_, 0.f), next_g(k_), z(k_), z_next(k_);
-  std::vector<float> pending(k_), pair(2 * static_cast<size_t>(obs_dim_)), zz(2 * static_cast<size_t>(k_));
+  std::vector<float> x_hi, x_lo, next_x_lo, action(act_dim_), g(z_dim_, 0.f), next_g(z_dim_), z(z_dim_), z_next(z_dim_);
+  std::vector<float> pending(z_dim_), pair(2 * static_cast<size_t>(obs_dim_)), z_pair(2 * static_cast<size_t>(z_dim_));
   MetaReplay::Period period;
   auto begin_period = [&](const envs::Obs& o, std::span<const float> meta) {
     period.start = o.observation;
@@ -405,16 +405,16 @@ EpisodeStats Nor::train_episode(bool collect_only) {
     std::copy(action.begin(), action.end(), period.actions.begin() + period.length * act_dim_);
     ++period.length;
     period.reward += static_cast<float>(s.reward);
-    st.high_reward += s.reward;
-    if (s.success) st.train_success = 1;
+    stats.high_reward += s.reward;
+    if (s.success) stats.train_success = 1;
     const bool done = s.success && success_ends;
     const bool over = done || s.truncated;
     // f(s_t) and f(s_t+1) with the same f (the one collecting), for the carried context.
     std::copy(obs.observation.begin(), obs.observation.end(), pair.begin());
     std::copy(s.obs->observation.begin(), s.obs->observation.end(), pair.begin() + obs_dim_);
-    repr_.encode(pair.data(), 2, zz.data());
-    std::copy_n(zz.begin(), k_, z.begin());
-    std::copy_n(zz.begin() + k_, k_, z_next.begin());
+    repr_.encode(pair.data(), 2, z_pair.data());
+    std::copy_n(z_pair.begin(), z_dim_, z.begin());
+    std::copy_n(z_pair.begin() + z_dim_, z_dim_, z_next.begin());
     // The next step's context: a new meta action at a period's end, the first one after step 0,
     // otherwise the carried one.
     const bool decision = !over && (t + 1) % c_ == 0;
@@ -434,7 +434,7 @@ EpisodeStats Nor::train_episode(bool collect_only) {
     low_input(s.obs->observation, next_g, next_x_lo);
     low_replay_.push(x_lo, action, 0.f, next_x_lo, 1.f);  // the reward is recomputed at each update
     if (over) end_period(*s.obs, done);
-    if (learning) update(st, env_steps_ % n.high_update_every == 0);
+    if (learning) update(stats, env_steps_ % n.high_update_every == 0);
     obs = *s.obs;
     g = next_g;
     if (over) break;
@@ -442,14 +442,14 @@ EpisodeStats Nor::train_episode(bool collect_only) {
   timers_.stepping += seconds_since(started);
   // An episode of fewer updates than the policy delay may hold no actor step: its actor losses
   // are the last ones taken.
-  if (st.low_updates > 0 && low_actor_steps_ == 0) st.low_actor_loss = last_actor_losses_[0];
-  if (st.high_updates > 0 && high_actor_steps_ == 0) st.high_policy_loss = last_actor_losses_[1];
-  st.final_distance = hrl::goal_distance(train_env_->obs());
-  st.delta_norm = delta_sum / decisions;
-  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) st.coverage = chain->coverage();
+  if (stats.low_updates > 0 && low_actor_steps_ == 0) stats.low_actor_loss = last_actor_losses_[0];
+  if (stats.high_updates > 0 && high_actor_steps_ == 0) stats.high_policy_loss = last_actor_losses_[1];
+  stats.final_distance = hrl::goal_distance(train_env_->obs());
+  stats.delta_norm = delta_sum / decisions;
+  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) stats.coverage = chain->coverage();
   ++episode_;
-  st.env_steps = env_steps_;
-  return st;
+  stats.env_steps = env_steps_;
+  return stats;
 }
 
 // ---- evaluation ----------------------------------------------------------------------------
@@ -459,7 +459,7 @@ EpisodeStats Nor::train_episode(bool collect_only) {
 class NorPolicy final : public hrl::Agent::Policy {
  public:
   explicit NorPolicy(Nor& agent)
-      : a_(agent), g_(agent.k_), pending_(agent.k_), z_(agent.k_), z_next_(agent.k_), subgoal_(agent.k_) {}
+      : a_(agent), g_(agent.z_dim_), pending_(agent.z_dim_), z_(agent.z_dim_), z_next_(agent.z_dim_), subgoal_(agent.z_dim_) {}
   void reset() override { t_ = 0; }
   bool act(const envs::Obs& obs, std::span<float> action) override {
     bool decision = false;
@@ -483,7 +483,7 @@ class NorPolicy final : public hrl::Agent::Policy {
     return decision;
   }
   void latent(const envs::Obs& obs, std::vector<float>& out) const override {
-    out.resize(a_.k_);
+    out.resize(a_.z_dim_);
     a_.repr_.encode(obs.observation.data(), 1, out.data());
   }
   const std::vector<float>& delta() const override { return delta_; }
@@ -494,7 +494,7 @@ class NorPolicy final : public hrl::Agent::Policy {
     a_.high_input(obs, x_hi_);
     a_.meta_action(x_hi_, /*explore=*/false, g);
     delta_ = g;
-    for (int i = 0; i < a_.k_; ++i) subgoal_[i] = z_next_[i] + g[i];
+    for (int i = 0; i < a_.z_dim_; ++i) subgoal_[i] = z_next_[i] + g[i];
   }
   Nor& a_;
   int t_ = 0;
@@ -513,7 +513,7 @@ double Nor::update_flops() const {
 }
 
 void Nor::state(rl::StateIo& io) {
-  io.dims("nor.dims", "obs/goal/action/c/k", {obs_dim_, goal_dim_, act_dim_, c_, k_});
+  io.dims("nor.dims", "obs/goal/action/c/k", {obs_dim_, goal_dim_, act_dim_, c_, z_dim_});
   io.counters("nor.counters", episode_, env_steps_);
   constexpr int64_t kMany = int64_t{1} << 50;
   io.check_range("nor.counters", "the episode count", episode_, 0, kMany);

@@ -48,7 +48,7 @@ class MetaReplay {
   void state(rl::StateIo& io) { rows_.state(io); }
 
  private:
-  int obs_dim_, goal_dim_, act_dim_, c_, k_;
+  int obs_dim_, goal_dim_, act_dim_, c_, z_dim_;
   rl::RowRing rows_;
 };
 
@@ -88,9 +88,9 @@ class Nor final : public hrl::Agent {
   void low_input(std::span<const float> s, std::span<const float> g, std::vector<float>& x) const;
   void high_input(const envs::Obs& obs, std::vector<float>& x) const;
   void meta_action(std::span<const float> x, bool explore, std::span<float> g);
-  void update(hrl::EpisodeStats& st, bool high_due);
+  void update(hrl::EpisodeStats& stats, bool high_due);
 
-  int obs_dim_, goal_dim_, act_dim_, c_, k_;  // k: the dimension of z = f(s)
+  int obs_dim_, goal_dim_, act_dim_, c_, z_dim_;  // k: the dimension of z = f(s)
   double action_max_;
   Rng init_rng_, explore_rng_, replay_rng_, learn_rng_, repr_rng_;
   NorRepresentation repr_;

@@ -325,15 +325,15 @@ struct Trace {
 };
 
 Trace trace_rollout(hrl::Trainer& trainer) {
-  Trace tr;
-  tr.success = trainer.rollout(trainer.test_env(), [&](const hrl::RolloutStep& s) {
+  Trace trace;
+  trace.success = trainer.rollout(trainer.test_env(), [&](const hrl::RolloutStep& s) {
     const auto t = static_cast<float>(s.t);
-    tr.xy.push_back({s.position[0], s.position[1], t});
-    tr.latent.push_back({s.latent[0], s.latent[1], t});
+    trace.xy.push_back({s.position[0], s.position[1], t});
+    trace.latent.push_back({s.latent[0], s.latent[1], t});
     if (s.decision)
-      tr.arrows.push_back({s.latent[0], s.latent[1], s.subgoal[0] - s.latent[0], s.subgoal[1] - s.latent[1]});
+      trace.arrows.push_back({s.latent[0], s.latent[1], s.subgoal[0] - s.latent[0], s.subgoal[1] - s.latent[1]});
   });
-  return tr;
+  return trace;
 }
 
 template <size_t N>
@@ -419,9 +419,9 @@ void draw_rollout(const fs::path& run, const VizOptions& o) {
 
   std::ostringstream data;
   write_block(data, final_trace.xy);  // index 0
-  for (const auto& [title, tr] : latents) {
-    write_block(data, tr.latent);
-    write_block(data, tr.arrows);
+  for (const auto& [title, trace] : latents) {
+    write_block(data, trace.latent);
+    write_block(data, trace.arrows);
   }
   auto script_for = [&](const fs::path& tmp_png, const fs::path& data_file) {
   const int panels = 1 + static_cast<int>(latents.size());

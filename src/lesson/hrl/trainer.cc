@@ -48,7 +48,7 @@ Trainer::Trainer(TrainConfig config)
       obs_dim_(static_cast<int>(train_env_->spec().observation.dim())),
       goal_dim_(static_cast<int>(train_env_->spec().desired_goal.dim())),
       act_dim_(static_cast<int>(train_env_->spec().action.dim())),
-      T_(train_env_->spec().max_episode_steps),
+      episode_steps_(train_env_->spec().max_episode_steps),
       action_max_(train_env_->spec().action_max),
       init_rng_(stream_seed(config_.run.seed, 1)),
       explore_rng_(stream_seed(config_.run.seed, 2)),
@@ -56,14 +56,14 @@ Trainer::Trainer(TrainConfig config)
       sac_rng_(stream_seed(config_.run.seed, 4)),
       // The parts draw their initial weights from init_rng_ in this order.
       space_(make_space(config_, obs_dim_, init_rng_)),
-      k_(space_->dim()),
-      low_(make_low_level(obs_dim_, k_, act_dim_, action_max_, config_.low, init_rng_)),
-      high_(std::make_unique<HighLevel>(obs_dim_ + goal_dim_, k_, T_, config_.high, init_rng_)),
+      subgoal_dim_(space_->dim()),
+      low_(make_low_level(obs_dim_, subgoal_dim_, act_dim_, action_max_, config_.low, init_rng_)),
+      high_(std::make_unique<HighLevel>(obs_dim_ + goal_dim_, subgoal_dim_, episode_steps_, config_.high, init_rng_)),
       explore_(make_exploration(config_)),
-      low_replay_(replay_capacity(config_.low, T_),
-                  {T_, obs_dim_, k_, act_dim_,
+      low_replay_(replay_capacity(config_.low, episode_steps_),
+                  {episode_steps_, obs_dim_, subgoal_dim_, act_dim_,
                    static_cast<int>(train_env_->spec().achieved_goal.dim())}) {
-  config_.validate(T_);
+  config_.validate(episode_steps_);
   // A second thread only where a second core is free for it (concurrency/machine.h).
   if (concurrency::resolve_learner_threads(config_.run.learner_threads).threads >= 2)
     worker_ = std::make_unique<concurrency::Worker>();
@@ -76,15 +76,15 @@ Trainer::Trainer(TrainConfig config)
   episode_data_.resize(low_replay_.layout());
   x_.resize(obs_dim_ + goal_dim_);
   last_x_ = x_;
-  delta_.resize(k_);
+  delta_.resize(subgoal_dim_);
   last_delta_ = delta_;
-  subgoal_.resize(k_);
-  ag_.resize(k_);
-  ag_next_.resize(k_);
+  subgoal_.resize(subgoal_dim_);
+  ag_.resize(subgoal_dim_);
+  ag_next_.resize(subgoal_dim_);
   action_.resize(act_dim_);
   replay_action_.resize(act_dim_);
-  step_reward_.resize(T_);
-  step_success_.resize(T_);
+  step_reward_.resize(episode_steps_);
+  step_success_.resize(episode_steps_);
 }
 
 Trainer::~Trainer() = default;
@@ -99,48 +99,48 @@ void Trainer::high_input(const envs::Obs& obs, std::vector<float>& x) const {
   std::copy(obs.desired_goal.begin(), obs.desired_goal.end(), x.begin() + obs_dim_);
 }
 
-void Trainer::update_high(EpisodeStats& st, concurrency::Worker* worker) {
+void Trainer::update_high(EpisodeStats& stats, concurrency::Worker* worker) {
   const auto t0 = LoopClock::now();
   const std::optional<rl::SacLosses> l = high_->update(replay_rng_, sac_rng_, worker);
   if (!l) return;  // not more than a batch stored yet
-  running_mean(st.high_critic_loss, l->critic, st.high_updates);
-  running_mean(st.high_policy_loss, l->policy, st.high_updates);
-  running_mean(st.high_q, l->q_mean, st.high_updates);
-  ++st.high_updates;
+  running_mean(stats.high_critic_loss, l->critic, stats.high_updates);
+  running_mean(stats.high_policy_loss, l->policy, stats.high_updates);
+  running_mean(stats.high_q, l->q_mean, stats.high_updates);
+  ++stats.high_updates;
   timers_.high_update += seconds_since(t0);
   ++timers_.high_updates;
 }
 
-void Trainer::update_low(EpisodeStats& st, int index) {
+void Trainer::update_low(EpisodeStats& stats, int index) {
   const auto t0 = LoopClock::now();
   const rl::LowLosses l = low_->update(low_replay_, index, replay_rng_, sac_rng_);
-  running_mean(st.low_actor_loss, l.actor, st.low_updates);
-  running_mean(st.low_critic_loss, l.critic, st.low_updates);
-  running_mean(st.low_q, l.q_mean, st.low_updates);
-  ++st.low_updates;
+  running_mean(stats.low_actor_loss, l.actor, stats.low_updates);
+  running_mean(stats.low_critic_loss, l.critic, stats.low_updates);
+  running_mean(stats.low_q, l.q_mean, stats.low_updates);
+  ++stats.low_updates;
   timers_.low_update += seconds_since(t0);
   ++timers_.low_updates;
 }
 
-void Trainer::learn_phi(EpisodeStats& st) {
+void Trainer::learn_phi(EpisodeStats& stats) {
   const auto t0 = LoopClock::now();
-  record_phi(st, space_->learn());
+  record_phi(stats, space_->learn());
   timers_.phi_update += seconds_since(t0);
 }
 
-void Trainer::record_phi(EpisodeStats& st, const subgoal::UpdateStats& u) {
-  running_mean(st.phi_loss, u.loss, st.phi_updates);
-  running_mean(st.phi_slowness, u.slowness, st.phi_updates);
-  running_mean(st.phi_push, u.push, st.phi_updates);
-  running_mean(st.phi_hinge_active, u.hinge_active, st.phi_updates);
-  ++st.phi_updates;
+void Trainer::record_phi(EpisodeStats& stats, const subgoal::UpdateStats& u) {
+  running_mean(stats.phi_loss, u.loss, stats.phi_updates);
+  running_mean(stats.phi_slowness, u.slowness, stats.phi_updates);
+  running_mean(stats.phi_push, u.push, stats.phi_updates);
+  running_mean(stats.phi_hinge_active, u.hinge_active, stats.phi_updates);
+  ++stats.phi_updates;
   timers_.phi_updates += u.steps;
 }
 
-void Trainer::learn_phi_round(EpisodeStats& st, long episode) {
+void Trainer::learn_phi_round(EpisodeStats& stats, long episode) {
   const auto t0 = LoopClock::now();
   if (const std::optional<subgoal::UpdateStats> u = space_->learn_after_episode(low_replay_, episode, replay_rng_))
-    record_phi(st, *u);
+    record_phi(stats, *u);
   timers_.phi_update += seconds_since(t0);
 }
 
@@ -152,12 +152,12 @@ void Trainer::learn_phi_round(EpisodeStats& st, long episode) {
 class Trainer::EpisodeRun final : public StepParts {
  public:
   EpisodeRun(Trainer& trainer, bool collect_only)
-      : tr_(trainer),
+      : trainer_(trainer),
         collect_only_(collect_only),
         phi_learns_(trainer.space_->learns_per_step()),
         low_learns_per_step_(trainer.config_.low.update_every_step && !collect_only &&
                              !trainer.low_frozen_) {
-    st_.episode = trainer.episode_;
+    stats_.episode = trainer.episode_;
   }
 
   bool low_learns_per_step() const { return low_learns_per_step_; }
@@ -165,40 +165,40 @@ class Trainer::EpisodeRun final : public StepParts {
   // s_0 and phi(s_0) (algorithm.md 2.4 steps 2-4).
   void reset() {
     auto t0 = LoopClock::now();
-    const envs::Obs& first = tr_.train_env_->reset();
-    tr_.timers_.env += seconds_since(t0);
-    if (tr_.goal_dim_ >= 2 && first.desired_goal[1] >= 8) ++tr_.furthest_task_episodes_;  // Quirk A6
+    const envs::Obs& first = trainer_.train_env_->reset();
+    trainer_.timers_.env += seconds_since(t0);
+    if (trainer_.goal_dim_ >= 2 && first.desired_goal[1] >= 8) ++trainer_.furthest_task_episodes_;  // Quirk A6
     t0 = LoopClock::now();
-    tr_.space_->encode_one(first.observation, tr_.ag_);
-    tr_.timers_.phi_encode += seconds_since(t0);
-    std::copy(first.observation.begin(), first.observation.end(), tr_.episode_data_.obs.begin());
-    std::copy(first.achieved_goal.begin(), first.achieved_goal.end(), tr_.episode_data_.pos.begin());
+    trainer_.space_->encode_one(first.observation, trainer_.ag_);
+    trainer_.timers_.phi_encode += seconds_since(t0);
+    std::copy(first.observation.begin(), first.observation.end(), trainer_.episode_data_.obs.begin());
+    std::copy(first.achieved_goal.begin(), first.achieved_goal.end(), trainer_.episode_data_.pos.begin());
   }
 
   // A high-level decision at step t0 (step 6): the previous interval's transition is
   // stored now that its next state is known; the new subgoal is phi(s_t0) + delta, with phi
   // as encoded at the previous step (Quirk A1b).
   void decide() {
-    Trainer& tr = tr_;
-    tr.high_input(obs(), tr.x_);
-    if (have_last_) tr.high_->store(tr.last_x_, tr.last_delta_, last_reward_, tr.x_, done_);
+    Trainer& trainer = trainer_;
+    trainer.high_input(obs(), trainer.x_);
+    if (have_last_) trainer.high_->store(trainer.last_x_, trainer.last_delta_, last_reward_, trainer.x_, done_);
     const auto t0 = LoopClock::now();
     // The method's own subgoal (HESS's count-based one) is absolute and unclipped; the high
     // level stores it as the delta from phi(s_t0), as the policy's.
-    if (tr.explore_ && !collect_only_ &&
-        tr.explore_->choose(tr.episode_, t0_, tr.ag_, tr.low_replay_, *tr.space_, tr.explore_rng_, tr.subgoal_)) {
-      for (int i = 0; i < tr.k_; ++i) tr.delta_[i] = tr.subgoal_[i] - tr.ag_[i];
+    if (trainer.explore_ && !collect_only_ &&
+        trainer.explore_->choose(trainer.episode_, t0_, trainer.ag_, trainer.low_replay_, *trainer.space_, trainer.explore_rng_, trainer.subgoal_)) {
+      for (int i = 0; i < trainer.subgoal_dim_; ++i) trainer.delta_[i] = trainer.subgoal_[i] - trainer.ag_[i];
     } else {
-      tr.high_->choose(tr.x_, tr.episode_, tr.explore_rng_, tr.sac_rng_, tr.delta_);
-      absolute_subgoal(tr.ag_, tr.delta_, tr.config_.high.subgoal_clip, tr.subgoal_);
+      trainer.high_->choose(trainer.x_, trainer.episode_, trainer.explore_rng_, trainer.sac_rng_, trainer.delta_);
+      absolute_subgoal(trainer.ag_, trainer.delta_, trainer.config_.high.subgoal_clip, trainer.subgoal_);
     }
-    tr.timers_.act += seconds_since(t0);
-    t0_ += tr.config_.high.c;
-    interval_start_distance_ = l2_distance(tr.ag_, tr.subgoal_);
-    delta_sum_ += l2_norm(tr.delta_);
+    trainer.timers_.act += seconds_since(t0);
+    t0_ += trainer.config_.high.c;
+    interval_start_distance_ = l2_distance(trainer.ag_, trainer.subgoal_);
+    delta_sum_ += l2_norm(trainer.delta_);
     ++intervals_;
-    tr.last_x_ = tr.x_;
-    tr.last_delta_ = tr.delta_;
+    trainer.last_x_ = trainer.x_;
+    trainer.last_delta_ = trainer.delta_;
     last_reward_ = 0.f;
     done_ = false;
     have_last_ = true;
@@ -206,114 +206,114 @@ class Trainer::EpisodeRun final : public StepParts {
   }
 
   void act(int t) override {
-    Trainer& tr = tr_;
+    Trainer& trainer = trainer_;
     const auto t0 = LoopClock::now();
-    tr.low_->act(obs_row(t), tr.subgoal_, /*explore=*/!tr.low_frozen_, tr.explore_rng_, tr.action_);
-    tr.timers_.act += seconds_since(t0);
-    tr.replay_action_ = tr.action_;
-    tr.train_env_->to_replay_action(tr.replay_action_);  // Quirk E2 (Point)
-    std::copy(tr.replay_action_.begin(), tr.replay_action_.end(),
-              tr.episode_data_.action.begin() + t * tr.act_dim_);
+    trainer.low_->act(obs_row(t), trainer.subgoal_, /*explore=*/!trainer.low_frozen_, trainer.explore_rng_, trainer.action_);
+    trainer.timers_.act += seconds_since(t0);
+    trainer.replay_action_ = trainer.action_;
+    trainer.train_env_->to_replay_action(trainer.replay_action_);  // Quirk E2 (Point)
+    std::copy(trainer.replay_action_.begin(), trainer.replay_action_.end(),
+              trainer.episode_data_.action.begin() + t * trainer.act_dim_);
   }
 
   void env(int t) override {
-    Trainer& tr = tr_;
+    Trainer& trainer = trainer_;
     const auto t0 = LoopClock::now();
-    const envs::Step step = tr.train_env_->step(tr.action_);
-    tr.timers_.env += seconds_since(t0);
-    tr.step_reward_[t] = step.reward;
-    tr.step_success_[t] = step.success;
+    const envs::Step step = trainer.train_env_->step(trainer.action_);
+    trainer.timers_.env += seconds_since(t0);
+    trainer.step_reward_[t] = step.reward;
+    trainer.step_success_[t] = step.success;
     std::copy(obs().observation.begin(), obs().observation.end(),
-              tr.episode_data_.obs.begin() + (t + 1) * tr.obs_dim_);
-    const int pos_dim = tr.low_replay_.layout().pos_dim;
+              trainer.episode_data_.obs.begin() + (t + 1) * trainer.obs_dim_);
+    const int pos_dim = trainer.low_replay_.layout().pos_dim;
     std::copy(obs().achieved_goal.begin(), obs().achieved_goal.end(),
-              tr.episode_data_.pos.begin() + (t + 1) * pos_dim);
+              trainer.episode_data_.pos.begin() + (t + 1) * pos_dim);
   }
 
   // Steps 14 and 6.5: the previous step's phi update, this interval's high-level update (once, at
   // its first step), this step's phi batch, the paper's per-step low-level update.
   void learn(int t, concurrency::Worker* worker) override {
-    Trainer& tr = tr_;
-    ++tr.env_steps_;
-    ++tr.timers_.steps;
-    const bool phi_due = phi_learns_ && !collect_only_ && tr.episode_ > tr.config_.phi.start_episode &&
-                         !tr.phi_frozen() && tr.low_replay_.size() > 0;
-    if (phi_pending_) tr.learn_phi(st_);  // before its triplet buffer is drawn again
-    if (high_due_) tr.update_high(st_, worker);
+    Trainer& trainer = trainer_;
+    ++trainer.env_steps_;
+    ++trainer.timers_.steps;
+    const bool phi_due = phi_learns_ && !collect_only_ && trainer.episode_ > trainer.config_.phi.start_episode &&
+                         !trainer.phi_frozen() && trainer.low_replay_.size() > 0;
+    if (phi_pending_) trainer.learn_phi(stats_);  // before its triplet buffer is drawn again
+    if (high_due_) trainer.update_high(stats_, worker);
     high_due_ = false;
-    if (phi_due) tr.space_->sample(tr.low_replay_, tr.replay_rng_);
-    if (low_learns_per_step_ && tr.low_replay_.size() > 0) tr.update_low(st_, t);
+    if (phi_due) trainer.space_->sample(trainer.low_replay_, trainer.replay_rng_);
+    if (low_learns_per_step_ && trainer.low_replay_.size() > 0) trainer.update_low(stats_, t);
     phi_pending_ = phi_due;
   }
 
   void consume(int t) override {
-    Trainer& tr = tr_;
-    if (tr.step_success_[t]) {
+    Trainer& trainer = trainer_;
+    if (trainer.step_success_[t]) {
       done_ = true;
-      st_.train_success = 1;
+      stats_.train_success = 1;
     }
     const auto t0 = LoopClock::now();
-    tr.space_->encode_one(obs_row(t + 1), tr.ag_next_);
-    tr.timers_.phi_encode += seconds_since(t0);
-    if (!done_) last_reward_ += static_cast<float>(tr.step_reward_[t]);  // to the first success
-    st_.high_reward += tr.step_reward_[t];
+    trainer.space_->encode_one(obs_row(t + 1), trainer.ag_next_);
+    trainer.timers_.phi_encode += seconds_since(t0);
+    if (!done_) last_reward_ += static_cast<float>(trainer.step_reward_[t]);  // to the first success
+    stats_.high_reward += trainer.step_reward_[t];
     // Diagnostics (no effect on training): how far each interval asks to go and gets.
-    const double to_subgoal = l2_distance(tr.ag_next_, tr.subgoal_);
+    const double to_subgoal = l2_distance(trainer.ag_next_, trainer.subgoal_);
     subgoal_distance_sum_ += to_subgoal;
-    phi_norm_sum_ += l2_norm(tr.ag_);
-    phi_step_sum_ += l2_distance(tr.ag_next_, tr.ag_);
-    if ((t + 1) % tr.config_.high.c == 0 || t + 1 == tr.T_) {  // the interval's last step
-      reach_sum_ += to_subgoal <= tr.config_.eval.reach_distance ? 1 : 0;
+    phi_norm_sum_ += l2_norm(trainer.ag_);
+    phi_step_sum_ += l2_distance(trainer.ag_next_, trainer.ag_);
+    if ((t + 1) % trainer.config_.high.c == 0 || t + 1 == trainer.episode_steps_) {  // the interval's last step
+      reach_sum_ += to_subgoal <= trainer.config_.eval.reach_distance ? 1 : 0;
       progress_sum_ += interval_start_distance_ > 0 ? 1 - to_subgoal / interval_start_distance_ : 0;
     }
-    if (tr.explore_) tr.explore_->visit(tr.episode_, tr.ag_);  // s_t
-    const int k = tr.k_;
-    std::copy(tr.ag_.begin(), tr.ag_.end(), tr.episode_data_.ag.begin() + t * k);
-    std::copy(tr.subgoal_.begin(), tr.subgoal_.end(), tr.episode_data_.goal.begin() + t * k);
-    std::swap(tr.ag_, tr.ag_next_);
+    if (trainer.explore_) trainer.explore_->visit(trainer.episode_, trainer.ag_);  // s_t
+    const int k = trainer.subgoal_dim_;
+    std::copy(trainer.ag_.begin(), trainer.ag_.end(), trainer.episode_data_.ag.begin() + t * k);
+    std::copy(trainer.subgoal_.begin(), trainer.subgoal_.end(), trainer.episode_data_.goal.begin() + t * k);
+    std::swap(trainer.ag_, trainer.ag_next_);
   }
 
   // Steps 15-18: the last phi update, the last high-level transition (not terminal), the
   // episode into the buffer, the statistics, the reference's burst of low-level updates.
   EpisodeStats finish(LoopClock::time_point started) {
-    Trainer& tr = tr_;
-    const int T = tr.T_;
-    if (phi_pending_) tr.learn_phi(st_);
-    tr.timers_.stepping += seconds_since(started);
-    std::copy(tr.ag_.begin(), tr.ag_.end(), tr.episode_data_.ag.begin() + T * tr.k_);
-    tr.high_input(obs(), tr.x_);
-    tr.high_->store(tr.last_x_, tr.last_delta_, last_reward_, tr.x_, done_);
-    tr.low_replay_.store(tr.episode_data_);
-    st_.subgoal_distance = subgoal_distance_sum_ / T;
-    st_.subgoal_reach = reach_sum_ / intervals_;
-    st_.subgoal_progress = progress_sum_ / intervals_;
-    st_.delta_norm = delta_sum_ / intervals_;
-    st_.phi_norm = phi_norm_sum_ / T;
-    st_.phi_step = phi_step_sum_ / T;
-    st_.final_distance = goal_distance(obs());
-    if (auto* chain = dynamic_cast<envs::NChain*>(tr.train_env_.get())) st_.coverage = chain->coverage();
-    if (!tr.low_frozen_ && !collect_only_ && !tr.config_.low.update_every_step)
-      for (int n = 0; n < tr.config_.low.updates_per_episode; ++n) tr.update_low(st_, n);
+    Trainer& trainer = trainer_;
+    const int T = trainer.episode_steps_;
+    if (phi_pending_) trainer.learn_phi(stats_);
+    trainer.timers_.stepping += seconds_since(started);
+    std::copy(trainer.ag_.begin(), trainer.ag_.end(), trainer.episode_data_.ag.begin() + T * trainer.subgoal_dim_);
+    trainer.high_input(obs(), trainer.x_);
+    trainer.high_->store(trainer.last_x_, trainer.last_delta_, last_reward_, trainer.x_, done_);
+    trainer.low_replay_.store(trainer.episode_data_);
+    stats_.subgoal_distance = subgoal_distance_sum_ / T;
+    stats_.subgoal_reach = reach_sum_ / intervals_;
+    stats_.subgoal_progress = progress_sum_ / intervals_;
+    stats_.delta_norm = delta_sum_ / intervals_;
+    stats_.phi_norm = phi_norm_sum_ / T;
+    stats_.phi_step = phi_step_sum_ / T;
+    stats_.final_distance = goal_distance(obs());
+    if (auto* chain = dynamic_cast<envs::NChain*>(trainer.train_env_.get())) stats_.coverage = chain->coverage();
+    if (!trainer.low_frozen_ && !collect_only_ && !trainer.config_.low.update_every_step)
+      for (int n = 0; n < trainer.config_.low.updates_per_episode; ++n) trainer.update_low(stats_, n);
     // A space that learns in rounds (HESS), between the method's bookkeeping of the episode
     // and its tables' rebuild with the new phi, in the reference's order.
-    if (tr.explore_ && !collect_only_) {
-      tr.explore_->visit(tr.episode_, tr.ag_);  // s_T
-      tr.explore_->episode_done(tr.episode_, st_.train_success > 0);
+    if (trainer.explore_ && !collect_only_) {
+      trainer.explore_->visit(trainer.episode_, trainer.ag_);  // s_T
+      trainer.explore_->episode_done(trainer.episode_, stats_.train_success > 0);
     }
-    if (!phi_learns_ && !collect_only_ && !tr.phi_frozen()) tr.learn_phi_round(st_, tr.episode_);
-    if (tr.explore_ && !collect_only_) tr.explore_->after_phi_round(tr.episode_, tr.low_replay_, *tr.space_);
-    return st_;
+    if (!phi_learns_ && !collect_only_ && !trainer.phi_frozen()) trainer.learn_phi_round(stats_, trainer.episode_);
+    if (trainer.explore_ && !collect_only_) trainer.explore_->after_phi_round(trainer.episode_, trainer.low_replay_, *trainer.space_);
+    return stats_;
   }
 
  private:
-  const envs::Obs& obs() const { return tr_.train_env_->obs(); }  // refreshed in place each step
+  const envs::Obs& obs() const { return trainer_.train_env_->obs(); }  // refreshed in place each step
   std::span<const float> obs_row(int t) const {  // s_t as stored in the episode
-    return {tr_.episode_data_.obs.data() + static_cast<size_t>(t) * tr_.obs_dim_,
-            static_cast<size_t>(tr_.obs_dim_)};
+    return {trainer_.episode_data_.obs.data() + static_cast<size_t>(t) * trainer_.obs_dim_,
+            static_cast<size_t>(trainer_.obs_dim_)};
   }
 
-  Trainer& tr_;
-  EpisodeStats st_;
+  Trainer& trainer_;
+  EpisodeStats stats_;
   const bool collect_only_, phi_learns_, low_learns_per_step_;
   bool have_last_ = false, done_ = false, high_due_ = false, phi_pending_ = false;
   int t0_ = 0;  // the next decision's step
@@ -329,18 +329,18 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
   const auto started = LoopClock::now();
   run.reset();
   const int c = config_.high.c;
-  for (int t0 = 0; t0 < T_; t0 += c) {
+  for (int t0 = 0; t0 < episode_steps_; t0 += c) {
     run.decide();
-    const int t1 = std::min(t0 + c, T_);
+    const int t1 = std::min(t0 + c, episode_steps_);
     if (worker_ && !run.low_learns_per_step())
       run_pipelined(run, t0, t1, *worker_, progress_);
     else  // serial, or learning beside each env step (the next action may need its update)
       run_in_step(run, t0, t1, worker_.get());
   }
-  EpisodeStats st = run.finish(started);
+  EpisodeStats stats = run.finish(started);
   ++episode_;
-  st.env_steps = env_steps_;
-  return st;
+  stats.env_steps = env_steps_;
+  return stats;
 }
 
 // ---- evaluation ----------------------------------------------------------------------------
@@ -349,24 +349,24 @@ namespace {
 
 class TrainerPolicy final : public Agent::Policy {
  public:
-  TrainerPolicy(Trainer& tr, int obs_dim, int goal_dim, int k)
-      : tr_(tr), x_(obs_dim + goal_dim), base_(k), delta_(k), goal_(k) {}
+  TrainerPolicy(Trainer& trainer, int obs_dim, int goal_dim, int k)
+      : trainer_(trainer), x_(obs_dim + goal_dim), base_(k), delta_(k), goal_(k) {}
   void reset() override { t_ = 0; }
   bool act(const envs::Obs& obs, std::span<float> action) override {
-    const bool decision = t_++ % tr_.config().high.c == 0;
-    if (decision) tr_.greedy_subgoal(obs, x_, base_, delta_, goal_);
-    tr_.greedy_action(obs, goal_, action);
+    const bool decision = t_++ % trainer_.config().high.c == 0;
+    if (decision) trainer_.greedy_subgoal(obs, x_, base_, delta_, goal_);
+    trainer_.greedy_action(obs, goal_, action);
     return decision;
   }
   void latent(const envs::Obs& obs, std::vector<float>& out) const override {
     out.resize(base_.size());
-    tr_.space().encode_one(obs.observation, out);
+    trainer_.space().encode_one(obs.observation, out);
   }
   const std::vector<float>& delta() const override { return delta_; }
   const std::vector<float>& subgoal() const override { return goal_; }
 
  private:
-  Trainer& tr_;
+  Trainer& trainer_;
   long t_ = 0;
   std::vector<float> x_, base_, delta_, goal_;
 };
@@ -374,7 +374,7 @@ class TrainerPolicy final : public Agent::Policy {
 }  // namespace
 
 std::unique_ptr<Agent::Policy> Trainer::greedy_policy() {
-  return std::make_unique<TrainerPolicy>(*this, obs_dim_, goal_dim_, k_);
+  return std::make_unique<TrainerPolicy>(*this, obs_dim_, goal_dim_, subgoal_dim_);
 }
 
 void Trainer::greedy_subgoal(const envs::Obs& obs, std::vector<float>& x, std::vector<float>& base,
@@ -432,7 +432,7 @@ int64_t Trainer::macs_phi_update() const { return space_->macs_per_update(); }
 
 int Trainer::warmup_episodes() const {
   // Enough episodes for the high-level buffer to exceed its batch.
-  const int per_episode = (T_ + config_.high.c - 1) / config_.high.c;
+  const int per_episode = (episode_steps_ + config_.high.c - 1) / config_.high.c;
   return config_.high.batch / per_episode + 2;
 }
 
@@ -445,7 +445,7 @@ double Trainer::update_flops() const {
 // ---- checkpoints ---------------------------------------------------------------------------
 
 void Trainer::state(rl::StateIo& io) {
-  io.dims("trainer.dims", "obs/goal/action/k/T", {obs_dim_, goal_dim_, act_dim_, k_, T_});
+  io.dims("trainer.dims", "obs/goal/action/k/T", {obs_dim_, goal_dim_, act_dim_, subgoal_dim_, episode_steps_});
   io.counters("trainer.counters", episode_, env_steps_, furthest_task_episodes_, low_frozen_);
   constexpr int64_t kMany = int64_t{1} << 50;
   io.check_range("trainer.counters", "the episode count", episode_, 0, kMany);

@@ -76,11 +76,11 @@ class Trainer final : public Agent {
   // Early stopping (algorithm.md 2.9) on the hard-goal success of the evaluations so far.
   void after_evaluation(const EvalStats& e) override;
 
-  int obs_dim_, goal_dim_, act_dim_, T_;
+  int obs_dim_, goal_dim_, act_dim_, episode_steps_;
   double action_max_;
   Rng init_rng_, explore_rng_, replay_rng_, sac_rng_;
   std::unique_ptr<subgoal::Space> space_;
-  int k_;  // subgoal dimension, from the space
+  int subgoal_dim_;  // subgoal dimension, from the space
   std::unique_ptr<LowLevel> low_;
   std::unique_ptr<HighLevel> high_;
   std::unique_ptr<subgoal::Exploration> explore_;  // the method's own subgoals, if any (HESS)
