@@ -387,10 +387,7 @@ EpisodeStats Dco::train_episode(bool collect_only) {
   }
   timers_.stepping += seconds_since(started);
   if (covering_runs > 0) stats.subgoal_reach = static_cast<double>(reached) / covering_runs;
-  stats.final_distance = hrl::goal_distance(train_env_->obs());
-  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) stats.coverage = chain->coverage();
-  ++episode_;
-  stats.env_steps = env_steps_;
+  finish_episode(stats);
   return stats;
 }
 
@@ -440,10 +437,7 @@ double Dco::update_flops() const {
 
 void Dco::state(rl::StateIo& io) {
   io.dims("dco.dims", "obs/goal/action/options", {obs_dim_, goal_dim_, act_dim_, num_options()});
-  io.counters("dco.counters", episode_, env_steps_, created_);
-  constexpr int64_t kMany = int64_t{1} << 50;
-  io.check_range("dco.counters", "the episode count", episode_, 0, kMany);
-  io.check_range("dco.counters", "the env step count", env_steps_, 0, kMany);
+  counters_state(io, "dco.counters", created_);
   io.check_range("dco.counters", "the covering options created", created_, 0, config_.dco.num_options);
   io.rng("rng.init", init_rng_);
   io.rng("rng.explore", explore_rng_);

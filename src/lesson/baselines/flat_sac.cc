@@ -158,10 +158,7 @@ EpisodeStats FlatSac::train_episode(bool collect_only) {
     if (done || s.truncated) break;
   }
   timers_.stepping += seconds_since(started);
-  stats.final_distance = hrl::goal_distance(train_env_->obs());
-  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) stats.coverage = chain->coverage();
-  ++episode_;
-  stats.env_steps = env_steps_;
+  finish_episode(stats);
   return stats;
 }
 
@@ -202,10 +199,7 @@ double FlatSac::update_flops() const {
 
 void FlatSac::state(rl::StateIo& io) {
   io.dims("flat.dims", "obs/goal/action", {obs_dim_, goal_dim_, act_dim_});
-  io.counters("flat.counters", episode_, env_steps_);
-  constexpr int64_t kMany = int64_t{1} << 50;
-  io.check_range("flat.counters", "the episode count", episode_, 0, kMany);
-  io.check_range("flat.counters", "the env step count", env_steps_, 0, kMany);
+  counters_state(io, "flat.counters");
   io.rng("rng.init", init_rng_);
   io.rng("rng.explore", explore_rng_);
   io.rng("rng.replay", replay_rng_);

@@ -444,11 +444,8 @@ EpisodeStats Nor::train_episode(bool collect_only) {
   // are the last ones taken.
   if (stats.low_updates > 0 && low_actor_steps_ == 0) stats.low_actor_loss = last_actor_losses_[0];
   if (stats.high_updates > 0 && high_actor_steps_ == 0) stats.high_policy_loss = last_actor_losses_[1];
-  stats.final_distance = hrl::goal_distance(train_env_->obs());
   stats.delta_norm = delta_sum / decisions;
-  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) stats.coverage = chain->coverage();
-  ++episode_;
-  stats.env_steps = env_steps_;
+  finish_episode(stats);
   return stats;
 }
 
@@ -514,10 +511,7 @@ double Nor::update_flops() const {
 
 void Nor::state(rl::StateIo& io) {
   io.dims("nor.dims", "obs/goal/action/c/k", {obs_dim_, goal_dim_, act_dim_, c_, z_dim_});
-  io.counters("nor.counters", episode_, env_steps_);
-  constexpr int64_t kMany = int64_t{1} << 50;
-  io.check_range("nor.counters", "the episode count", episode_, 0, kMany);
-  io.check_range("nor.counters", "the env step count", env_steps_, 0, kMany);
+  counters_state(io, "nor.counters");
   io.rng("rng.init", init_rng_);
   io.rng("rng.explore", explore_rng_);
   io.rng("rng.replay", replay_rng_);

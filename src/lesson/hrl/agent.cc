@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include "lesson/envs/nchain.h"
 #include "lesson/io/archive.h"
 #include "lesson/util/distance.h"
 
@@ -40,6 +41,13 @@ Agent::Agent(TrainConfig config)
 }
 
 Agent::~Agent() = default;
+
+void Agent::finish_episode(EpisodeStats& stats) {
+  stats.final_distance = goal_distance(train_env_->obs());
+  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) stats.coverage = chain->coverage();
+  ++episode_;
+  stats.env_steps = env_steps_;
+}
 
 bool Agent::evaluation_due() const {
   const long e = episode_ - 1;  // the episode just trained

@@ -181,6 +181,18 @@ class Agent {
   virtual void after_evaluation(const EvalStats&) {}
   // The envs' part of the state: their RNG streams and the training env's extra state.
   void env_state(rl::StateIo& io);
+  // The end of every training episode, for each method alike: the distance to the goal where it
+  // ended, NChain's coverage so far, the episode counted and the env steps after it.
+  void finish_episode(EpisodeStats& stats);
+  // The episode and env step counters (then the method's own `extra` integers) as one entry
+  // `name`, each count range-checked on load.
+  template <class... T>
+  void counters_state(rl::StateIo& io, const std::string& name, T&... extra) {
+    io.counters(name, episode_, env_steps_, extra...);
+    constexpr int64_t kMany = int64_t{1} << 50;
+    io.check_range(name, "the episode count", episode_, 0, kMany);
+    io.check_range(name, "the env step count", env_steps_, 0, kMany);
+  }
 
   TrainConfig config_;
   std::unique_ptr<envs::GoalEnv> train_env_, test_env_, random_env_;

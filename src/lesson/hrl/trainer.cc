@@ -290,8 +290,6 @@ class Trainer::EpisodeRun final : public StepParts {
     stats_.delta_norm = delta_sum_ / intervals_;
     stats_.phi_norm = phi_norm_sum_ / T;
     stats_.phi_step = phi_step_sum_ / T;
-    stats_.final_distance = goal_distance(obs());
-    if (auto* chain = dynamic_cast<envs::NChain*>(trainer.train_env_.get())) stats_.coverage = chain->coverage();
     if (!trainer.low_frozen_ && !collect_only_ && !trainer.config_.low.update_every_step)
       for (int n = 0; n < trainer.config_.low.updates_per_episode; ++n) trainer.update_low(stats_, n);
     // A space that learns in rounds (HESS), between the method's bookkeeping of the episode
@@ -338,8 +336,7 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
       run_in_step(run, t0, t1, worker_.get());
   }
   EpisodeStats stats = run.finish(started);
-  ++episode_;
-  stats.env_steps = env_steps_;
+  finish_episode(stats);
   return stats;
 }
 
@@ -446,10 +443,7 @@ double Trainer::update_flops() const {
 
 void Trainer::state(rl::StateIo& io) {
   io.dims("trainer.dims", "obs/goal/action/k/T", {obs_dim_, goal_dim_, act_dim_, subgoal_dim_, episode_steps_});
-  io.counters("trainer.counters", episode_, env_steps_, furthest_task_episodes_, low_frozen_);
-  constexpr int64_t kMany = int64_t{1} << 50;
-  io.check_range("trainer.counters", "the episode count", episode_, 0, kMany);
-  io.check_range("trainer.counters", "the env step count", env_steps_, 0, kMany);
+  counters_state(io, "trainer.counters", furthest_task_episodes_, low_frozen_);
   io.doubles("trainer.hard_success_log", hard_success_log_);
   io.rng("rng.init", init_rng_);
   io.rng("rng.explore", explore_rng_);
