@@ -115,6 +115,10 @@ add_library(lesson_agent STATIC
   src/lesson/baselines/flat_sac.cc
   src/lesson/baselines/dco_eigenfunction.cc
   src/lesson/baselines/dco.cc
+  src/lesson/baselines/dco_config.cc
+  src/lesson/baselines/emi_config.cc
+  src/lesson/baselines/flat_sac_config.cc
+  src/lesson/baselines/nor_config.cc
 )
 target_include_directories(lesson_agent PUBLIC src)
 # The learners' hot loops: vectorise (sqrt without errno), IEEE arithmetic otherwise.

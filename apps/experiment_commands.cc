@@ -151,6 +151,7 @@ void add_experiment_commands(CLI::App& app) {
 
 #include <nlohmann/json.hpp>
 
+#include "lesson/baselines/dco_config.h"
 #include "lesson/exp/analysis.h"
 #include "lesson/io/atomic_file.h"
 #include "lesson/exp/run.h"
@@ -183,7 +184,7 @@ void add_analysis_commands(CLI::App& app) {
             "slowness needs a run with a learned representation (a hierarchical method, nor, emi, or dco once "
             "it has made its first eigenfunction at dco.first_option_steps = {} env steps); {} is a run of "
             "method '{}' at {} env steps",
-            trainer->config().dco.first_option_steps, dir, trainer->method(), trainer->env_steps()));
+            trainer->config().section<baselines::DcoConfig>().first_option_steps, dir, trainer->method(), trainer->env_steps()));
       exp::configure_threads(trainer->config().run.threads);
       std::vector<std::unique_ptr<hrl::Agent>> others;
       std::vector<exp::ComparedRun> compared;

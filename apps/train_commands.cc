@@ -233,7 +233,7 @@ void add_train_commands(CLI::App& app) {
         ->callback([] {
           hrl::TrainConfig c;
           OptionBinder b;
-          c.bind(b, exp::method_names());
+          exp::bind_config(c, b);
           for (const auto& d : b.docs())
             fmt::print("{:<28} {:<14} {:<22} {}\n", d.key, d.type, d.current, d.doc);
         });

@@ -78,8 +78,8 @@ TEST(Emi, RunningMomentsArePopulationMeanAndStd) {
   EXPECT_NEAR(m.std(), std::sqrt(1.25), 1e-12);
 }
 
-hrl::EmiSection tiny_emi() {
-  hrl::EmiSection c;
+baselines::EmiConfig tiny_emi() {
+  baselines::EmiConfig c;
   c.phi_hidden = {32};
   c.psi_hidden = {32};
   c.error_hidden = {32};
@@ -134,7 +134,7 @@ TEST(Emi, LearnsLinearDynamicsSoTrueTransitionsEarnLessBonus) {
 TEST(Emi, BonusIsEtaTimesTheErrorOverItsRunningStd) {
   Rng rng(3), init(4);
   const rl::TransitionReplay replay = linear_dynamics(300, rng);
-  hrl::EmiSection c = tiny_emi();
+  baselines::EmiConfig c = tiny_emi();
   c.eta = 0.5;
   Emi emi(2, 2, 1.0, c, init);
   rl::TransitionReplay::Batch b;

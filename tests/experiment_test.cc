@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "error_of.h"
+#include "lesson/baselines/flat_sac_config.h"
 #include "lesson/exp/analysis.h"
 #include "lesson/exp/guard.h"
 #include "lesson/exp/memory.h"
@@ -448,8 +449,8 @@ TEST(Memory, EstimateByHandAndRefusalNamesTheLargestPart) {
   hrl::TrainConfig c;
   c.run.env = "point-maze";
   c.phi.method = "sac";
-  c.flat.sac.hidden = {10};
-  c.flat.buffer_size = 100;
+  c.section<baselines::FlatConfig>().sac.hidden = {10};
+  c.section<baselines::FlatConfig>().buffer_size = 100;
   const auto env = envs::make_env(c.run.env, c.env);
   const envs::EnvSpec& spec = env->spec();
   ASSERT_EQ(spec.observation.dim(), 6u);
@@ -459,7 +460,7 @@ TEST(Memory, EstimateByHandAndRefusalNamesTheLargestPart) {
   const double policy = (8 * 10 + 10) + (10 * 4 + 4), q = (10 * 10 + 10) + (10 * 1 + 1);
   EXPECT_DOUBLE_EQ(e.total(), policy * 16 + 2 * q * 4 + 2 * q * 16 + 100 * 20 * 4);
   EXPECT_NO_THROW(check_memory(c, spec, 1e9));
-  c.flat.sac.hidden = {65536, 65536};
+  c.section<baselines::FlatConfig>().sac.hidden = {65536, 65536};
   const std::string msg = test::error_of([&] { check_memory(c, spec, 24e9); });
   EXPECT_NE(msg.find("flat.hidden"), std::string::npos) << msg;
   EXPECT_NE(msg.find("24.0 GB is available"), std::string::npos) << msg;

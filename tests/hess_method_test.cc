@@ -265,7 +265,7 @@ TEST(Stability, PhiSnapshotsAtEveryEvaluationAndTheChangeBetweenThem) {
 TEST(HessConfig, EveryHessKeyIsListedAsAddedInFormatTwo) {
   hrl::TrainConfig config;
   OptionBinder binder;
-  config.bind(binder, exp::method_names());
+  exp::bind_config(config, binder);
   size_t hess_keys = 0;
   for (const std::string& key : binder.keys()) {
     if (!key.starts_with("hess.") && key != "eval.phi_snapshots") continue;

@@ -72,7 +72,7 @@ void OptionReplay::sample(int n, Rng& rng, Batch& b) const {
 
 namespace {
 
-EigenConfig eigen_config(const hrl::DcoSection& d) {
+EigenConfig eigen_config(const DcoConfig& d) {
   EigenConfig e;
   e.hidden = d.f_hidden;
   e.loss = d.f_loss;
@@ -87,16 +87,16 @@ EigenConfig eigen_config(const hrl::DcoSection& d) {
 }
 
 const hrl::TrainConfig& checked_dco(const hrl::TrainConfig& c) {
-  const hrl::DcoSection& d = c.dco;
+  const DcoConfig& d = c.section<DcoConfig>();
   if (d.high_batch > d.high_buffer)
     throw ConfigError(fmt::format("dco.high_batch = {} must fit in dco.high_buffer = {}", d.high_batch, d.high_buffer));
-  if (d.option_batch > c.flat.buffer_size)
+  if (d.option_batch > c.section<FlatConfig>().buffer_size)
     throw ConfigError(fmt::format("dco.option_batch = {} must fit in the shared replay (flat.buffer_size = {})",
-                                  d.option_batch, c.flat.buffer_size));
+                                  d.option_batch, c.section<FlatConfig>().buffer_size));
   for (const auto& [key, rows] : {std::pair{"f_window", d.f_window}, std::pair{"threshold_states", d.threshold_states}})
-    if (rows > c.flat.buffer_size)
+    if (rows > c.section<FlatConfig>().buffer_size)
       throw ConfigError(fmt::format("dco.{} = {} must fit in the shared replay (flat.buffer_size = {})", key,
-                                    rows, c.flat.buffer_size));
+                                    rows, c.section<FlatConfig>().buffer_size));
   if (d.lower_quantile > d.upper_quantile)
     throw ConfigError(fmt::format("dco.lower_quantile = {} must not exceed dco.upper_quantile = {}", d.lower_quantile,
                                   d.upper_quantile));
@@ -134,13 +134,13 @@ class DcoSpace final : public subgoal::Space {
 MemoryEstimate Dco::memory_estimate(const hrl::TrainConfig& c, const envs::EnvSpec& env) {
   const double s = double(env.observation.dim()), g = double(env.desired_goal.dim()), a = double(env.action.dim());
   const double steps = double(c.run.total_steps);
-  const int k = c.dco.num_options;
+  const int k = c.section<DcoConfig>().num_options;
   MemoryEstimate e;
-  e.nets("dco.f_hidden: eigenfunctions", s, c.dco.f_hidden, 1, k);
-  e.nets("dco.option_hidden: options' policies", s, c.dco.option.hidden, 2 * a, k);
-  e.nets("dco.option_hidden: options' Q networks", s + a, c.dco.option.hidden, 1, 2 * k, 2 * k);
-  e.nets("dco.high_hidden: the DQN over options", s + g, c.dco.high_hidden, k + 1, 1, 1);
-  e.replay("dco.high_buffer", MemoryEstimate::held(c.dco.high_buffer, steps, 1), 2 * (s + g) + 3);
+  e.nets("dco.f_hidden: eigenfunctions", s, c.section<DcoConfig>().f_hidden, 1, k);
+  e.nets("dco.option_hidden: options' policies", s, c.section<DcoConfig>().option.hidden, 2 * a, k);
+  e.nets("dco.option_hidden: options' Q networks", s + a, c.section<DcoConfig>().option.hidden, 1, 2 * k, 2 * k);
+  e.nets("dco.high_hidden: the DQN over options", s + g, c.section<DcoConfig>().high_hidden, k + 1, 1, 1);
+  e.replay("dco.high_buffer", MemoryEstimate::held(c.section<DcoConfig>().high_buffer, steps, 1), 2 * (s + g) + 3);
   return e;
 }
 
@@ -156,13 +156,13 @@ Dco::Dco(hrl::TrainConfig config)
       replay_rng_(stream_seed(config_.run.seed, 3)),
       sac_rng_(stream_seed(config_.run.seed, 4)),
       flat_(obs_dim_, goal_dim_, act_dim_, action_max_, config_, init_rng_),
-      option_replay_(config_.dco.high_buffer, obs_dim_, goal_dim_),
+      option_replay_(config_.section<DcoConfig>().high_buffer, obs_dim_, goal_dim_),
       x_(x_dim_),
       next_x_(x_dim_),
       action_(act_dim_) {
   if (config_.env.goal_mode != "train")
     throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
-  const hrl::DcoSection& d = config_.dco;
+  const DcoConfig& d = config_.section<DcoConfig>();
   // Every option's networks now, from the init stream: creating an option later draws nothing.
   for (int i = 0; i < d.num_options; ++i) {
     Covering c;
@@ -184,7 +184,7 @@ Dco::Dco(hrl::TrainConfig config)
 Dco::~Dco() = default;
 
 long Dco::creation_step(int i) const {
-  return config_.dco.first_option_steps + static_cast<long>(i - 1) * config_.dco.option_every_steps;
+  return config_.section<DcoConfig>().first_option_steps + static_cast<long>(i - 1) * config_.section<DcoConfig>().option_every_steps;
 }
 
 bool Dco::applicable(int option, std::span<const float> s) const {
@@ -195,7 +195,7 @@ bool Dco::applicable(int option, std::span<const float> s) const {
 }
 
 bool Dco::option_ends(int option, int steps, std::span<const float> s) const {
-  if (option == 0 || steps >= config_.dco.max_option_steps) return true;
+  if (option == 0 || steps >= config_.section<DcoConfig>().max_option_steps) return true;
   const Eigenfunction& f = *covering_[option - 1].f;
   return f.terminal(f.value(s.data()));
 }
@@ -239,7 +239,7 @@ void Dco::option_rewards(int i, const rl::TransitionReplay::Batch& batch, int n,
   mask.resize(n);
   f.encode(states.data(), n, reward.data());
   f.encode(next_states.data(), n, f_next.data());
-  const hrl::DcoSection& d = config_.dco;
+  const DcoConfig& d = config_.section<DcoConfig>();
   for (int r = 0; r < n; ++r) {
     reward[r] -= f_next[r];  // f(s) - f(s'): down the eigenfunction
     if (d.add_env_reward) reward[r] += batch.reward[r];
@@ -248,7 +248,7 @@ void Dco::option_rewards(int i, const rl::TransitionReplay::Batch& batch, int n,
 }
 
 rl::SacLosses Dco::update_option(int i) {
-  const int n = config_.dco.option_batch;
+  const int n = config_.section<DcoConfig>().option_batch;
   flat_.replay().sample(n, replay_rng_, sampled_);
   option_rewards(i, sampled_, n, option_batch_.obs, option_batch_.next_obs, option_batch_.reward, option_batch_.mask);
   option_batch_.action = sampled_.action;
@@ -257,7 +257,7 @@ rl::SacLosses Dco::update_option(int i) {
 }
 
 Dco::HighLosses Dco::update_high() {
-  const hrl::DcoSection& d = config_.dco;
+  const DcoConfig& d = config_.section<DcoConfig>();
   const int n = d.high_batch, m = num_options();
   option_replay_.sample(n, replay_rng_, high_batch_);
   auto view = [n](std::vector<float>& v, int64_t w) { return torch::from_blob(v.data(), {n, w}, torch::kFloat32); };
@@ -291,7 +291,7 @@ Dco::HighLosses Dco::update_high() {
 }
 
 Eigenfunction::Stats Dco::create_option() {
-  const hrl::DcoSection& d = config_.dco;
+  const DcoConfig& d = config_.section<DcoConfig>();
   Covering& c = covering_[created_];
   std::vector<float> s, next;
   rl::TransitionReplay::Batch window;  // up to f_window rows: freed again once f is trained
@@ -313,7 +313,7 @@ EpisodeStats Dco::train_episode(bool collect_only) {
   EpisodeStats stats;
   stats.episode = episode_;
   const auto started = LoopClock::now();
-  const hrl::DcoSection& d = config_.dco;
+  const DcoConfig& d = config_.section<DcoConfig>();
   auto t0 = LoopClock::now();
   flat_.input(train_env_->reset(), x_);
   timers_.env += seconds_since(t0);
@@ -424,11 +424,11 @@ std::unique_ptr<hrl::Agent::Policy> Dco::greedy_policy() { return std::make_uniq
 int Dco::warmup_episodes() const { return flat_.warmup_episodes(train_env_->spec().max_episode_steps); }
 
 double Dco::update_flops() const {
-  const hrl::DcoSection& d = config_.dco;
+  const DcoConfig& d = config_.section<DcoConfig>();
   const double option_macs =
       covering_.empty() ? 0.0 : static_cast<double>(covering_[0].sac->macs_per_update_row());
   // A DQN update: the online and target forward passes and the online backward (twice the forward).
-  return 2.0 * (static_cast<double>(config_.flat.batch) * static_cast<double>(flat_.sac().macs_per_update_row()) *
+  return 2.0 * (static_cast<double>(config_.section<FlatConfig>().batch) * static_cast<double>(flat_.sac().macs_per_update_row()) *
                     static_cast<double>(timers_.low_updates) +
                 static_cast<double>(d.option_batch) * option_macs * static_cast<double>(option_updates_timed_) +
                 static_cast<double>(d.high_batch) * 4.0 * static_cast<double>(q_->macs()) *
@@ -438,7 +438,7 @@ double Dco::update_flops() const {
 void Dco::state(rl::StateIo& io) {
   io.dims("dco.dims", "obs/goal/action/options", {obs_dim_, goal_dim_, act_dim_, num_options()});
   counters_state(io, "dco.counters", created_);
-  io.check_range("dco.counters", "the covering options created", created_, 0, config_.dco.num_options);
+  io.check_range("dco.counters", "the covering options created", created_, 0, config_.section<DcoConfig>().num_options);
   io.rng("rng.init", init_rng_);
   io.rng("rng.explore", explore_rng_);
   io.rng("rng.replay", replay_rng_);

@@ -73,6 +73,7 @@
 
 #include "lesson/util/memory_estimate.h"
 #include "lesson/baselines/dco_eigenfunction.h"
+#include "lesson/baselines/dco_config.h"
 #include "lesson/baselines/flat_sac.h"
 #include "lesson/hrl/agent.h"
 #include "lesson/rl/dqn.h"
@@ -134,7 +135,7 @@ class Dco final : public hrl::Agent {
   const subgoal::Space* representation() const override { return created_ > 0 ? space_.get() : nullptr; }
 
   int options_created() const { return created_; }
-  int num_options() const { return 1 + config_.dco.num_options; }  // o0 included
+  int num_options() const { return 1 + config_.section<DcoConfig>().num_options; }  // o0 included
   // The env step at which covering option i (1-based) is created.
   long creation_step(int i) const;
   const Eigenfunction& eigenfunction(int i) const { return *covering_[i - 1].f; }

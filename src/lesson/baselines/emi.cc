@@ -75,16 +75,16 @@ class EmiSpace final : public subgoal::Space {
 }  // namespace
 
 MemoryEstimate Emi::memory_estimate(const hrl::TrainConfig& c, const envs::EnvSpec& env) {
-  const double s = double(env.observation.dim()), a = double(env.action.dim()), d = c.emi.dim;
+  const double s = double(env.observation.dim()), a = double(env.action.dim()), d = c.section<EmiConfig>().dim;
   MemoryEstimate e;
-  e.nets("emi.phi_hidden", s, c.emi.phi_hidden, d, 1);
-  e.nets("emi.psi_hidden", a, c.emi.psi_hidden, 2 * d, 1);
-  e.nets("emi.error_hidden", s + a, c.emi.error_hidden, d, 1);
-  e.nets("emi.critic_hidden: two discriminators", 2 * d, c.emi.critic_hidden, 1, 2);
+  e.nets("emi.phi_hidden", s, c.section<EmiConfig>().phi_hidden, d, 1);
+  e.nets("emi.psi_hidden", a, c.section<EmiConfig>().psi_hidden, 2 * d, 1);
+  e.nets("emi.error_hidden", s + a, c.section<EmiConfig>().error_hidden, d, 1);
+  e.nets("emi.critic_hidden: two discriminators", 2 * d, c.section<EmiConfig>().critic_hidden, 1, 2);
   return e;
 }
 
-Emi::Emi(int obs_dim, int act_dim, double action_max, const hrl::EmiSection& config, Rng& init_rng)
+Emi::Emi(int obs_dim, int act_dim, double action_max, const EmiConfig& config, Rng& init_rng)
     : config_(config),
       obs_dim_(obs_dim),
       act_dim_(act_dim),
@@ -195,7 +195,7 @@ void Emi::state(rl::StateIo& io) {
 
 std::unique_ptr<Bonus> make_emi(const hrl::TrainConfig& config, int obs_dim, int act_dim, double action_max,
                                 Rng& init_rng) {
-  auto emi = std::make_unique<Emi>(obs_dim, act_dim, action_max, config.emi, init_rng);
+  auto emi = std::make_unique<Emi>(obs_dim, act_dim, action_max, config.section<EmiConfig>(), init_rng);
   emi->params().set_onednn(config.run.onednn);
   return emi;
 }

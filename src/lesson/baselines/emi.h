@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "lesson/baselines/emi_config.h"
 #include "lesson/util/memory_estimate.h"
 #include "lesson/hrl/config.h"
 #include "lesson/rl/adam.h"
@@ -75,7 +76,7 @@ class Emi final : public Bonus {
  public:
   // Its embedding, error and discriminator networks.
   static MemoryEstimate memory_estimate(const hrl::TrainConfig& config, const envs::EnvSpec& env);
-  Emi(int obs_dim, int act_dim, double action_max, const hrl::EmiSection& config, Rng& init_rng);
+  Emi(int obs_dim, int act_dim, double action_max, const EmiConfig& config, Rng& init_rng);
 
   Stats learn(const rl::TransitionReplay& replay, Rng& rng) override;
   double reshape(rl::TransitionReplay::Batch& batch, int n, const rl::TransitionReplay& replay,
@@ -103,7 +104,7 @@ class Emi final : public Bonus {
   // The states (first obs_dim columns) of a stored x = s + G batch.
   torch::Tensor states(std::vector<float>& x, int n) const;
 
-  hrl::EmiSection config_;
+  EmiConfig config_;
   int obs_dim_, act_dim_, x_dim_ = 0;
   double action_max_;
   rl::ParamBuffer params_;

@@ -18,12 +18,12 @@ using hrl::stream_seed;
 
 FlatLearner::FlatLearner(int obs_dim, int goal_dim, int act_dim, double action_max, const hrl::TrainConfig& config,
                          Rng& init_rng)
-    : config_(config.flat),
+    : config_(config.section<FlatConfig>()),
       obs_dim_(obs_dim),
-      scale_(config.flat.unit_actions ? 1.0 : action_max),
+      scale_(config.section<FlatConfig>().unit_actions ? 1.0 : action_max),
       to_env_(action_max / scale_),
-      sac_(obs_dim + goal_dim, act_dim, scale_, config.flat.sac, init_rng),
-      replay_(config.flat.buffer_size, obs_dim + goal_dim, act_dim) {
+      sac_(obs_dim + goal_dim, act_dim, scale_, config.section<FlatConfig>().sac, init_rng),
+      replay_(config.section<FlatConfig>().buffer_size, obs_dim + goal_dim, act_dim) {
   sac_.use_onednn(config.run.onednn);
   sac_.use_raw(config.run.raw_passes);
 }
@@ -104,9 +104,9 @@ MemoryEstimate FlatSac::memory_estimate(const hrl::TrainConfig& c, const envs::E
   const double s = double(env.observation.dim()), g = double(env.desired_goal.dim()), a = double(env.action.dim());
   const double steps = double(c.run.total_steps);
   MemoryEstimate e;
-  e.nets("flat.hidden: policy", s + g, c.flat.sac.hidden, 2 * a, 1);
-  e.nets("flat.hidden: two Q networks", s + g + a, c.flat.sac.hidden, 1, 2, 2);
-  e.replay("flat.buffer_size: replay", MemoryEstimate::held(c.flat.buffer_size, steps, 1), 2 * (s + g) + a + 2);
+  e.nets("flat.hidden: policy", s + g, c.section<FlatConfig>().sac.hidden, 2 * a, 1);
+  e.nets("flat.hidden: two Q networks", s + g + a, c.section<FlatConfig>().sac.hidden, 1, 2, 2);
+  e.replay("flat.buffer_size: replay", MemoryEstimate::held(c.section<FlatConfig>().buffer_size, steps, 1), 2 * (s + g) + a + 2);
   return e;
 }
 
@@ -193,7 +193,7 @@ void FlatSac::greedy_action(const envs::Obs& obs, std::vector<float>& x, std::sp
 int FlatSac::warmup_episodes() const { return flat_.warmup_episodes(train_env_->spec().max_episode_steps); }
 
 double FlatSac::update_flops() const {
-  return 2.0 * static_cast<double>(config_.flat.batch) * static_cast<double>(flat_.sac().macs_per_update_row()) *
+  return 2.0 * static_cast<double>(config_.section<FlatConfig>().batch) * static_cast<double>(flat_.sac().macs_per_update_row()) *
          static_cast<double>(timers_.low_updates);
 }
 

@@ -15,6 +15,7 @@
 
 #include "lesson/util/memory_estimate.h"
 #include "lesson/baselines/emi.h"
+#include "lesson/baselines/flat_sac_config.h"
 #include "lesson/concurrency/worker.h"
 #include "lesson/hrl/agent.h"
 #include "lesson/rl/replay.h"
@@ -64,7 +65,7 @@ class FlatLearner {
   const rl::TransitionReplay& replay() const { return replay_; }
 
  private:
-  hrl::FlatSection config_;
+  FlatConfig config_;
   int obs_dim_;
   double scale_;
   double to_env_;  // env action = to_env_ * the SAC's (action_max / scale_)

@@ -18,7 +18,7 @@ using hrl::stream_seed;
 
 namespace {
 
-NorReprConfig repr_config(const hrl::NorSection& n) {
+NorReprConfig repr_config(const NorConfig& n) {
   NorReprConfig r;
   r.dim = n.dim;
   r.c = n.c;
@@ -144,7 +144,7 @@ void MetaReplay::sample(int n, Rng& rng, MetaBatch& b, rl::TransitionReplay::Bat
 namespace {
 
 const hrl::TrainConfig& checked(const hrl::TrainConfig& c) {
-  for (const auto& [key, hidden] : {std::pair{"nor.low_hidden", &c.nor.low.hidden}, std::pair{"nor.high_hidden", &c.nor.high.hidden}})
+  for (const auto& [key, hidden] : {std::pair{"nor.low_hidden", &c.section<NorConfig>().low.hidden}, std::pair{"nor.high_hidden", &c.section<NorConfig>().high.hidden}})
     if (hidden->size() < 2)
       throw ConfigError(fmt::format("{}: TD3's critics need two hidden layers or more (the action enters the "
                                     "first two); got {}", key, hidden->size()));
@@ -156,15 +156,15 @@ const hrl::TrainConfig& checked(const hrl::TrainConfig& c) {
 MemoryEstimate Nor::memory_estimate(const hrl::TrainConfig& c, const envs::EnvSpec& env) {
   const double s = double(env.observation.dim()), g = double(env.desired_goal.dim()), a = double(env.action.dim());
   const double steps = double(c.run.total_steps);
-  const double z = c.nor.dim;
+  const double z = c.section<NorConfig>().dim;
   MemoryEstimate e;
-  e.nets("nor.high_hidden: actor and critics", s + g, c.nor.high.hidden, z, 3, 3);
-  e.nets("nor.low_hidden: actor and critics", s + z, c.nor.low.hidden, a, 3, 3);
-  e.nets("nor.f_hidden", s, c.nor.f_hidden, z, 1, 1);
-  e.nets("nor.psi_hidden", s + a, c.nor.psi_hidden, z, 1, 1);
-  e.replay("nor.low_buffer", MemoryEstimate::held(c.nor.low_buffer, steps, 1), 2 * s + a + z + 2);
-  e.replay("nor.meta_buffer", MemoryEstimate::held(c.nor.meta_buffer, steps, 1.0 / c.nor.c),
-           c.nor.c * (s + a) + 2 * (s + g) + z + 2);
+  e.nets("nor.high_hidden: actor and critics", s + g, c.section<NorConfig>().high.hidden, z, 3, 3);
+  e.nets("nor.low_hidden: actor and critics", s + z, c.section<NorConfig>().low.hidden, a, 3, 3);
+  e.nets("nor.f_hidden", s, c.section<NorConfig>().f_hidden, z, 1, 1);
+  e.nets("nor.psi_hidden", s + a, c.section<NorConfig>().psi_hidden, z, 1, 1);
+  e.replay("nor.low_buffer", MemoryEstimate::held(c.section<NorConfig>().low_buffer, steps, 1), 2 * s + a + z + 2);
+  e.replay("nor.meta_buffer", MemoryEstimate::held(c.section<NorConfig>().meta_buffer, steps, 1.0 / c.section<NorConfig>().c),
+           c.section<NorConfig>().c * (s + a) + 2 * (s + g) + z + 2);
   return e;
 }
 
@@ -173,19 +173,19 @@ Nor::Nor(hrl::TrainConfig config)
       obs_dim_(static_cast<int>(train_env_->spec().observation.dim())),
       goal_dim_(static_cast<int>(train_env_->spec().desired_goal.dim())),
       act_dim_(static_cast<int>(train_env_->spec().action.dim())),
-      c_(config_.nor.c),
-      z_dim_(config_.nor.dim),
+      c_(config_.section<NorConfig>().c),
+      z_dim_(config_.section<NorConfig>().dim),
       action_max_(train_env_->spec().action_max),
       init_rng_(stream_seed(config_.run.seed, 1)),
       explore_rng_(stream_seed(config_.run.seed, 2)),
       replay_rng_(stream_seed(config_.run.seed, 3)),
       learn_rng_(stream_seed(config_.run.seed, 4)),
       repr_rng_(stream_seed(config_.run.seed, 6)),
-      repr_(obs_dim_, act_dim_, repr_config(config_.nor), init_rng_),
-      low_(obs_dim_ + z_dim_, act_dim_, action_max_, config_.nor.low, init_rng_),
-      high_(obs_dim_ + goal_dim_, z_dim_, config_.nor.high_range, config_.nor.high, init_rng_),
-      low_replay_(config_.nor.low_buffer, obs_dim_ + z_dim_, act_dim_),
-      meta_replay_(config_.nor.meta_buffer, obs_dim_, goal_dim_, act_dim_, c_, z_dim_) {
+      repr_(obs_dim_, act_dim_, repr_config(config_.section<NorConfig>()), init_rng_),
+      low_(obs_dim_ + z_dim_, act_dim_, action_max_, config_.section<NorConfig>().low, init_rng_),
+      high_(obs_dim_ + goal_dim_, z_dim_, config_.section<NorConfig>().high_range, config_.section<NorConfig>().high, init_rng_),
+      low_replay_(config_.section<NorConfig>().low_buffer, obs_dim_ + z_dim_, act_dim_),
+      meta_replay_(config_.section<NorConfig>().meta_buffer, obs_dim_, goal_dim_, act_dim_, c_, z_dim_) {
   if (config_.env.goal_mode != "train")
     throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
   const int T = train_env_->spec().max_episode_steps;
@@ -216,15 +216,15 @@ void Nor::carry(std::span<float> g, std::span<const float> z, std::span<const fl
 }
 
 void Nor::meta_action(std::span<const float> x, bool explore, std::span<float> g) {
-  const double range = config_.nor.high_range;
-  if (explore && episode_ < config_.nor.random_episodes) {
+  const double range = config_.section<NorConfig>().high_range;
+  if (explore && episode_ < config_.section<NorConfig>().random_episodes) {
     for (float& v : g) v = static_cast<float>(explore_rng_.uniform(-range, range));
     return;
   }
   high_.act(x, g);
   if (!explore) return;
   for (float& v : g)
-    v = static_cast<float>(std::clamp(v + config_.nor.high_noise * explore_rng_.normal(), -range, range));
+    v = static_cast<float>(std::clamp(v + config_.section<NorConfig>().high_noise * explore_rng_.normal(), -range, range));
 }
 
 void Nor::low_rewards(const std::vector<float>& x, const std::vector<float>& next_x, int n,
@@ -241,8 +241,8 @@ void Nor::low_rewards(const std::vector<float>& x, const std::vector<float>& nex
 
 void Nor::correct_goals(const MetaBatch& b, std::vector<float>& meta_actions, Rng& rng) const {
   c10::InferenceMode guard;
-  const int n = b.n, c = c_, k = z_dim_, candidates = config_.nor.correction_samples + 2;
-  const double range = config_.nor.high_range, sigma = 0.5 * range;
+  const int n = b.n, c = c_, k = z_dim_, candidates = config_.section<NorConfig>().correction_samples + 2;
+  const double range = config_.section<NorConfig>().high_range, sigma = 0.5 * range;
   const torch::Tensor z_start = repr_.f(view(b.start, n, obs_dim_));
   const torch::Tensor z_end = repr_.f(view(b.end, n, obs_dim_));
   const torch::Tensor z_states = repr_.f(view(b.states, static_cast<int64_t>(n) * c, obs_dim_)).view({n, c, k});
@@ -297,7 +297,7 @@ void Nor::correct_goals(const MetaBatch& b, std::vector<float>& meta_actions, Rn
 }
 
 void Nor::update(EpisodeStats& stats, bool high_due) {
-  const hrl::NorSection& n = config_.nor;
+  const NorConfig& n = config_.section<NorConfig>();
   const bool low_due = low_replay_.size() >= n.batch, repr_due = meta_replay_.size() >= n.batch;
   // Both batches first, in the order of replay_rng_'s draws: the low level's, with its rewards
   // from f as it is before this step's representation update, then the representation's.
@@ -356,7 +356,7 @@ EpisodeStats Nor::train_episode(bool collect_only) {
   EpisodeStats stats;
   stats.episode = episode_;
   const auto started = LoopClock::now();
-  const hrl::NorSection& n = config_.nor;
+  const NorConfig& n = config_.section<NorConfig>();
   const bool learning = !collect_only && episode_ >= n.initial_episodes;
   low_actor_steps_ = high_actor_steps_ = 0;
   auto t0 = LoopClock::now();
@@ -500,10 +500,10 @@ class NorPolicy final : public hrl::Agent::Policy {
 
 std::unique_ptr<hrl::Agent::Policy> Nor::greedy_policy() { return std::make_unique<NorPolicy>(*this); }
 
-int Nor::warmup_episodes() const { return config_.nor.initial_episodes + 1; }
+int Nor::warmup_episodes() const { return config_.section<NorConfig>().initial_episodes + 1; }
 
 double Nor::update_flops() const {
-  const double b = config_.nor.batch;
+  const double b = config_.section<NorConfig>().batch;
   return 2.0 * b *
          (static_cast<double>(low_.macs_per_update_row()) * static_cast<double>(timers_.low_updates) +
           static_cast<double>(high_.macs_per_update_row()) * static_cast<double>(timers_.high_updates));

@@ -19,6 +19,7 @@
 #include <memory>
 #include <vector>
 
+#include "lesson/baselines/nor_config.h"
 #include "lesson/util/memory_estimate.h"
 #include "lesson/baselines/nor_repr.h"
 #include "lesson/concurrency/worker.h"

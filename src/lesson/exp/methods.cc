@@ -4,6 +4,10 @@
 #include <fmt/ranges.h>
 
 #include "lesson/baselines/dco.h"
+#include "lesson/baselines/dco_config.h"
+#include "lesson/baselines/emi_config.h"
+#include "lesson/baselines/flat_sac_config.h"
+#include "lesson/baselines/nor_config.h"
 #include "lesson/baselines/emi.h"
 #include "lesson/baselines/flat_sac.h"
 #include "lesson/baselines/nor.h"
@@ -65,7 +69,27 @@ const Baseline kBaselines[] = {
      }},
 };
 
+template <class T>
+std::unique_ptr<hrl::MethodSection> make_section() {
+  return std::make_unique<T>();
+}
+
+// Each baseline's own keys, in the order config.toml lists them (the hierarchical methods' are
+// TrainConfig's: high.*, low.*, phi.*, hess.*).
+const hrl::SectionType kSections[] = {
+    {baselines::FlatConfig::kPrefix, make_section<baselines::FlatConfig>},
+    {baselines::EmiConfig::kPrefix, make_section<baselines::EmiConfig>},
+    {baselines::NorConfig::kPrefix, make_section<baselines::NorConfig>},
+    {baselines::DcoConfig::kPrefix, make_section<baselines::DcoConfig>},
+};
+
 }  // namespace
+
+std::span<const hrl::SectionType> method_sections() { return kSections; }
+
+void bind_config(hrl::TrainConfig& config, OptionBinder& binder) {
+  config.bind(binder, method_names(), method_sections());
+}
 
 std::vector<MethodInfo> methods() {
   std::vector<MethodInfo> all;

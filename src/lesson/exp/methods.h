@@ -4,11 +4,13 @@
 #pragma once
 
 #include <memory>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "lesson/hrl/agent.h"
+#include "lesson/util/options.h"
 #include "lesson/util/memory_estimate.h"
 
 namespace lesson::exp {
@@ -22,6 +24,10 @@ struct MethodInfo {
 };
 
 std::vector<MethodInfo> methods();
+// Every method's own config section (flat.*, emi.*, nor.*, dco.*), in key order.
+std::span<const hrl::SectionType> method_sections();
+// config.bind with every method name and section: the one way a config gets all its keys.
+void bind_config(hrl::TrainConfig& config, OptionBinder& binder);
 std::vector<std::string> method_names();
 // The method's defaults (MethodInfo::defaults); none for an unknown name.
 std::vector<std::pair<std::string, std::string>> method_defaults(const std::string& method);

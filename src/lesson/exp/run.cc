@@ -82,7 +82,7 @@ hrl::TrainConfig resolve_config(const PresetRequest& r) {
     throw ConfigError(fmt::format("unknown variant '{}'; valid: reference, paper", r.variant));
   hrl::TrainConfig config;
   OptionBinder binder;
-  config.bind(binder, method_names());
+  bind_config(config, binder);
   const PresetSource source = preset_source(r.preset);
   const io::FlatConfig flat = io::flatten_toml_string(source.text, source.origin);
   auto apply = [&](const std::string& key, const std::string& value) {
@@ -111,16 +111,16 @@ hrl::TrainConfig resolve_config(const PresetRequest& r) {
 
 std::string config_to_toml(hrl::TrainConfig& config) {
   OptionBinder binder;
-  config.bind(binder, method_names());
+  bind_config(config, binder);
   io::FlatConfig flat{{std::string(kConfigFormatKey), std::to_string(kConfigFormat)}};
   for (const auto& d : binder.docs()) flat.emplace_back(d.key, d.current);
-  return io::to_toml(flat, hrl::TrainConfig::string_keys());
+  return io::to_toml(flat, binder.string_keys());
 }
 
 hrl::TrainConfig config_from_toml_file(const fs::path& path) {
   hrl::TrainConfig config;
   OptionBinder binder;
-  config.bind(binder, method_names());
+  bind_config(config, binder);
   io::FlatConfig flat = io::flatten_toml_file(path);
   // The format version: absent (0) in the files of lessons before it was written, whose configs
   // held every key of format 1 all the same.
@@ -475,7 +475,7 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
               key, fmt::join(kResumeKeys, ", ")));
       }
       OptionBinder binder;
-      config.bind(binder, method_names());
+      bind_config(config, binder);
       binder.apply(o.resume_sets);  // this process only: config.toml keeps the run's own values
     }
     check_memory(config, envs::make_env(config.run.env, config.env)->spec());

@@ -4,9 +4,6 @@
 
 
 namespace lesson::hrl {
-namespace {
-
-// The SAC keys of a level (high.* and flat.*), each help line led by `who`.
 void bind_sac(OptionBinder& b, rl::SacConfig& sac, const std::string& who) {
   constexpr double kBig = 1e12;
   b.add("hidden", &sac.hidden, who + "hidden widths of the policy and both Q networks", 1, 1 << 16);
@@ -20,21 +17,28 @@ void bind_sac(OptionBinder& b, rl::SacConfig& sac, const std::string& who) {
               "(Quirk A4); false: one joint step on L1 + L2");
 }
 
-// The TD3 keys of a NOR level.
-void bind_td3(OptionBinder& b, rl::Td3Config& td3, const std::string& who) {
-  b.add("hidden", &td3.hidden, who + "hidden widths of the actor and each critic (two or more)", 1, 1 << 16);
-  b.add("actor_lr", &td3.actor_lr, who + "actor Adam learning rate", 0.0, 1.0);
-  b.add("critic_lr", &td3.critic_lr, who + "critic Adam learning rate", 0.0, 1.0);
-  b.add("gamma", &td3.gamma, who + "discount", 0.0, 1.0);
-  b.add("tau", &td3.tau, who + "target smoothing at each delayed update", 0.0, 1.0);
-  b.add("policy_delay", &td3.policy_delay, who + "the actor and targets update every n-th update", 1, 1 << 20);
-  b.add("target_noise", &td3.target_noise, who + "target action noise sigma (absolute units)", 0.0, 1e12);
-  b.add("target_noise_clip", &td3.target_noise_clip, who + "target action noise clip", 0.0, 1e12);
+MethodSections& MethodSections::operator=(const MethodSections& other) {
+  if (this == &other) return *this;
+  sections_.clear();
+  for (const auto& [prefix, section] : other.sections_) sections_.emplace_back(prefix, section->clone());
+  return *this;
 }
 
-}  // namespace
+MethodSection& MethodSections::get(std::string_view prefix, std::unique_ptr<MethodSection> (*make)()) {
+  for (auto& [p, section] : sections_)
+    if (p == prefix) return *section;
+  sections_.emplace_back(std::string(prefix), make());
+  return *sections_.back().second;
+}
 
-void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods) {
+const MethodSection* MethodSections::find(std::string_view prefix) const {
+  for (const auto& [p, section] : sections_)
+    if (p == prefix) return section.get();
+  return nullptr;
+}
+
+void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods,
+                       std::span<const SectionType> sections_of) {
   constexpr double kBig = 1e12;
   b.set_prefix("run.");
   b.add("env", &run.env, "environment name", envs::env_names());
@@ -117,117 +121,7 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
   b.add("freeze_at_step", &phi.freeze_at_step, "stop phi updates at this env step (0: never)", 0,
         10'000'000'000L);
 
-  b.set_prefix("flat.");
-  bind_sac(b, flat.sac, "flat SAC: ");
-  b.add("batch", &flat.batch, "flat SAC: batch size", 1, 1 << 20);
-  b.add("buffer_size", &flat.buffer_size, "flat SAC: replay capacity (transitions)", 1, 1 << 30);
-  b.add("random_steps", &flat.random_steps,
-        "flat SAC: env steps of uniformly random actions before the policy acts", 0,
-        10'000'000'000L);
-  b.add("updates_per_step", &flat.updates_per_step,
-        "flat SAC: updates per env step, once the buffer holds more than a batch", 0, 1 << 20);
-  b.add("unit_actions", &flat.unit_actions,
-        "flat SAC (and DCO's options): act in [-1, 1]^n, scaled to the actuator bound at the env; "
-        "false: the policy's scale is the bound itself (the Ant's +-16 reaches the critic)");
-
-  b.set_prefix("emi.");
-  b.add("dim", &emi.dim, "EMI: dimension d of the state and action embeddings", 1, 1 << 10);
-  b.add("phi_hidden", &emi.phi_hidden, "EMI: hidden widths of the state embedding phi", 1, 1 << 16);
-  b.add("psi_hidden", &emi.psi_hidden, "EMI: hidden widths of the action embedding psi", 1, 1 << 16);
-  b.add("error_hidden", &emi.error_hidden, "EMI: hidden widths of the error model e(s, a)", 1, 1 << 16);
-  b.add("critic_hidden", &emi.critic_hidden, "EMI: hidden widths of the two MI discriminators", 1,
-        1 << 16);
-  b.add("lr", &emi.lr, "EMI: Adam learning rate of the embedding model", 0.0, 1.0);
-  b.add("batch", &emi.batch, "EMI: embedding minibatch (one update per env step)", 2, 1 << 20);
-  b.add("error_weight", &emi.error_weight, "EMI: weight of E||e(s, a)||^2", 0.0, kBig);
-  b.add("action_mi_weight", &emi.action_mi_weight, "EMI: weight of the inverse (action) MI loss", 0.0, kBig);
-  b.add("obs_mi_weight", &emi.obs_mi_weight, "EMI: weight of the forward (next-state) MI loss", 0.0, kBig);
-  b.add("kl_weight", &emi.kl_weight, "EMI: weight of psi's Gaussian prior KL", 0.0, kBig);
-  b.add("reward", &emi.reward,
-        "EMI: intrinsic reward, residual (prediction error) or diversity (to less-visited phi)",
-        {"residual", "diversity"});
-  b.add("eta", &emi.eta, "EMI: r = r_env + eta * r_int / running std of r_int", 0.0, kBig);
-  b.add("diversity_sigma", &emi.diversity_sigma, "EMI: kernel width of the diversity reward", 1e-12, kBig);
-  b.add("diversity_pool", &emi.diversity_pool, "EMI: replay states drawn for the diversity reward's kernel mean",
-        1, 1 << 24);
-
-  b.set_prefix("nor.high_");
-  bind_td3(b, nor.high, "NOR high level: ");
-  b.set_prefix("nor.low_");
-  bind_td3(b, nor.low, "NOR low level: ");
-  b.set_prefix("nor.");
-  b.add("c", &nor.c, "NOR: env steps per meta action", 1, 1 << 20);
-  b.add("dim", &nor.dim, "NOR: dimension of the goal space z = f(s)", 1, 1 << 10);
-  b.add("high_range", &nor.high_range, "NOR: meta actions (goals in z) lie in +-this per dimension", 0.0, kBig);
-  b.add("high_noise", &nor.high_noise, "NOR: Gaussian sigma on the meta action while training", 0.0, kBig);
-  b.add("random_episodes", &nor.random_episodes,
-        "NOR: training episodes whose meta actions are uniform in +-high_range (the actor is not consulted)",
-        0, 1 << 30);
-  b.add("low_noise", &nor.low_noise, "NOR: Gaussian sigma on the low-level action, relative to its bound", 0.0, kBig);
-  b.add("batch", &nor.batch, "NOR: minibatch of both levels and of the representation", 2, 1 << 20);
-  b.add("low_buffer", &nor.low_buffer, "NOR: low-level replay capacity (transitions)", 1, 1 << 30);
-  b.add("meta_buffer", &nor.meta_buffer, "NOR: meta-transition replay capacity", 1, 1 << 30);
-  b.add("initial_episodes", &nor.initial_episodes, "NOR: episodes collected before any update", 0, 1 << 30);
-  b.add("high_update_every", &nor.high_update_every, "NOR: env steps per high-level update", 1, 1 << 20);
-  b.add("off_policy_correction", &nor.off_policy_correction,
-        "NOR: relabel each sampled meta action with the candidate goal that best explains its low-level actions");
-  b.add("correction_samples", &nor.correction_samples,
-        "NOR: candidate goals drawn around f(s_end) - f(s_start) (plus that mean and the original)", 0, 1 << 16);
-  b.add("f_hidden", &nor.f_hidden, "NOR: hidden widths of f (the subgoal space)", 1, 1 << 16);
-  b.add("psi_hidden", &nor.psi_hidden, "NOR: hidden widths of Psi (the inverse goal model's action part)", 1, 1 << 16);
-  b.add("repr_lr", &nor.repr_lr, "NOR: Adam learning rate of f and Psi", 0.0, 1.0);
-  b.add("repr_tau", &nor.repr_tau, "NOR: D = tau * sum of Huber terms", 0.0, kBig);
-  b.add("repr_kappa", &nor.repr_kappa, "NOR: the Huber terms' kappa", 1e-12, kBig);
-  b.add("repr_memory", &nor.repr_memory, "NOR: rows of the negative memory", 1, 1 << 24);
-  b.add("repr_horizon_gamma", &nor.repr_horizon_gamma, "NOR: horizon k drawn with P(k) ~ gamma^k (tail on k = c - 1)",
-        0.0, 0.999999);
-
-  b.set_prefix("dco.option_");
-  bind_sac(b, dco.option, "DCO covering options: ");
-  b.set_prefix("dco.");
-  constexpr long kSteps = 10'000'000'000L;
-  b.add("num_options", &dco.num_options, "DCO: covering options created (besides the primitive o0)", 0, 64);
-  b.add("first_option_steps", &dco.first_option_steps, "DCO: env steps before the first covering option", 1, kSteps);
-  b.add("option_every_steps", &dco.option_every_steps, "DCO: env steps between covering options", 1, kSteps);
-  b.add("max_option_steps", &dco.max_option_steps, "DCO: a covering option runs at most this many env steps", 1,
-        1 << 20);
-  b.add("f_hidden", &dco.f_hidden, "DCO: hidden widths of each eigenfunction f_i", 1, 1 << 16);
-  b.add("f_loss", &dco.f_loss,
-        "DCO: eigenfunction loss: laplacian (Wu et al.'s objective for (1, f): E f = 0, E f^2 = delta), paper (baselines.md "
-        "4.2's display; its minimiser is a constant) or code (Jinnai's, y = f(s') fixed)",
-        {"laplacian", "paper", "code"});
-  b.add("f_lr", &dco.f_lr, "DCO: Adam learning rate of f_i", 0.0, 1.0);
-  b.add("f_window", &dco.f_window, "DCO: f_i trains on this many most recent low-level transitions", 2, 1 << 30);
-  b.add("f_batches", &dco.f_batches, "DCO: minibatches f_i trains on (once, at its creation)", 1, 1 << 24);
-  b.add("f_batch", &dco.f_batch, "DCO: eigenfunction minibatch", 1, 1 << 20);
-  b.add("f_beta", &dco.f_beta, "DCO: weight beta of the repulsive (orthonormality) term", 0.0, kBig);
-  b.add("f_delta", &dco.f_delta, "DCO: delta of the repulsive term", 0.0, kBig);
-  b.add("threshold_states", &dco.threshold_states, "DCO: most recent states the f_i percentiles are taken over", 1,
-        1 << 30);
-  b.add("lower_quantile", &dco.lower_quantile, "DCO: an option terminates where f_i(s) < this quantile of f_i", 0.0,
-        1.0);
-  b.add("upper_quantile", &dco.upper_quantile, "DCO: the upper quantile of f_i (recorded; init_all ignores it)", 0.0,
-        1.0);
-  b.add("option_batch", &dco.option_batch, "DCO: covering options' SAC minibatch", 1, 1 << 20);
-  b.add("option_update_every", &dco.option_update_every, "DCO: env steps per SAC update of each covering option", 1,
-        1 << 20);
-  b.add("option_initial_updates", &dco.option_initial_updates,
-        "DCO: SAC updates a covering option takes on the replay at its creation", 0, 1 << 24);
-  b.add("add_env_reward", &dco.add_env_reward, "DCO: covering options' reward f(s) - f(s') + r_env (the code form)");
-  b.add("option_done_at_termination", &dco.option_done_at_termination,
-        "DCO: covering options' targets do not bootstrap past their termination set (mask 0 where f(s') < lower)");
-  b.add("high_hidden", &dco.high_hidden, "DCO: hidden widths of the DQN over options", 1, 1 << 16);
-  b.add("high_lr", &dco.high_lr, "DCO: DQN Adam learning rate", 0.0, 1.0);
-  b.add("high_gamma", &dco.high_gamma, "DCO: DQN discount per env step (gamma^n over an n-step option)", 0.0, 1.0);
-  b.add("high_tau", &dco.high_tau, "DCO: DQN target-network smoothing per update", 0.0, 1.0);
-  b.add("high_batch", &dco.high_batch, "DCO: DQN minibatch of option-level transitions", 1, 1 << 20);
-  b.add("high_buffer", &dco.high_buffer, "DCO: option-level replay capacity", 1, 1 << 30);
-  b.add("high_update_every", &dco.high_update_every, "DCO: env steps per DQN update", 1, 1 << 20);
-  b.add("high_loss", &dco.high_loss, "DCO: DQN regression loss, huber (delta 1) or mse", {"huber", "mse"});
-  b.add("epsilon_start", &dco.epsilon_start, "DCO: epsilon of the epsilon-greedy choice of option at step 0", 0.0,
-        1.0);
-  b.add("epsilon_end", &dco.epsilon_end, "DCO: epsilon after epsilon_steps", 0.0, 1.0);
-  b.add("epsilon_steps", &dco.epsilon_steps, "DCO: env steps of the linear epsilon decay", 1, kSteps);
+  for (const SectionType& t : sections_of) this->sections.get(t.prefix, t.make).bind(b);
 
   b.set_prefix("eval.");
   b.add("interval", &eval.interval, "episodes between evaluations", 1, 1 << 30);
@@ -256,10 +150,6 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods)
   b.set_prefix("");
 }
 
-std::vector<std::string> TrainConfig::string_keys() {
-  return {"run.env", "env.goal_mode", "low.algo", "phi.method", "phi.loss", "emi.reward", "dco.f_loss",
-          "dco.high_loss"};
-}
 
 void TrainConfig::validate(int episode_length) const {
   if (high.c >= episode_length)

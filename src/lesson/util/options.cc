@@ -208,6 +208,13 @@ std::vector<OptionBinder::Doc> OptionBinder::docs() const {
   return out;
 }
 
+std::vector<std::string> OptionBinder::string_keys() const {
+  std::vector<std::string> out;
+  for (const Entry& e : entries_)
+    if (e.type.starts_with("one of ")) out.push_back(e.key);
+  return out;
+}
+
 std::vector<std::string> OptionBinder::keys() const {
   std::vector<std::string> out;
   for (const auto& e : entries_) out.push_back(e.key);

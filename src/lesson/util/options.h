@@ -49,6 +49,8 @@ class OptionBinder {
   bool has(std::string_view key) const;
   std::vector<Doc> docs() const;
   std::vector<std::string> keys() const;
+  // The keys bound to strings (their values are quoted in TOML).
+  std::vector<std::string> string_keys() const;
 
  private:
   struct Entry {
