@@ -200,11 +200,12 @@ target_link_libraries(lesson_render_tests PRIVATE lesson_render GTest::gtest_mai
 gtest_discover_tests(lesson_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS render TIMEOUT 120)
 add_test(NAME cli_smoke COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_smoke.sh $<TARGET_FILE:lesson>)
 add_test(NAME layer_order COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.py ${CMAKE_SOURCE_DIR})
+add_test(NAME doc_links COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/doc_links.py ${CMAKE_SOURCE_DIR})
 add_test(NAME layer_order_catches_planted_includes COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/layer_order.py --self-test ${CMAKE_SOURCE_DIR})
 # Labels: fast (no LibTorch, seconds in all: `ctest -L fast`), agent (learners and trainer; each
 # test process loads LibTorch), cli (the tool end to end), render (OSMesa pictures: outside the
 # sanitizer runs, whose leak checker would report Mesa's own allocations). Timeouts per test.
-set_tests_properties(layer_order layer_order_catches_planted_includes PROPERTIES LABELS fast TIMEOUT 60)
+set_tests_properties(layer_order layer_order_catches_planted_includes doc_links PROPERTIES LABELS fast TIMEOUT 60)
 add_test(NAME stop_resume COMMAND ${CMAKE_SOURCE_DIR}/tests/stop_resume.sh $<TARGET_FILE:lesson>)
 # kill -9 soak, short form (the long form: tests/kill_soak.py build/lesson --kills 60 --steps 150000).
 add_test(NAME kill_soak COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/kill_soak.py $<TARGET_FILE:lesson> --kills 6)

@@ -1,4 +1,4 @@
-// A training run on disk (DESIGN.md "Run directory"): presets resolved into a TrainConfig,
+// A training run on disk (docs/cli.md, "The run directory"): presets resolved into a TrainConfig,
 // config.toml, progress.csv, eval.csv, checkpoints/ and summary.json; resume and evaluation.
 #pragma once
 

@@ -1,4 +1,4 @@
-// What a method is to the harness (DESIGN.md "Methods"): an Agent trains episode by episode on
+// What a method is to the harness (docs/design.md): an Agent trains episode by episode on
 // its run's envs, is evaluated by one shared protocol (algorithm.md 2.8, baselines.md 0.3)
 // and lists its whole state for checkpoints. exp::train_run, sweeps, `lesson eval` and the
 // benchmark see only this interface; the hierarchical Trainer (trainer.h) is one Agent, flat SAC

@@ -1,4 +1,4 @@
-// Subgoal spaces (DESIGN.md): the map phi from observations to the space the high level picks
+// Subgoal spaces (docs/design.md): the map phi from observations to the space the high level picks
 // subgoals in. LESSON learns phi with the slowness objective (slowness.h); Oracle and the
 // NChain bit selectors are fixed coordinate selections (fixed_features.h).
 #pragma once
