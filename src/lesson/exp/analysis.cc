@@ -294,7 +294,9 @@ void plot_stability(const std::vector<StabilityCurve>& curves, const fs::path& p
   std::string data;
   for (const auto& c : curves) {
     for (const auto& r : c.rows)
-      if (!std::isnan(r.relative)) data += fmt::format("{} {}\n", r.env_steps, r.relative);
+      // Only where phi moved: a method that trains phi in rounds (HESS) keeps it fixed across
+      // some evaluations, and a log scale has no room for zero.
+      if (!std::isnan(r.relative) && r.relative > 0) data += fmt::format("{} {}\n", r.env_steps, r.relative);
     data += "\n\n";
   }
   run_gnuplot(
@@ -308,7 +310,7 @@ void plot_stability(const std::vector<StabilityCurve>& curves, const fs::path& p
         const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"};
         std::string plots;
         for (size_t i = 0; i < curves.size(); ++i)
-          plots += fmt::format("{}'{}' index {} using 1:2 with lines lw 2 lc rgb '{}' title '{}'", plots.empty() ? "" : ", ",
+          plots += fmt::format("{}'{}' index {} using 1:2 with linespoints lw 2 pt 7 ps 0.6 lc rgb '{}' title '{}'", plots.empty() ? "" : ", ",
                                gnuplot_quoted(data_file.string()), i, colors[i % 7], gnuplot_quoted(curves[i].label));
         return script + "plot " + plots + "\n";
       },

@@ -60,7 +60,8 @@ std::vector<StabilityRow> phi_stability(hrl::Trainer& trainer, const std::vector
                                         int states, uint64_t seed);
 
 // The rows of several runs as one CSV (label,env_steps,change,spread,relative) and, with a png,
-// one line each of the relative change against env steps.
+// one line each of the relative change against env steps (log scale; the evaluations at which
+// phi did not move, as between HESS's rounds, are in the CSV and not drawn).
 struct StabilityCurve {
   std::string label;
   std::vector<StabilityRow> rows;
