@@ -328,6 +328,9 @@ def main():
     same = all(strip_wall(os.path.join(whole, f)) == strip_wall(os.path.join(ext, f)) for f in ["progress.csv", "eval.csv"])
     check("a finished run extended equals one trained to the new total", rc == 0 and same and
           read(os.path.join(whole, "checkpoints", "latest.ckpt")) == read(os.path.join(ext, "checkpoints", "latest.ckpt")), out)
+    # The new total is the run's now: config.toml says so, and a plain resume does not go back.
+    check("an extension's total is kept in config.toml", "total_steps = 6000" in read(os.path.join(ext, "config.toml")).decode(),
+          read(os.path.join(ext, "config.toml")).decode()[:400])
 
     check("the outside file, at the end", outside.intact())
     print("; ".join(f"{k}: {v}" for k, v in counts.items()))

@@ -464,7 +464,11 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
     lock.emplace(files.lock());
     remove_stale_temporaries(files);
     config = config_from_toml_file(files.config());
+    // A new total (--steps) is the run's from now on: config.toml records it once the checkpoint
+    // has loaded, so that a later plain --resume goes on to it rather than stopping at the old one.
+    const bool new_total = o.total_steps && *o.total_steps != config.run.total_steps;
     if (o.total_steps) config.run.total_steps = *o.total_steps;
+    const hrl::TrainConfig on_disk = config;  // without the --set of this process (kResumeKeys)
     if (!o.resume_sets.empty()) {
       for (const std::string& kv : o.resume_sets) {
         const std::string key = kv.substr(0, kv.find('='));
@@ -486,6 +490,10 @@ TrainResult train_run(hrl::TrainConfig config, const TrainOptions& o) {
           "networks, so training cannot go on from it as the run would have; resume the run it was exported "
           "from, or start a new one with --init-from {}",
           o.out.string(), o.out.string()));
+    if (new_total) {
+      hrl::TrainConfig written = on_disk;
+      io::write_file_atomic(files.config(), config_to_toml(written));
+    }
     // Rows past the checkpoint are redone: drop them so the CSVs match an uninterrupted run,
     // and the TensorBoard scalars past it too, so that no step is shown twice. Every file is
     // read and checked (its header, each row's fields) before any is rewritten, so that a damaged
