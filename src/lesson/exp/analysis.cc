@@ -17,6 +17,7 @@
 #include "lesson/exp/run.h"
 #include "lesson/subgoal/fixed_features.h"
 #include "lesson/subgoal/slowness.h"
+#include "lesson/util/distance.h"
 
 namespace lesson::exp {
 namespace fs = std::filesystem;
@@ -258,21 +259,13 @@ std::vector<StabilityRow> phi_stability(hrl::Trainer& trainer, const std::vector
       throw std::runtime_error(fmt::format("stability: {}: {}", file.string(), e.what()));
     }
     phi.encode(obs.data(), states, z.data());
-    std::vector<double> mean(k, 0.0);
-    for (int i = 0; i < states; ++i)
-      for (int j = 0; j < k; ++j) mean[j] += z[static_cast<size_t>(i) * k + j] / states;
-    double spread = 0, change = 0;
-    for (int i = 0; i < states; ++i) {
-      double d2 = 0, m2 = 0;
-      for (int j = 0; j < k; ++j) {
-        const size_t at = static_cast<size_t>(i) * k + j;
-        m2 += (z[at] - mean[j]) * (z[at] - mean[j]);
-        if (!last.empty()) d2 += double(z[at] - last[at]) * (z[at] - last[at]);
+    double change = 0;
+    if (!last.empty())
+      for (int i = 0; i < states; ++i) {
+        const size_t at = static_cast<size_t>(i) * k;
+        change += l2_distance({z.data() + at, static_cast<size_t>(k)}, {last.data() + at, static_cast<size_t>(k)}) / states;
       }
-      spread += m2 / states;
-      change += std::sqrt(d2) / states;
-    }
-    row.spread = std::sqrt(spread);
+    row.spread = spread(z, k);
     row.change = last.empty() ? hrl::kNaN : change;
     row.relative = last.empty() || row.spread == 0 ? hrl::kNaN : change / row.spread;
     rows.push_back(row);

@@ -155,6 +155,7 @@ class Trainer::EpisodeRun final : public StepParts {
       : trainer_(trainer),
         collect_only_(collect_only),
         phi_learns_(trainer.space_->learns_per_step()),
+        learns_in_rounds_(trainer.space_->learnable() && !phi_learns_),
         low_learns_per_step_(trainer.config_.low.update_every_step && !collect_only &&
                              !trainer.low_frozen_) {
     stats_.episode = trainer.episode_;
@@ -298,7 +299,7 @@ class Trainer::EpisodeRun final : public StepParts {
       trainer.explore_->visit(trainer.episode_, trainer.ag_);  // s_T
       trainer.explore_->episode_done(trainer.episode_, stats_.train_success > 0);
     }
-    if (!phi_learns_ && !collect_only_ && !trainer.phi_frozen()) trainer.learn_phi_round(stats_, trainer.episode_);
+    if (learns_in_rounds_ && !collect_only_ && !trainer.phi_frozen()) trainer.learn_phi_round(stats_, trainer.episode_);
     if (trainer.explore_ && !collect_only_) trainer.explore_->after_phi_round(trainer.episode_, trainer.low_replay_, *trainer.space_);
     return stats_;
   }
@@ -312,7 +313,7 @@ class Trainer::EpisodeRun final : public StepParts {
 
   Trainer& trainer_;
   EpisodeStats stats_;
-  const bool collect_only_, phi_learns_, low_learns_per_step_;
+  const bool collect_only_, phi_learns_, learns_in_rounds_, low_learns_per_step_;
   bool have_last_ = false, done_ = false, high_due_ = false, phi_pending_ = false;
   int t0_ = 0;  // the next decision's step
   float last_reward_ = 0.f;  // the current interval's env rewards, up to its first success

@@ -7,6 +7,8 @@
 #include <limits>
 #include <stdexcept>
 
+#include "lesson/util/distance.h"
+
 namespace lesson::subgoal::hess {
 
 void HessConfig::bind(OptionBinder& b) {
@@ -142,9 +144,7 @@ Selection select_subgoal(std::span<const float> phi_s, const std::vector<std::ve
   Selection s;
   double best = std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < candidates.size(); ++i) {
-    double d2 = 0;
-    for (size_t k = 0; k < phi_s.size(); ++k) d2 += double(candidates[i][k] - phi_s[k]) * (candidates[i][k] - phi_s[k]);
-    const double d = std::sqrt(d2);
+    const double d = l2_distance(candidates[i], phi_s);
     if (!(d > 0 && d < c.radius)) continue;
     const double score = c.future_weight * future.get(candidates[i]) +
                          (with_potential ? c.potential_weight * potential.get(candidates[i]) : 0.0);
@@ -157,9 +157,7 @@ Selection select_subgoal(std::span<const float> phi_s, const std::vector<std::ve
   s.unpushed = candidates[s.index];
   s.subgoal = s.unpushed;
   if (with_potential && c.push != 0) {
-    double norm = 0;
-    for (size_t k = 0; k < phi_s.size(); ++k) norm += double(s.unpushed[k] - phi_s[k]) * (s.unpushed[k] - phi_s[k]);
-    norm = std::sqrt(norm);
+    const double norm = l2_distance(s.unpushed, phi_s);
     if (norm > 0)  // the reference divides by it unguarded
       for (size_t k = 0; k < phi_s.size(); ++k)
         s.subgoal[k] = static_cast<float>(s.unpushed[k] + c.push * (s.unpushed[k] - phi_s[k]) / norm);

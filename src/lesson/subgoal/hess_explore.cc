@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "lesson/util/distance.h"
+
 namespace lesson::subgoal {
 
 CountExploration::CountExploration(const hess::HessConfig& config, int c)
@@ -25,9 +27,7 @@ bool CountExploration::choose(long episode, int t, std::span<const float> phi_s,
                               const Space& space, Rng& rng, std::span<float> subgoal) {
   if (t == 0) last_chosen_ = false;
   if (last_chosen_) {  // the previous interval's count-based subgoal, missed by d
-    double d2 = 0;
-    for (size_t i = 0; i < phi_s.size(); ++i) d2 += double(last_subgoal_[i] - phi_s[i]) * (last_subgoal_[i] - phi_s[i]);
-    const double d = std::sqrt(d2);
+    const double d = l2_distance(last_subgoal_, phi_s);
     potential_.add(last_unpushed_, d);
     missed_sum_ += d;
   }
