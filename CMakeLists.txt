@@ -51,6 +51,7 @@ add_library(lesson_envs STATIC
   src/lesson/envs/maze/maze_env.cc
   src/lesson/envs/vector_env.cc
   src/lesson/util/options.cc
+  src/lesson/util/method_section.cc
 )
 target_include_directories(lesson_envs PUBLIC src)
 target_link_libraries(lesson_envs PUBLIC mujoco::mujoco fmt::fmt lesson_concurrency)
@@ -75,6 +76,7 @@ add_library(lesson_io STATIC
   src/lesson/io/csv.cc
   src/lesson/io/toml_config.cc
   src/lesson/io/progress.cc
+  src/lesson/io/record.cc
 )
 target_include_directories(lesson_io PUBLIC src)
 target_link_libraries(lesson_io PUBLIC fmt::fmt tomlplusplus::tomlplusplus)
@@ -150,7 +152,7 @@ add_custom_target(lesson_version_source
 add_library(lesson_version STATIC ${CMAKE_CURRENT_BINARY_DIR}/generated/version.cc)
 target_include_directories(lesson_version PUBLIC ${CMAKE_SOURCE_DIR}/src)
 add_dependencies(lesson_version lesson_version_source)
-add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/guard.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc
+add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/run_log.cc src/lesson/exp/run_config.cc src/lesson/exp/run_dir.cc src/lesson/exp/guard.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc
   src/lesson/exp/analysis.cc src/lesson/exp/memory.cc src/lesson/exp/methods.cc src/lesson/exp/process.cc
   ${CMAKE_CURRENT_BINARY_DIR}/generated/presets.cc)
 target_link_libraries(lesson_run PUBLIC lesson_agent lesson_tensorboard lesson_version nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})

@@ -219,7 +219,7 @@ TEST(Dco, RunsOnAnImagesTask) {
   baselines::Dco agent(dco_run(100000, {}, 1, "ant-maze-img"));
   const hrl::EpisodeStats st = test::expect_runs_on_images(agent, 5, "dco");
   EXPECT_EQ(agent.options_created(), 2);  // at 100 and 250 of its 300 steps
-  EXPECT_GT(st.high_updates, 0);
+  EXPECT_GT(st.get("high_updates"), 0);
 }
 
 // Options appear at 100 and 250 env steps (and no third: num_options = 2); phi_* report the f
@@ -237,14 +237,14 @@ TEST(Dco, CreatesOptionsOnScheduleAndNoMore) {
     for (int i = 1; i <= 2; ++i) expected += agent.env_steps() >= agent.creation_step(i);
     EXPECT_EQ(agent.options_created(), expected) << "after " << agent.env_steps() << " steps";
     const bool made = agent.options_created() > had;
-    EXPECT_EQ(st.phi_updates, made ? 40 * (agent.options_created() - had) : 0) << e;
-    EXPECT_EQ(std::isfinite(st.phi_loss), made) << e;
+    EXPECT_EQ(st.get("phi_updates"), made ? 40 * (agent.options_created() - had) : 0) << e;
+    EXPECT_EQ(std::isfinite(st.get("phi_loss")), made) << e;
     if (made) {
       EXPECT_LT(before, agent.creation_step(agent.options_created()));
     }
-    EXPECT_GT(st.low_updates, 0);
+    EXPECT_GT(st.get("low_updates"), 0);
     if (agent.env_steps() > 120) {
-      EXPECT_GT(st.high_updates, 0);
+      EXPECT_GT(st.get("high_updates"), 0);
     }
   }
   EXPECT_EQ(agent.options_created(), 2);

@@ -171,13 +171,13 @@ TEST(Emi, IsFlatSacWithTheBonusAndUpdatesOncePerStep) {
   ASSERT_NE(dynamic_cast<Emi*>(flat->bonus()), nullptr);
   const hrl::EpisodeStats first = agent->train_episode();
   // Its model learns at each step once 64 transitions are stored: none in the first 60 steps.
-  EXPECT_EQ(first.phi_updates, 0);
-  EXPECT_TRUE(std::isnan(first.phi_loss));
-  EXPECT_GT(first.intrinsic_reward, 0);  // SAC updates from step 33 on, with the bonus
+  EXPECT_EQ(first.get("phi_updates"), 0);
+  EXPECT_TRUE(std::isnan(first.get("phi_loss")));
+  EXPECT_GT(first.get("intrinsic_reward"), 0);  // SAC updates from step 33 on, with the bonus
   const hrl::EpisodeStats second = agent->train_episode();
-  EXPECT_EQ(second.phi_updates, 120 - 64);  // global steps 64-119, each with 64+ stored
-  EXPECT_TRUE(std::isfinite(second.phi_loss));
-  EXPECT_GT(second.intrinsic_reward, 0);
+  EXPECT_EQ(second.get("phi_updates"), 120 - 64);  // global steps 64-119, each with 64+ stored
+  EXPECT_TRUE(std::isfinite(second.get("phi_loss")));
+  EXPECT_GT(second.get("intrinsic_reward"), 0);
   // Its phi is the run's representation for `lesson slowness`; plain SAC has none.
   ASSERT_NE(agent->representation(), nullptr);
   EXPECT_EQ(agent->representation()->name(), "emi phi");
@@ -193,7 +193,7 @@ TEST(Emi, FlatSacAndEmiRunOnAnImagesTask) {
         emi_run(100000, {std::string("phi.method=") + method, "env.max_episode_steps=60"}, 1, "ant-maze-img"),
         std::string(method) == "emi" ? &baselines::make_emi : nullptr);
     const hrl::EpisodeStats st = test::expect_runs_on_images(agent, 4, method);
-    EXPECT_EQ(st.phi_updates > 0, std::string(method) == "emi") << method;
+    EXPECT_EQ(st.get("phi_updates") > 0, std::string(method) == "emi") << method;
   }
 }
 

@@ -364,13 +364,13 @@ TEST(Guard, RunLockRefusesASecondWriterNamingTheHolder) {
 
 // A non-finite loss stops the run naming the network; NaN where no update ran is no error.
 TEST(Guard, NonFiniteLossNamesTheNetwork) {
-  hrl::EpisodeStats s;
+  hrl::EpisodeStats s(std::make_shared<const io::LogColumns>(hrl::shared_log_columns()));
   s.episode = 7;
   s.env_steps = 4000;
   EXPECT_EQ(test::error_of([&] { check_finite(s); }), "");  // no updates: NaN means "none"
-  s.low_updates = 200;
-  s.low_actor_loss = 1.5;
-  s.low_critic_loss = std::numeric_limits<double>::infinity();
+  s.set("low_updates", 200);
+  s.set("low_actor_loss", 1.5);
+  s.set("low_critic_loss", std::numeric_limits<double>::infinity());
   const std::string e = test::error_of([&] { check_finite(s); });
   EXPECT_NE(e.find("low-level critic loss became inf in episode 7 (env step 4000"), std::string::npos) << e;
 }

@@ -41,10 +41,10 @@ TEST(FlatSac, StoresTheEnvTransitionAndUpdatesOncePerStep) {
   const hrl::EpisodeStats first = agent.train_episode();
   EXPECT_EQ(agent.replay().size(), 60);
   // Step t updates before its own transition is stored: from t = 33, once more than 32 are.
-  EXPECT_EQ(first.low_updates, 60 - 33);
+  EXPECT_EQ(first.get("low_updates"), 60 - 33);
   const hrl::EpisodeStats second = agent.train_episode();
-  EXPECT_EQ(second.low_updates, 60);
-  EXPECT_TRUE(std::isfinite(second.low_critic_loss));
+  EXPECT_EQ(second.get("low_updates"), 60);
+  EXPECT_TRUE(std::isfinite(second.get("low_critic_loss")));
   rl::TransitionReplay::Batch all;
   Rng rng(3);
   agent.replay().sample(agent.replay().size(), rng, all);
@@ -59,7 +59,7 @@ TEST(FlatSac, StoresTheEnvTransitionAndUpdatesOncePerStep) {
     EXPECT_EQ(all.mask[i], d < success_distance ? 0.f : 1.f) << i;  // done at success only
     reward_sum += all.reward[i];
   }
-  EXPECT_NEAR(first.high_reward + second.high_reward, reward_sum, 1e-3);
+  EXPECT_NEAR(first.get("high_reward") + second.get("high_reward"), reward_sum, 1e-3);
 }
 
 // Quirk E2 is LESSON's agent's (it copies the Point's action after the env scaled it in place):

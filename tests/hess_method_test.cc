@@ -13,8 +13,10 @@
 #include "lesson/exp/methods.h"
 #include "lesson/io/csv.h"
 #include "lesson/exp/run.h"
+#include "lesson/exp/run_log.h"
 #include "lesson/hrl/trainer.h"
 #include "lesson/io/archive.h"
+#include "lesson/io/atomic_file.h"
 #include "lesson/rl/replay.h"
 #include "lesson/subgoal/fixed_features.h"
 #include "lesson/subgoal/hess_explore.h"
@@ -228,11 +230,87 @@ TEST(HessTrainer, LearnerThreadsDoNotChangeTheRun) {
   hrl::Trainer one(small_hess(1)), two(small_hess(2));
   if (std::thread::hardware_concurrency() < 2) GTEST_SKIP() << "one core: nothing to compare";
   ASSERT_TRUE(two.has_worker());
-  EXPECT_GT(test::expect_same_run(one, two, 9, "hess threads").phi_updates, 0);
+  EXPECT_GT(test::expect_same_run(one, two, 9, "hess threads").get("phi_updates"), 0);
 }
 
 TEST(HessTrainer, AKilledAndResumedRunWritesTheSameFiles) {
   test::expect_resume_continues_exactly(small_hess(1, 1300), small_hess(1, 1300, 2), "hess", 7);
+}
+
+// progress.csv keeps the columns that runs had before the log became records (old runs plot
+// beside new ones), and a method's own columns (HESS's) come after them, before the wall
+// clock. The HESS run fills its own: count_prob and the share of count-based decisions.
+TEST(RunLog, ProgressColumnsAreTheSharedOnesThenTheMethodsOwn) {
+  const std::vector<std::string> before{
+      "episode",          "env_steps",       "phi_loss",       "phi_slowness",     "phi_push",
+      "phi_hinge_active", "phi_updates",     "low_actor_loss", "low_critic_loss",  "low_q",
+      "low_updates",      "high_critic_loss", "high_policy_loss", "high_q",        "high_updates",
+      "train_success",    "final_distance",  "high_reward",    "subgoal_distance", "coverage",
+      "subgoal_reach",    "subgoal_progress", "delta_norm",    "phi_norm",         "phi_step",
+      "intrinsic_reward", "wall_time_s",     "wall_steps_per_s"};
+  EXPECT_EQ(exp::progress_columns(hrl::Trainer(test::small("point-maze", 1000, {}))), before);
+  std::vector<std::string> hess = before;
+  hess.insert(hess.end() - 2, {"phi_stable", "count_prob", "count_subgoals", "phi_frozen"});
+  const auto dir = test::fresh_dir("hess_log");
+  test::run(small_hess(1, 1300), dir);
+  const io::CsvTable p(exp::RunFiles{dir}.progress());
+  ASSERT_EQ(p.header(), hess);
+  ASSERT_EQ(p.rows(), 13u);
+  const size_t prob = p.column("count_prob"), share = p.column("count_subgoals"), stable = p.column("phi_stable");
+  int count_based = 0, rounds = 0;
+  for (size_t r = 0; r < p.rows(); ++r) {
+    EXPECT_GT(p.number(r, prob), 0.0) << r;  // sigmoid(1 - 20 S) > 0
+    EXPECT_LE(p.number(r, prob), 1.0) << r;
+    const double s = p.number(r, share);
+    EXPECT_TRUE(s >= 0 && s <= 1) << r << " " << s;
+    count_based += s > 0;
+    rounds += std::isfinite(p.number(r, stable));
+  }
+  EXPECT_EQ(p.number(0, share), 0.0);  // no count-based subgoal before hess.start_explore
+  EXPECT_GT(count_based, 0);
+  EXPECT_EQ(rounds, 6);  // after episodes 2, 4, ..., 12 (hess.round_every = 2)
+  std::filesystem::remove_all(dir);
+}
+
+// A HESS run logged before the method had its own columns (the binary of 1c44e79) resumes: its
+// progress.csv gains them once, NaN in the rows it had, and the new rows fill them.
+TEST(RunLog, AnOlderHessLogGainsTheMethodsColumnsAtTheResume) {
+  const auto dir = test::fresh_dir("hess_old_log");
+  EXPECT_FALSE(test::run(small_hess(1, 1300), dir, /*stop_after=*/6).finished);
+  const std::filesystem::path progress = exp::RunFiles{dir}.progress();
+  {  // the file as the older binary wrote it: without the four columns
+    const io::CsvTable t(progress);
+    std::string text;
+    std::vector<size_t> keep;
+    for (size_t c = 0; c < t.header().size(); ++c)
+      if (!(t.header()[c] == "phi_stable" || t.header()[c].starts_with("count_") || t.header()[c] == "phi_frozen"))
+        keep.push_back(c);
+    for (long r = -1; r < static_cast<long>(t.rows()); ++r) {
+      for (size_t i = 0; i < keep.size(); ++i)
+        text += (i ? "," : "") + (r < 0 ? t.header()[keep[i]] : t.text(static_cast<size_t>(r), keep[i]));
+      text += "\n";
+    }
+    io::write_file_atomic(progress, text);
+    ASSERT_EQ(io::CsvTable(progress).header().size(), t.header().size() - 4);
+  }
+  exp::TrainOptions o;
+  o.out = dir;
+  o.resume = true;
+  o.progress = false;
+  EXPECT_TRUE(exp::train_run(hrl::TrainConfig{}, o).finished);
+  const io::CsvTable after(progress);
+  ASSERT_EQ(after.rows(), 13u);
+  const size_t prob = after.column("count_prob");
+  // NaN in the rows kept from before (up to the checkpoint the resume went on from), filled after.
+  size_t old_rows = 0;
+  while (old_rows < after.rows() && std::isnan(after.number(old_rows, prob))) ++old_rows;
+  EXPECT_GE(old_rows, 1u);
+  EXPECT_LE(old_rows, 6u);
+  for (size_t r = old_rows; r < after.rows(); ++r) EXPECT_FALSE(std::isnan(after.number(r, prob))) << r;
+  // A header that is not the columns with some left out is refused, naming the file.
+  io::write_file_atomic(progress, "episode,env_steps,something_else\n");
+  EXPECT_FALSE(exp::add_missing_columns(progress, exp::progress_columns(*exp::load_run(dir))));
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Stability, PhiSnapshotsAtEveryEvaluationAndTheChangeBetweenThem) {

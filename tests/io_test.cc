@@ -12,6 +12,7 @@
 #include <fstream>
 #include <iterator>
 #include <functional>
+#include <stdexcept>
 #include <string>
 
 #include "lesson/io/archive.h"
@@ -19,6 +20,7 @@
 #include "lesson/io/csv.h"
 #include "lesson/io/event_writer.h"
 #include "lesson/io/progress.h"
+#include "lesson/io/record.h"
 #include "lesson/io/toml_config.h"
 #include "lesson/util/options.h"
 
@@ -716,5 +718,30 @@ TEST_F(Events, TruncateDropsStepsPastTheCheckpointAndATornTail) {
   EXPECT_FALSE(read_file(file).empty());  // the file_version record stays
 }
 
+// A record's columns are fixed at birth: counts start at their fallback, means follow the
+// running-mean rule, and a name no column declares is an error that names it.
+TEST(Record, ColumnsAreFixedAndAnUndeclaredNameIsNamed) {
+  Record r(std::make_shared<const LogColumns>(LogColumns{{"loss"}, {"updates", 0}}));
+  EXPECT_TRUE(std::isnan(r.get("loss")));
+  EXPECT_EQ(r.get("updates"), 0.0);
+  for (double v : {2.0, 4.0, 9.0}) {  // mean of 2, 4, 9 = 5
+    r.average("loss", v, r.get("updates"));
+    r.add("updates", 1);
+  }
+  EXPECT_DOUBLE_EQ(r.get("loss"), 5.0);
+  EXPECT_EQ(r.get("updates"), 3.0);
+  EXPECT_EQ(r.names(), (std::vector<std::string>{"loss", "updates"}));
+  EXPECT_FALSE(r.has("count_prob"));
+  try {
+    r.set("count_prob", 0.5);
+    FAIL() << "an undeclared column was written";
+  } catch (const std::logic_error& e) {
+    EXPECT_NE(std::string(e.what()).find("no column 'count_prob'"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(concat_columns({{"loss"}}, {{"loss"}}), std::logic_error);
+  EXPECT_EQ(concat_columns({{"a"}}, {{"b", 0}}).back().name, "b");
+}
+
 }  // namespace
 }  // namespace lesson::io
+

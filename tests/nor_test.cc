@@ -192,8 +192,8 @@ hrl::TrainConfig nor_run(long steps, std::vector<std::string> sets = {}, uint64_
 TEST(Nor, RunsOnAnImagesTask) {
   baselines::Nor agent(nor_run(100000, {}, 1, "ant-maze-img"));
   const hrl::EpisodeStats st = test::expect_runs_on_images(agent, 3, "nor");
-  EXPECT_GT(st.phi_updates, 0);
-  EXPECT_TRUE(std::isfinite(st.phi_loss));
+  EXPECT_GT(st.get("phi_updates"), 0);
+  EXPECT_TRUE(std::isfinite(st.get("phi_loss")));
 }
 
 TEST(Nor, CarriedContextKeepsTheAbsoluteTargetAndRewardsUseTheCurrentF) {
@@ -202,10 +202,10 @@ TEST(Nor, CarriedContextKeepsTheAbsoluteTargetAndRewardsUseTheCurrentF) {
   agent.train_episode();
   const hrl::EpisodeStats st = agent.train_episode();  // 18 meta-transitions: the batch's 16 are there
   // The progress row splits the representation's loss into its close and far terms.
-  ASSERT_GT(st.phi_updates, 0);
-  EXPECT_GT(st.phi_slowness, 0);
-  EXPECT_GT(st.phi_push, 0);
-  EXPECT_NEAR(st.phi_slowness + st.phi_push, st.phi_loss, 1e-6 * std::max(1.0, st.phi_loss));  // float32 terms
+  ASSERT_GT(st.get("phi_updates"), 0);
+  EXPECT_GT(st.get("phi_slowness"), 0);
+  EXPECT_GT(st.get("phi_push"), 0);
+  EXPECT_NEAR(st.get("phi_slowness") + st.get("phi_push"), st.get("phi_loss"), 1e-6 * std::max(1.0, st.get("phi_loss")));  // float32 terms
   ASSERT_GT(agent.low_replay().size(), 100);
   // The low level's reward of stored transitions, recomputed with the current f.
   rl::TransitionReplay::Batch all;
@@ -311,7 +311,7 @@ TEST(Nor, SlownessTableMeasuresItsF) {
 // no meta noise, the untrained actor's goals are near 0 (final layer U(+-0.003)).
 TEST(Nor, RandomEpisodesDrawUniformMetaActionsThenTheActorsOwn) {
   baselines::Nor agent(nor_run(100000, {"nor.random_episodes=1", "nor.high_noise=0", "nor.initial_episodes=5"}));
-  const double random = agent.train_episode().delta_norm, acted = agent.train_episode().delta_norm;
+  const double random = agent.train_episode().get("delta_norm"), acted = agent.train_episode().get("delta_norm");
   EXPECT_GT(random, 3.0);  // a uniform 2-D draw in +-10 averages 7.65
   EXPECT_LT(acted, 0.5);
 }
@@ -333,7 +333,7 @@ TEST(Nor, PredictionStaysNearItsTargetsFromTheFirstUpdates) {
   int updated = 0;
   for (int e = 0; e < 20; ++e) {
     const hrl::EpisodeStats st = agent.train_episode();
-    if (st.phi_updates > 0) close = st.phi_slowness, ++updated;
+    if (st.get("phi_updates") > 0) close = st.get("phi_slowness"), ++updated;
   }
   ASSERT_GE(updated, 5);
   EXPECT_LT(close, 20);
@@ -347,8 +347,8 @@ TEST(Nor, LearnerThreadsDoNotChangeTheRun) {
   ASSERT_FALSE(one.has_worker());
   ASSERT_TRUE(two.has_worker());
   const hrl::EpisodeStats last = test::expect_same_run(one, two, 6, "nor");
-  EXPECT_GT(last.phi_updates, 0);
-  EXPECT_GT(last.high_updates, 0);  // the off-policy correction's split ran too
+  EXPECT_GT(last.get("phi_updates"), 0);
+  EXPECT_GT(last.get("high_updates"), 0);  // the off-policy correction's split ran too
 }
 
 TEST(Nor, SameSeedSameRunAndAResumeContinuesExactly) {

@@ -104,9 +104,11 @@ inline hrl::EpisodeStats expect_same_run(hrl::Agent& one, hrl::Agent& two, int e
   hrl::EpisodeStats last;
   for (int i = 0; i < episodes; ++i) {
     const auto a = one.train_episode(), b = two.train_episode();
-    EXPECT_TRUE(same(a.phi_loss, b.phi_loss)) << label << " episode " << i << ": " << a.phi_loss << " " << b.phi_loss;
-    EXPECT_TRUE(same(a.high_critic_loss, b.high_critic_loss)) << label << " episode " << i;
-    EXPECT_TRUE(same(a.low_critic_loss, b.low_critic_loss)) << label << " episode " << i;
+    EXPECT_EQ(a.names(), b.names()) << label;
+    if (a.names() != b.names()) break;
+    for (size_t c = 0; c < a.values().size(); ++c)  // every column of the episode's progress.csv row
+      EXPECT_TRUE(same(a.values()[c], b.values()[c]))
+          << label << " episode " << i << " " << a.columns()[c].name << ": " << a.values()[c] << " " << b.values()[c];
     last = a;
   }
   io::Archive sa, sb;
@@ -127,8 +129,8 @@ inline hrl::EpisodeStats expect_runs_on_images(hrl::Agent& agent, int episodes, 
   EXPECT_GT(agent.train_env().spec().observation.dim(), 80) << label;
   hrl::EpisodeStats st;
   for (int i = 0; i < episodes; ++i) st = agent.train_episode();
-  EXPECT_GT(st.low_updates, 0) << label;
-  EXPECT_TRUE(std::isfinite(st.low_critic_loss)) << label;
+  EXPECT_GT(st.get("low_updates"), 0) << label;
+  EXPECT_TRUE(std::isfinite(st.get("low_critic_loss"))) << label;
   const hrl::EvalStats e = agent.evaluate();
   EXPECT_TRUE(std::isfinite(e.hard_final_distance)) << label;
   EXPECT_TRUE(std::isfinite(e.random_final_distance)) << label;

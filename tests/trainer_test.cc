@@ -366,9 +366,9 @@ TEST(Trainer, CheckpointRoundTripIsExact) {
   for (const auto& k : saved.keys()) EXPECT_EQ(saved.raw(k), again.raw(k)) << k;
   // And both continue identically.
   const auto sa = a.train_episode(), sb = b.train_episode();
-  EXPECT_EQ(sa.phi_loss, sb.phi_loss);
-  EXPECT_EQ(sa.low_critic_loss, sb.low_critic_loss);
-  EXPECT_EQ(sa.final_distance, sb.final_distance);
+  EXPECT_EQ(sa.get("phi_loss"), sb.get("phi_loss"));
+  EXPECT_EQ(sa.get("low_critic_loss"), sb.get("low_critic_loss"));
+  EXPECT_EQ(sa.get("final_distance"), sb.get("final_distance"));
 }
 
 TEST(Trainer, CraftedCountersAreRefusedNamingTheEntry) {
@@ -564,8 +564,8 @@ TEST(Trainer, EarlyStopFreezesPhiAndTheLowLevel) {
   EXPECT_TRUE(t.low_frozen());
   EXPECT_TRUE(t.phi_frozen());
   const auto s = t.train_episode();
-  EXPECT_EQ(s.low_updates, 0);
-  EXPECT_EQ(s.phi_updates, 0);
+  EXPECT_EQ(s.get("low_updates"), 0);
+  EXPECT_EQ(s.get("phi_updates"), 0);
 }
 
 TEST(Trainer, PhiFreezesAtTheGivenStep) {
@@ -574,11 +574,11 @@ TEST(Trainer, PhiFreezesAtTheGivenStep) {
   const auto second = t.train_episode();  // 74..147
   const auto third = t.train_episode();   // 148..221: stops at 200
   const auto fourth = t.train_episode();
-  EXPECT_EQ(first.phi_updates, 0);
-  EXPECT_EQ(second.phi_updates, 74);
-  EXPECT_EQ(third.phi_updates, 199 - 148);  // after env steps 149..199
-  EXPECT_EQ(fourth.phi_updates, 0);
-  EXPECT_GT(fourth.low_updates, 0);  // the rest keeps learning
+  EXPECT_EQ(first.get("phi_updates"), 0);
+  EXPECT_EQ(second.get("phi_updates"), 74);
+  EXPECT_EQ(third.get("phi_updates"), 199 - 148);  // after env steps 149..199
+  EXPECT_EQ(fourth.get("phi_updates"), 0);
+  EXPECT_GT(fourth.get("low_updates"), 0);  // the rest keeps learning
 }
 
 TEST(Trainer, UpdateCountsPerEpisode) {
@@ -586,11 +586,11 @@ TEST(Trainer, UpdateCountsPerEpisode) {
   // updates start once the buffer holds more than the batch.
   hrl::Trainer t(small("point-maze", 100000, {"env.max_episode_steps=100", "high.batch=16"}));
   const auto e0 = t.train_episode();
-  EXPECT_EQ(e0.low_updates, 20);
-  EXPECT_EQ(e0.high_updates, 0);  // 9 transitions pushed during the episode
+  EXPECT_EQ(e0.get("low_updates"), 20);
+  EXPECT_EQ(e0.get("high_updates"), 0);  // 9 transitions pushed during the episode
   const auto e1 = t.train_episode();
-  EXPECT_EQ(e1.high_updates, 3);  // decisions at t = 70, 80, 90 see more than 16
-  EXPECT_EQ(e1.phi_updates, 0);   // phi starts after episode 10
+  EXPECT_EQ(e1.get("high_updates"), 3);  // decisions at t = 70, 80, 90 see more than 16
+  EXPECT_EQ(e1.get("phi_updates"), 0);   // phi starts after episode 10
 }
 
 // The second learner thread (critic step beside the actor step, env step beside the per-step
@@ -615,7 +615,7 @@ TEST(Trainer, LearnerThreadsDoNotChangeTheRun) {
       GTEST_SKIP() << "one core: the trainer runs without its second thread, nothing to compare";
     ASSERT_FALSE(one.has_worker());
     ASSERT_TRUE(two.has_worker());
-    EXPECT_GT(test::expect_same_run(one, two, 6, variant).high_updates, 0);
+    EXPECT_GT(test::expect_same_run(one, two, 6, variant).get("high_updates"), 0);
   }
 }
 
@@ -630,9 +630,9 @@ TEST(Trainer, PaperVariantRuns) {
   hrl::Trainer t(exp::resolve_config(r));
   t.train_episode();
   const auto s = t.train_episode();
-  EXPECT_EQ(s.low_updates, 200);  // one per env step
-  EXPECT_EQ(s.phi_updates, 200);
-  EXPECT_TRUE(std::isfinite(s.low_critic_loss));
+  EXPECT_EQ(s.get("low_updates"), 200);  // one per env step
+  EXPECT_EQ(s.get("phi_updates"), 200);
+  EXPECT_TRUE(std::isfinite(s.get("low_critic_loss")));
   t.evaluate();
 }
 

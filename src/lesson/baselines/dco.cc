@@ -151,9 +151,6 @@ Dco::Dco(hrl::TrainConfig config)
       act_dim_(static_cast<int>(train_env_->spec().action.dim())),
       x_dim_(obs_dim_ + goal_dim_),
       action_max_(train_env_->spec().action_max),
-      init_rng_(stream_seed(config_.run.seed, 1)),
-      explore_rng_(stream_seed(config_.run.seed, 2)),
-      replay_rng_(stream_seed(config_.run.seed, 3)),
       sac_rng_(stream_seed(config_.run.seed, 4)),
       flat_(obs_dim_, goal_dim_, act_dim_, action_max_, config_, init_rng_),
       option_replay_(config_.section<DcoConfig>().high_buffer, obs_dim_, goal_dim_),
@@ -309,86 +306,122 @@ Eigenfunction::Stats Dco::create_option() {
   return stats;
 }
 
-EpisodeStats Dco::train_episode(bool collect_only) {
-  EpisodeStats stats;
-  stats.episode = episode_;
-  const auto started = LoopClock::now();
-  const DcoConfig& d = config_.section<DcoConfig>();
-  auto t0 = LoopClock::now();
-  flat_.input(train_env_->reset(), x_);
-  timers_.env += seconds_since(t0);
-  // The running option: which, its start state (x = s + G), its steps and discounted return.
-  int option = -1, steps = 0;
-  double ret = 0, discount = 1;
-  std::vector<float> start(x_dim_);
-  int covering_runs = 0, reached = 0;
-  for (;;) {
-    t0 = LoopClock::now();
-    if (option < 0) {
-      option = choose(x_, option_epsilon(env_steps_, d.epsilon_start, d.epsilon_end, d.epsilon_steps), &explore_rng_);
-      std::copy(x_.begin(), x_.end(), start.begin());
-      steps = 0;
-      ret = 0;
-      discount = 1;
-    }
-    option_action(option, x_, /*deterministic=*/false, action_);
-    timers_.act += seconds_since(t0);
-    if (!collect_only) {
-      flat_.update(stats, timers_, replay_rng_, sac_rng_, worker_.get());
-      if (created_ > 0 && env_steps_ % d.option_update_every == 0 && flat_.replay().size() >= d.option_batch) {
-        t0 = LoopClock::now();
-        for (int i = 1; i <= created_; ++i) update_option(i);
-        timers_.low_update += seconds_since(t0);
-      }
-      if (env_steps_ % d.high_update_every == 0 && option_replay_.size() >= d.high_batch) {
-        t0 = LoopClock::now();
-        const HighLosses l = update_high();
-        hrl::running_mean(stats.high_critic_loss, l.loss, stats.high_updates);
-        hrl::running_mean(stats.high_q, l.q_mean, stats.high_updates);
-        hrl::running_mean(stats.high_policy_loss, l.policy, stats.high_updates);
-        ++stats.high_updates;
-        ++timers_.high_updates;
-        timers_.high_update += seconds_since(t0);
-      }
-    }
-    const auto [s, done] = flat_.step(*train_env_, x_, action_, next_x_, stats, timers_);
-    ++env_steps_;
-    ret += discount * s.reward;  // R = sum_i gamma^i r_i (not the code's R + gamma^n + r, baselines.md 4.4)
-    discount *= d.high_gamma;
-    ++steps;
+// One training episode, in the Trainer's shape (start, a step at a time, finish): an option
+// runs until it ends (its termination rule, or the episode's end) and its run goes into the
+// option replay; the primitive SAC, the options' SACs and the DQN learn beside the steps; the
+// next covering option is made at its step.
+class Dco::EpisodeRun {
+ public:
+  EpisodeRun(Dco& dco, EpisodeStats& stats, bool collect_only)
+      : a_(dco), stats_(stats), d_(dco.config_.section<DcoConfig>()), learning_(!collect_only), start_(dco.x_dim_) {}
+
+  void start(const envs::Obs& first) { a_.flat_.input(first, a_.x_); }
+
+  // One env step; false once the episode is over.
+  bool step() {
+    Dco& a = a_;
+    auto t0 = LoopClock::now();
+    if (option_ < 0) begin_option();
+    a.option_action(option_, a.x_, /*deterministic=*/false, a.action_);
+    a.timers_.act += seconds_since(t0);
+    if (learning_) learn();
+    const auto [s, done] = a.flat_.step(*a.train_env_, a.x_, a.action_, a.next_x_, stats_, a.timers_);
+    ++a.env_steps_;
+    ret_ += discount_ * s.reward;  // R = sum_i gamma^i r_i (not the code's R + gamma^n + r, baselines.md 4.4)
+    discount_ *= d_.high_gamma;
+    ++steps_;
     const bool over = done || s.truncated;
-    const std::span<const float> s_next(next_x_.data(), obs_dim_);
-    if (over || option_ends(option, steps, s_next)) {
-      if (option > 0) {
-        ++covering_runs;
-        reached += eigenfunction(option).terminal(eigenfunction(option).value(s_next.data()));
-      }
-      option_replay_.push({.start = std::span<const float>(start.data(), obs_dim_),
-                           .goal = std::span<const float>(start.data() + obs_dim_, goal_dim_),
-                           .end = s_next,
-                           .option = option,
-                           .steps = steps,
-                           .reward = static_cast<float>(ret),
-                           .mask = done ? 0.f : 1.f});
-      option = -1;
-    }
-    if (!collect_only && created_ < d.num_options && env_steps_ >= creation_step(created_ + 1)) {
+    const std::span<const float> s_next(a.next_x_.data(), a.obs_dim_);
+    if (over || a.option_ends(option_, steps_, s_next)) end_option(s_next, done);
+    if (learning_ && a.created_ < d_.num_options && a.env_steps_ >= a.creation_step(a.created_ + 1)) {
       t0 = LoopClock::now();
-      const Eigenfunction::Stats f = create_option();
-      stats.phi_loss = f.loss;
-      stats.phi_slowness = f.smoothness;
-      stats.phi_push = f.repulsion;
-      stats.phi_updates += d.f_batches;
-      timers_.phi_updates += d.f_batches;
-      timers_.phi_update += seconds_since(t0);
+      const Eigenfunction::Stats f = a.create_option();
+      stats_.set("phi_loss", f.loss);
+      stats_.set("phi_slowness", f.smoothness);
+      stats_.set("phi_push", f.repulsion);
+      stats_.add("phi_updates", d_.f_batches);
+      a.timers_.phi_updates += d_.f_batches;
+      a.timers_.phi_update += seconds_since(t0);
     }
-    std::swap(x_, next_x_);
-    if (over) break;
+    std::swap(a.x_, a.next_x_);
+    return !over;
   }
-  timers_.stepping += seconds_since(started);
-  if (covering_runs > 0) stats.subgoal_reach = static_cast<double>(reached) / covering_runs;
-  finish_episode(stats);
-  return stats;
+
+  // The share of the episode's covering-option runs that reached their terminal set.
+  void finish() {
+    if (covering_runs_ > 0) stats_.set("subgoal_reach", static_cast<double>(reached_) / covering_runs_);
+  }
+
+ private:
+  // The DQN's epsilon-greedy option at x (x = s + G), started here.
+  void begin_option() {
+    Dco& a = a_;
+    option_ = a.choose(a.x_, option_epsilon(a.env_steps_, d_.epsilon_start, d_.epsilon_end, d_.epsilon_steps),
+                       &a.explore_rng_);
+    std::copy(a.x_.begin(), a.x_.end(), start_.begin());
+    steps_ = 0;
+    ret_ = 0;
+    discount_ = 1;
+  }
+
+  // The updates beside this step: the primitive SAC's, the created options' SACs' every
+  // option_update_every steps, the DQN's every high_update_every.
+  void learn() {
+    Dco& a = a_;
+    a.flat_.update(stats_, a.timers_, a.replay_rng_, a.sac_rng_, a.worker_.get());
+    if (a.created_ > 0 && a.env_steps_ % d_.option_update_every == 0 && a.flat_.replay().size() >= d_.option_batch) {
+      const auto t0 = LoopClock::now();
+      for (int i = 1; i <= a.created_; ++i) a.update_option(i);
+      a.timers_.low_update += seconds_since(t0);
+    }
+    if (a.env_steps_ % d_.high_update_every == 0 && a.option_replay_.size() >= d_.high_batch) {
+      const auto t0 = LoopClock::now();
+      const HighLosses l = a.update_high();
+      const double seen = stats_.get("high_updates");
+      stats_.average("high_critic_loss", l.loss, seen);
+      stats_.average("high_q", l.q_mean, seen);
+      stats_.average("high_policy_loss", l.policy, seen);
+      stats_.add("high_updates", 1);
+      ++a.timers_.high_updates;
+      a.timers_.high_update += seconds_since(t0);
+    }
+  }
+
+  // The option's run, ended at s_next, into the option replay (mask 0 where the episode ended
+  // in success).
+  void end_option(std::span<const float> s_next, bool done) {
+    Dco& a = a_;
+    if (option_ > 0) {
+      ++covering_runs_;
+      reached_ += a.eigenfunction(option_).terminal(a.eigenfunction(option_).value(s_next.data()));
+    }
+    a.option_replay_.push({.start = std::span<const float>(start_.data(), a.obs_dim_),
+                           .goal = std::span<const float>(start_.data() + a.obs_dim_, a.goal_dim_),
+                           .end = s_next,
+                           .option = option_,
+                           .steps = steps_,
+                           .reward = static_cast<float>(ret_),
+                           .mask = done ? 0.f : 1.f});
+    option_ = -1;
+  }
+
+  Dco& a_;
+  EpisodeStats& stats_;
+  const DcoConfig& d_;
+  const bool learning_;
+  // The running option: which (-1: none), its start state x, its steps and discounted return.
+  int option_ = -1, steps_ = 0;
+  double ret_ = 0, discount_ = 1;
+  std::vector<float> start_;
+  int covering_runs_ = 0, reached_ = 0;
+};
+
+void Dco::collect(const envs::Obs& first, EpisodeStats& stats, bool collect_only) {
+  EpisodeRun run(*this, stats, collect_only);
+  run.start(first);
+  while (run.step()) {
+  }
+  run.finish();
 }
 
 // ---- evaluation ----------------------------------------------------------------------------
@@ -437,13 +470,9 @@ double Dco::update_flops() const {
 
 void Dco::state(rl::StateIo& io) {
   io.dims("dco.dims", "obs/goal/action/options", {obs_dim_, goal_dim_, act_dim_, num_options()});
-  counters_state(io, "dco.counters", created_);
+  run_state(io, "dco.counters", created_);
   io.check_range("dco.counters", "the covering options created", created_, 0, config_.section<DcoConfig>().num_options);
-  io.rng("rng.init", init_rng_);
-  io.rng("rng.explore", explore_rng_);
-  io.rng("rng.replay", replay_rng_);
   io.rng("rng.sac", sac_rng_);
-  env_state(io);
   flat_.state(io);
   for (int i = 1; i <= created_; ++i) {
     rl::StateIo f = io.scope(fmt::format("dco.option{}.f", i));

@@ -124,7 +124,6 @@ class Dco final : public hrl::Agent {
   explicit Dco(hrl::TrainConfig config);
   ~Dco() override;
 
-  hrl::EpisodeStats train_episode(bool collect_only = false) override;
   std::unique_ptr<Policy> greedy_policy() override;
   int warmup_episodes() const override;
   double update_flops() const override;
@@ -176,9 +175,12 @@ class Dco final : public hrl::Agent {
   };
   HighLosses update_high();
 
+  class EpisodeRun;  // one training episode (dco.cc)
+  void collect(const envs::Obs& first, hrl::EpisodeStats& stats, bool collect_only) override;
+
   int obs_dim_, goal_dim_, act_dim_, x_dim_;
   double action_max_;
-  Rng init_rng_, explore_rng_, replay_rng_, sac_rng_;
+  Rng sac_rng_;  // stream 4: the SAC learners' draws
   FlatLearner flat_;
   std::vector<Covering> covering_;
   int created_ = 0;

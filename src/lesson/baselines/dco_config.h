@@ -15,7 +15,7 @@ namespace lesson::baselines {
 // flat learner, flat.* keys) and num_options covering options, each a task-agnostic SAC on s
 // that descends a frozen eigenfunction f_i, under a DQN over the applicable options on s + G.
 // Every value below baselines.md 4.5 leaves open is marked [ASSUMPTION] in baselines/dco.h.
-struct DcoConfig final : hrl::MethodSection {
+struct DcoConfig final : MethodSection {
   static constexpr std::string_view kPrefix = "dco";
   int num_options = 4;                  // covering options o1..on (o0, the primitive, besides)
   long first_option_steps = 50'000;     // env steps before the first covering option
@@ -48,7 +48,7 @@ struct DcoConfig final : hrl::MethodSection {
   double epsilon_start = 1.0, epsilon_end = 0.1;
   long epsilon_steps = 1'000'000;       // linear decay over these env steps
 
-  std::unique_ptr<hrl::MethodSection> clone() const override { return std::make_unique<DcoConfig>(*this); }
+  std::unique_ptr<MethodSection> clone() const override { return std::make_unique<DcoConfig>(*this); }
   void bind(OptionBinder& binder) override;
 };
 

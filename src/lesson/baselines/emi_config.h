@@ -11,7 +11,7 @@
 namespace lesson::baselines {
 
 // EMI on flat SAC (`--method emi`, baselines.md 5.4; the MuJoCo example's weights, 5.5).
-struct EmiConfig final : hrl::MethodSection {
+struct EmiConfig final : MethodSection {
   static constexpr std::string_view kPrefix = "emi";
   int dim = 2;  // d of phi(s) and psi(a)
   std::vector<int> phi_hidden{64, 32}, psi_hidden{64}, error_hidden{256}, critic_hidden{64, 64};
@@ -25,7 +25,7 @@ struct EmiConfig final : hrl::MethodSection {
   double diversity_sigma = 5.0;     // the kernel width of the diversity reward
   int diversity_pool = 1024;        // states drawn from the replay for its kbar [ASSUMPTION]
 
-  std::unique_ptr<hrl::MethodSection> clone() const override { return std::make_unique<EmiConfig>(*this); }
+  std::unique_ptr<MethodSection> clone() const override { return std::make_unique<EmiConfig>(*this); }
   void bind(OptionBinder& binder) override;
 };
 

@@ -54,16 +54,17 @@ void FlatLearner::update(EpisodeStats& stats, hrl::LoopTimers& timers, Rng& repl
     rl::SacLosses l;
     if (bonus) {
       replay_.sample(config_.batch, replay_rng, sampled_);
-      hrl::running_mean(stats.intrinsic_reward, bonus->reshape(sampled_, config_.batch, replay_, *bonus_rng),
-                        stats.low_updates);
+      stats.average("intrinsic_reward", bonus->reshape(sampled_, config_.batch, replay_, *bonus_rng),
+                    stats.get("low_updates"));
       l = sac_.update_sampled(sampled_, config_.batch, sac_rng, worker);
     } else {
       l = sac_.update_from(replay_, config_.batch, replay_rng, sac_rng, sampled_, worker);
     }
-    hrl::running_mean(stats.low_actor_loss, l.policy, stats.low_updates);
-    hrl::running_mean(stats.low_critic_loss, l.critic, stats.low_updates);
-    hrl::running_mean(stats.low_q, l.q_mean, stats.low_updates);
-    ++stats.low_updates;
+    const double seen = stats.get("low_updates");
+    stats.average("low_actor_loss", l.policy, seen);
+    stats.average("low_critic_loss", l.critic, seen);
+    stats.average("low_q", l.q_mean, seen);
+    stats.add("low_updates", 1);
     ++timers.low_updates;
   }
   timers.low_update += seconds_since(t0);
@@ -82,8 +83,8 @@ FlatLearner::Stepped FlatLearner::step(envs::GoalEnv& env, std::span<const float
   input(*out.step.obs, next_x);
   out.done = out.step.success && env.spec().success_ends_episode;
   replay_.push(x, replay_action_, static_cast<float>(out.step.reward), next_x, out.done ? 0.f : 1.f);
-  stats.high_reward += out.step.reward;
-  if (out.step.success) stats.train_success = 1;
+  stats.add("high_reward", out.step.reward);
+  if (out.step.success) stats.set("train_success", 1);
   return out;
 }
 
@@ -116,9 +117,6 @@ FlatSac::FlatSac(hrl::TrainConfig config, BonusMaker bonus)
       goal_dim_(static_cast<int>(train_env_->spec().desired_goal.dim())),
       act_dim_(static_cast<int>(train_env_->spec().action.dim())),
       action_max_(train_env_->spec().action_max),
-      init_rng_(stream_seed(config_.run.seed, 1)),
-      explore_rng_(stream_seed(config_.run.seed, 2)),
-      replay_rng_(stream_seed(config_.run.seed, 3)),
       sac_rng_(stream_seed(config_.run.seed, 4)),
       bonus_rng_(stream_seed(config_.run.seed, 6)),
       flat_(obs_dim_, goal_dim_, act_dim_, action_max_, config_, init_rng_),
@@ -133,22 +131,17 @@ FlatSac::FlatSac(hrl::TrainConfig config, BonusMaker bonus)
 
 FlatSac::~FlatSac() = default;
 
-EpisodeStats FlatSac::train_episode(bool collect_only) {
-  EpisodeStats stats;
-  stats.episode = episode_;
-  const auto started = LoopClock::now();
-  auto t0 = LoopClock::now();
-  flat_.input(train_env_->reset(), x_);
-  timers_.env += seconds_since(t0);
+void FlatSac::collect(const envs::Obs& first, EpisodeStats& stats, bool collect_only) {
+  flat_.input(first, x_);
   for (;;) {
-    t0 = LoopClock::now();
+    const auto t0 = LoopClock::now();
     flat_.explore(x_, env_steps_, action_, explore_rng_, sac_rng_);
     timers_.act += seconds_since(t0);
     if (!collect_only) flat_.update(stats, timers_, replay_rng_, sac_rng_, worker_.get(), bonus_.get(), &bonus_rng_);
     if (bonus_ && !collect_only && flat_.replay().size() >= bonus_->batch()) {
-      t0 = LoopClock::now();
-      hrl::running_mean(stats.phi_loss, bonus_->learn(flat_.replay(), bonus_rng_).loss, stats.phi_updates);
-      ++stats.phi_updates;
+      const auto t0 = LoopClock::now();
+      stats.average("phi_loss", bonus_->learn(flat_.replay(), bonus_rng_).loss, stats.get("phi_updates"));
+      stats.add("phi_updates", 1);
       ++timers_.phi_updates;
       timers_.phi_update += seconds_since(t0);
     }
@@ -157,9 +150,6 @@ EpisodeStats FlatSac::train_episode(bool collect_only) {
     std::swap(x_, next_x_);
     if (done || s.truncated) break;
   }
-  timers_.stepping += seconds_since(started);
-  finish_episode(stats);
-  return stats;
 }
 
 namespace {
@@ -199,13 +189,9 @@ double FlatSac::update_flops() const {
 
 void FlatSac::state(rl::StateIo& io) {
   io.dims("flat.dims", "obs/goal/action", {obs_dim_, goal_dim_, act_dim_});
-  counters_state(io, "flat.counters");
-  io.rng("rng.init", init_rng_);
-  io.rng("rng.explore", explore_rng_);
-  io.rng("rng.replay", replay_rng_);
+  run_state(io, "flat.counters");
   io.rng("rng.sac", sac_rng_);
   if (bonus_) io.rng("rng.bonus", bonus_rng_);
-  env_state(io);
   flat_.state(io);
   if (bonus_) {
     rl::StateIo own_bonus = io.scope("bonus");

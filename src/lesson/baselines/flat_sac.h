@@ -88,7 +88,6 @@ class FlatSac final : public hrl::Agent {
   explicit FlatSac(hrl::TrainConfig config, BonusMaker bonus = nullptr);
   ~FlatSac() override;
 
-  hrl::EpisodeStats train_episode(bool collect_only = false) override;
   // The greedy policy: the SAC mean, squashed and scaled to the env's action bound, at s + G.
   std::unique_ptr<Policy> greedy_policy() override;
   void greedy_action(const envs::Obs& obs, std::vector<float>& x, std::span<float> action);
@@ -104,9 +103,11 @@ class FlatSac final : public hrl::Agent {
   const rl::TransitionReplay& replay() const { return flat_.replay(); }
 
  private:
+  void collect(const envs::Obs& first, hrl::EpisodeStats& stats, bool collect_only) override;
+
   int obs_dim_, goal_dim_, act_dim_;
   double action_max_;
-  Rng init_rng_, explore_rng_, replay_rng_, sac_rng_, bonus_rng_;
+  Rng sac_rng_, bonus_rng_;  // streams 4 and 6
   FlatLearner flat_;
   std::unique_ptr<Bonus> bonus_;  // none for plain SAC
   std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2: Q2's share there

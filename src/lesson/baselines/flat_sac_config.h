@@ -13,7 +13,7 @@ namespace lesson::baselines {
 
 // Flat SAC (phi.method = sac; baselines.md 1): one SAC over s + G acting in the env, on the
 // env's reward, done (mask 0) at success only.
-struct FlatConfig final : hrl::MethodSection {
+struct FlatConfig final : MethodSection {
   static constexpr std::string_view kPrefix = "flat";
   rl::SacConfig sac{.hidden = {256, 256}, .lr = 3e-4};
   int batch = 128;
@@ -25,7 +25,7 @@ struct FlatConfig final : hrl::MethodSection {
   // as LESSON's SAC levels run; on the Ant (+-16) the critic then diverges (docs/results.md).
   bool unit_actions = true;
 
-  std::unique_ptr<hrl::MethodSection> clone() const override { return std::make_unique<FlatConfig>(*this); }
+  std::unique_ptr<MethodSection> clone() const override { return std::make_unique<FlatConfig>(*this); }
   void bind(OptionBinder& binder) override;
 };
 

@@ -35,15 +35,21 @@ NorReprConfig repr_config(const NorConfig& n) {
 
 // One TD3 update's losses into an episode's running means (the actor's over its actor steps
 // only, the last of which is kept for episodes without one).
-void record(const rl::Td3Losses& l, double& actor, double& critic, double& q, int& updates, int& actor_steps,
-            double& last_actor) {
+struct LevelColumns {
+  const char *actor, *critic, *q, *updates;
+};
+constexpr LevelColumns kLowColumns{"low_actor_loss", "low_critic_loss", "low_q", "low_updates"};
+constexpr LevelColumns kHighColumns{"high_policy_loss", "high_critic_loss", "high_q", "high_updates"};
+
+void record(const rl::Td3Losses& l, io::Record& row, const LevelColumns& c, int& actor_steps, double& last_actor) {
   if (l.actor_step) {
-    hrl::running_mean(actor, l.actor, actor_steps++);
-    last_actor = actor;
+    row.average(c.actor, l.actor, actor_steps++);
+    last_actor = row.get(c.actor);
   }
-  hrl::running_mean(critic, l.critic, updates);
-  hrl::running_mean(q, l.q_mean, updates);
-  ++updates;
+  const double seen = row.get(c.updates);
+  row.average(c.critic, l.critic, seen);
+  row.average(c.q, l.q_mean, seen);
+  row.add(c.updates, 1);
 }
 
 double norm(const std::vector<float>& v) {
@@ -176,9 +182,6 @@ Nor::Nor(hrl::TrainConfig config)
       c_(config_.section<NorConfig>().c),
       z_dim_(config_.section<NorConfig>().dim),
       action_max_(train_env_->spec().action_max),
-      init_rng_(stream_seed(config_.run.seed, 1)),
-      explore_rng_(stream_seed(config_.run.seed, 2)),
-      replay_rng_(stream_seed(config_.run.seed, 3)),
       learn_rng_(stream_seed(config_.run.seed, 4)),
       repr_rng_(stream_seed(config_.run.seed, 6)),
       repr_(obs_dim_, act_dim_, repr_config(config_.section<NorConfig>()), init_rng_),
@@ -320,8 +323,7 @@ void Nor::update(EpisodeStats& stats, bool high_due) {
                                          view(low_batch_.reward, n.batch, 1), view(low_batch_.next_obs, n.batch, w),
                                          view(low_batch_.mask, n.batch, 1)},
                                         learn_rng_);
-    record(l, stats.low_actor_loss, stats.low_critic_loss, stats.low_q, stats.low_updates, low_actor_steps_,
-           last_actor_losses_[0]);
+    record(l, stats, kLowColumns, low_actor_steps_, last_actor_losses_[0]);
     ++timers_.low_updates;
     timers_.low_update += seconds_since(t);
   };
@@ -329,10 +331,11 @@ void Nor::update(EpisodeStats& stats, bool high_due) {
     if (!repr_due) return;
     const auto t = LoopClock::now();
     const NorRepresentation::Stats r = repr_.learn(meta_batch_, repr_rng_);
-    hrl::running_mean(stats.phi_loss, r.loss, stats.phi_updates);
-    hrl::running_mean(stats.phi_slowness, r.close, stats.phi_updates);  // the attractive term
-    hrl::running_mean(stats.phi_push, r.far, stats.phi_updates);        // the repulsive term
-    ++stats.phi_updates;
+    const double seen = stats.get("phi_updates");
+    stats.average("phi_loss", r.loss, seen);
+    stats.average("phi_slowness", r.close, seen);  // the attractive term
+    stats.average("phi_push", r.far, seen);        // the repulsive term
+    stats.add("phi_updates", 1);
     ++timers_.phi_updates;
     timers_.phi_update += seconds_since(t);
   };
@@ -346,107 +349,137 @@ void Nor::update(EpisodeStats& stats, bool high_due) {
                                         view(high_batch_.reward, n.batch, 1), view(high_batch_.next_obs, n.batch, x),
                                         view(high_batch_.mask, n.batch, 1)},
                                        learn_rng_);
-  record(l, stats.high_policy_loss, stats.high_critic_loss, stats.high_q, stats.high_updates, high_actor_steps_,
-         last_actor_losses_[1]);
+  record(l, stats, kHighColumns, high_actor_steps_, last_actor_losses_[1]);
   ++timers_.high_updates;
   timers_.high_update += seconds_since(t0);
 }
 
-EpisodeStats Nor::train_episode(bool collect_only) {
-  EpisodeStats stats;
-  stats.episode = episode_;
-  const auto started = LoopClock::now();
-  const NorConfig& n = config_.section<NorConfig>();
-  const bool learning = !collect_only && episode_ >= n.initial_episodes;
-  low_actor_steps_ = high_actor_steps_ = 0;
-  auto t0 = LoopClock::now();
-  envs::Obs obs = train_env_->reset();
-  timers_.env += seconds_since(t0);
-  const bool success_ends = train_env_->spec().success_ends_episode;
-  std::vector<float> x_hi, x_lo, next_x_lo, action(act_dim_), g(z_dim_, 0.f), next_g(z_dim_), z(z_dim_), z_next(z_dim_);
-  std::vector<float> pending(z_dim_), pair(2 * static_cast<size_t>(obs_dim_)), z_pair(2 * static_cast<size_t>(z_dim_));
-  MetaReplay::Period period;
-  auto begin_period = [&](const envs::Obs& o, std::span<const float> meta) {
-    period.start = o.observation;
-    period.goal = o.desired_goal;
-    period.meta_action.assign(meta.begin(), meta.end());
-    period.reward = 0;
-    period.length = 0;
-    period.states.assign(static_cast<size_t>(c_) * obs_dim_, 0.f);
-    period.actions.assign(static_cast<size_t>(c_) * act_dim_, 0.f);
-  };
-  auto end_period = [&](const envs::Obs& o, bool done) {
-    period.end = o.observation;
-    period.mask = done ? 0.f : 1.f;
-    meta_replay_.push(period);
-  };
-  double delta_sum = 0;
-  int decisions = 0;
-  // The first decision: the context stays zero for this step (baselines.md 3.4).
-  high_input(obs, x_hi);
-  meta_action(x_hi, /*explore=*/true, pending);
-  begin_period(obs, pending);
-  delta_sum += norm(pending);
-  ++decisions;
-  for (int t = 0;; ++t) {
+// One training episode, in the Trainer's shape (start, a step at a time, finish): the low
+// level acts on the carried context, every c steps the high level picks a new meta action,
+// each period goes into the meta replay at its end, and the updates run beside the steps.
+class Nor::EpisodeRun {
+ public:
+  EpisodeRun(Nor& nor, EpisodeStats& stats, bool collect_only)
+      : a_(nor),
+        stats_(stats),
+        n_(nor.config_.section<NorConfig>()),
+        learning_(!collect_only && nor.episode_ >= n_.initial_episodes),
+        success_ends_(nor.train_env_->spec().success_ends_episode),
+        action_(nor.act_dim_),
+        g_(nor.z_dim_, 0.f),
+        next_g_(nor.z_dim_),
+        z_(nor.z_dim_),
+        z_next_(nor.z_dim_),
+        pending_(nor.z_dim_),
+        pair_(2 * static_cast<size_t>(nor.obs_dim_)),
+        z_pair_(2 * static_cast<size_t>(nor.z_dim_)) {
+    a_.low_actor_steps_ = a_.high_actor_steps_ = 0;
+  }
+
+  // The first decision: the context stays zero for this step (baselines.md 3.4); its meta
+  // action becomes the context after it.
+  void start(const envs::Obs& first) {
+    obs_ = first;
+    decide(obs_, pending_);
+  }
+
+  // Env step t; false once the episode is over.
+  bool step(int t) {
+    Nor& a = a_;
+    const int d = a.obs_dim_, k = a.z_dim_;
+    auto t0 = LoopClock::now();
+    a.low_input(obs_.observation, g_, x_lo_);
+    a.low_.act(x_lo_, action_);
+    const double sigma = n_.low_noise * a.action_max_;
+    for (float& u : action_)
+      u = static_cast<float>(std::clamp(u + sigma * a.explore_rng_.normal(), -a.action_max_, a.action_max_));
+    a.timers_.act += seconds_since(t0);
     t0 = LoopClock::now();
-    low_input(obs.observation, g, x_lo);
-    low_.act(x_lo, action);
-    const double sigma = n.low_noise * action_max_;
-    for (float& a : action)
-      a = static_cast<float>(std::clamp(a + sigma * explore_rng_.normal(), -action_max_, action_max_));
-    timers_.act += seconds_since(t0);
-    t0 = LoopClock::now();
-    const envs::Step s = train_env_->step(action);
-    timers_.env += seconds_since(t0);
-    ++env_steps_;
-    ++timers_.steps;
-    std::copy(obs.observation.begin(), obs.observation.end(), period.states.begin() + period.length * obs_dim_);
-    std::copy(action.begin(), action.end(), period.actions.begin() + period.length * act_dim_);
-    ++period.length;
-    period.reward += static_cast<float>(s.reward);
-    stats.high_reward += s.reward;
-    if (s.success) stats.train_success = 1;
-    const bool done = s.success && success_ends;
+    const envs::Step s = a.train_env_->step(action_);
+    a.timers_.env += seconds_since(t0);
+    ++a.env_steps_;
+    ++a.timers_.steps;
+    std::copy(obs_.observation.begin(), obs_.observation.end(), period_.states.begin() + period_.length * d);
+    std::copy(action_.begin(), action_.end(), period_.actions.begin() + period_.length * a.act_dim_);
+    ++period_.length;
+    period_.reward += static_cast<float>(s.reward);
+    stats_.add("high_reward", s.reward);
+    if (s.success) stats_.set("train_success", 1);
+    const bool done = s.success && success_ends_;
     const bool over = done || s.truncated;
     // f(s_t) and f(s_t+1) with the same f (the one collecting), for the carried context.
-    std::copy(obs.observation.begin(), obs.observation.end(), pair.begin());
-    std::copy(s.obs->observation.begin(), s.obs->observation.end(), pair.begin() + obs_dim_);
-    repr_.encode(pair.data(), 2, z_pair.data());
-    std::copy_n(z_pair.begin(), z_dim_, z.begin());
-    std::copy_n(z_pair.begin() + z_dim_, z_dim_, z_next.begin());
+    std::copy(obs_.observation.begin(), obs_.observation.end(), pair_.begin());
+    std::copy(s.obs->observation.begin(), s.obs->observation.end(), pair_.begin() + d);
+    a.repr_.encode(pair_.data(), 2, z_pair_.data());
+    std::copy_n(z_pair_.begin(), k, z_.begin());
+    std::copy_n(z_pair_.begin() + k, k, z_next_.begin());
     // The next step's context: a new meta action at a period's end, the first one after step 0,
     // otherwise the carried one.
-    const bool decision = !over && (t + 1) % c_ == 0;
-    if (decision) {
+    if (!over && (t + 1) % a.c_ == 0) {
       end_period(*s.obs, false);
-      high_input(*s.obs, x_hi);
-      meta_action(x_hi, /*explore=*/true, next_g);
-      begin_period(*s.obs, next_g);
-      delta_sum += norm(next_g);
-      ++decisions;
+      decide(*s.obs, next_g_);
     } else if (t == 0) {
-      next_g = pending;
+      next_g_ = pending_;
     } else {
-      next_g = g;
-      carry(next_g, z, z_next);
+      next_g_ = g_;
+      carry(next_g_, z_, z_next_);
     }
-    low_input(s.obs->observation, next_g, next_x_lo);
-    low_replay_.push(x_lo, action, 0.f, next_x_lo, 1.f);  // the reward is recomputed at each update
+    a.low_input(s.obs->observation, next_g_, next_x_lo_);
+    a.low_replay_.push(x_lo_, action_, 0.f, next_x_lo_, 1.f);  // the reward is recomputed at each update
     if (over) end_period(*s.obs, done);
-    if (learning) update(stats, env_steps_ % n.high_update_every == 0);
-    obs = *s.obs;
-    g = next_g;
-    if (over) break;
+    if (learning_) a.update(stats_, a.env_steps_ % n_.high_update_every == 0);
+    obs_ = *s.obs;
+    g_ = next_g_;
+    return !over;
   }
-  timers_.stepping += seconds_since(started);
-  // An episode of fewer updates than the policy delay may hold no actor step: its actor losses
-  // are the last ones taken.
-  if (stats.low_updates > 0 && low_actor_steps_ == 0) stats.low_actor_loss = last_actor_losses_[0];
-  if (stats.high_updates > 0 && high_actor_steps_ == 0) stats.high_policy_loss = last_actor_losses_[1];
-  stats.delta_norm = delta_sum / decisions;
-  finish_episode(stats);
-  return stats;
+
+  // An episode of fewer updates than the policy delay may hold no actor step: its actor
+  // losses are the last ones taken.
+  void finish() {
+    if (stats_.get("low_updates") > 0 && a_.low_actor_steps_ == 0) stats_.set("low_actor_loss", a_.last_actor_losses_[0]);
+    if (stats_.get("high_updates") > 0 && a_.high_actor_steps_ == 0)
+      stats_.set("high_policy_loss", a_.last_actor_losses_[1]);
+    stats_.set("delta_norm", delta_sum_ / decisions_);
+  }
+
+ private:
+  // A meta action g at o (exploring), which opens a period.
+  void decide(const envs::Obs& o, std::vector<float>& g) {
+    a_.high_input(o, x_hi_);
+    a_.meta_action(x_hi_, /*explore=*/true, g);
+    period_.start = o.observation;
+    period_.goal = o.desired_goal;
+    period_.meta_action.assign(g.begin(), g.end());
+    period_.reward = 0;
+    period_.length = 0;
+    period_.states.assign(static_cast<size_t>(a_.c_) * a_.obs_dim_, 0.f);
+    period_.actions.assign(static_cast<size_t>(a_.c_) * a_.act_dim_, 0.f);
+    delta_sum_ += norm(g);
+    ++decisions_;
+  }
+  void end_period(const envs::Obs& o, bool done) {
+    period_.end = o.observation;
+    period_.mask = done ? 0.f : 1.f;
+    a_.meta_replay_.push(period_);
+  }
+
+  Nor& a_;
+  EpisodeStats& stats_;
+  const NorConfig& n_;
+  const bool learning_, success_ends_;
+  envs::Obs obs_;  // s_t
+  std::vector<float> x_hi_, x_lo_, next_x_lo_, action_, g_, next_g_, z_, z_next_, pending_, pair_, z_pair_;
+  MetaReplay::Period period_;
+  double delta_sum_ = 0;
+  int decisions_ = 0;
+};
+
+void Nor::collect(const envs::Obs& first, EpisodeStats& stats, bool collect_only) {
+  EpisodeRun run(*this, stats, collect_only);
+  run.start(first);
+  for (int t = 0; run.step(t); ++t) {
+  }
+  run.finish();
 }
 
 // ---- evaluation ----------------------------------------------------------------------------
@@ -511,16 +544,12 @@ double Nor::update_flops() const {
 
 void Nor::state(rl::StateIo& io) {
   io.dims("nor.dims", "obs/goal/action/c/k", {obs_dim_, goal_dim_, act_dim_, c_, z_dim_});
-  counters_state(io, "nor.counters");
-  io.rng("rng.init", init_rng_);
-  io.rng("rng.explore", explore_rng_);
-  io.rng("rng.replay", replay_rng_);
+  run_state(io, "nor.counters");
   io.rng("rng.learn", learn_rng_);
   io.rng("rng.repr", repr_rng_);
   io.doubles("nor.last_actor_losses", last_actor_losses_);
   if (io.loading() && last_actor_losses_.size() != 2)
     throw rl::CorruptState("nor.last_actor_losses: expected 2 values");
-  env_state(io);
   rl::StateIo repr = io.scope("nor.repr");
   repr_.state(repr);
   rl::StateIo low = io.scope("nor.low");

@@ -59,7 +59,6 @@ class Nor final : public hrl::Agent {
   explicit Nor(hrl::TrainConfig config);
   ~Nor() override;
 
-  hrl::EpisodeStats train_episode(bool collect_only = false) override;
   std::unique_ptr<Policy> greedy_policy() override;
   int warmup_episodes() const override;
   double update_flops() const override;
@@ -86,6 +85,8 @@ class Nor final : public hrl::Agent {
 
  private:
   friend class NorPolicy;
+  class EpisodeRun;  // one training episode (nor.cc)
+  void collect(const envs::Obs& first, hrl::EpisodeStats& stats, bool collect_only) override;
   void low_input(std::span<const float> s, std::span<const float> g, std::vector<float>& x) const;
   void high_input(const envs::Obs& obs, std::vector<float>& x) const;
   void meta_action(std::span<const float> x, bool explore, std::span<float> g);
@@ -93,7 +94,7 @@ class Nor final : public hrl::Agent {
 
   int obs_dim_, goal_dim_, act_dim_, c_, z_dim_;  // k: the dimension of z = f(s)
   double action_max_;
-  Rng init_rng_, explore_rng_, replay_rng_, learn_rng_, repr_rng_;
+  Rng learn_rng_, repr_rng_;  // streams 4 (TD3's draws) and 6 (the representation's)
   NorRepresentation repr_;
   rl::Td3 low_, high_;
   rl::TransitionReplay low_replay_;

@@ -15,7 +15,7 @@ namespace lesson::baselines {
 // hierarchy over the LESSON envs. Two TD3 levels; the high level picks a goal g in a learned 2-d
 // space z = f(s) every c steps, relative to f(s) and carried as g + f(s_t) - f(s_t+1); the low
 // level is rewarded -||f(s') - f(s) - g|| with the current f.
-struct NorConfig final : hrl::MethodSection {
+struct NorConfig final : MethodSection {
   static constexpr std::string_view kPrefix = "nor";
   int c = 10;                 // meta period, as NOR ran it (LESSON's c is a variant)
   int dim = 2;                // of z = f(s), the goal space (NChain's Fig. 2b: 1)
@@ -36,7 +36,7 @@ struct NorConfig final : hrl::MethodSection {
   int repr_memory = 1024;
   double repr_horizon_gamma = 0.99;
 
-  std::unique_ptr<hrl::MethodSection> clone() const override { return std::make_unique<NorConfig>(*this); }
+  std::unique_ptr<MethodSection> clone() const override { return std::make_unique<NorConfig>(*this); }
   void bind(OptionBinder& binder) override;
 };
 

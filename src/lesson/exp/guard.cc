@@ -186,23 +186,23 @@ RunLock::~RunLock() {
 
 void check_finite(const hrl::EpisodeStats& s) {
   struct Loss {
-    const char* network;
-    double value;
-    int updates;
+    const char *network, *loss, *updates;
   };
   const Loss losses[] = {
-      {"phi (slowness loss)", s.phi_loss, s.phi_updates},
-      {"low-level actor", s.low_actor_loss, s.low_updates},
-      {"low-level critic", s.low_critic_loss, s.low_updates},
-      {"high-level critic", s.high_critic_loss, s.high_updates},
-      {"high-level policy", s.high_policy_loss, s.high_updates},
+      {"phi (slowness loss)", "phi_loss", "phi_updates"},
+      {"low-level actor", "low_actor_loss", "low_updates"},
+      {"low-level critic", "low_critic_loss", "low_updates"},
+      {"high-level critic", "high_critic_loss", "high_updates"},
+      {"high-level policy", "high_policy_loss", "high_updates"},
   };
-  for (const Loss& l : losses)
-    if (l.updates > 0 && !std::isfinite(l.value))
+  for (const Loss& l : losses) {
+    const double value = s.get(l.loss), updates = s.get(l.updates);
+    if (updates > 0 && !std::isfinite(value))
       throw std::runtime_error(fmt::format(
           "the {} loss became {} in episode {} (env step {}, over its {} updates that episode); "
           "stopped before the next checkpoint, the last good one is kept",
-          l.network, l.value, s.episode, s.env_steps, l.updates));
+          l.network, value, s.episode, s.env_steps, updates));
+  }
 }
 
 }  // namespace lesson::exp

@@ -13,6 +13,7 @@
 #include "lesson/baselines/nor.h"
 #include "lesson/hrl/methods.h"
 #include "lesson/hrl/trainer.h"
+#include "lesson/subgoal/hess.h"
 
 namespace lesson::exp {
 namespace {
@@ -70,22 +71,23 @@ const Baseline kBaselines[] = {
 };
 
 template <class T>
-std::unique_ptr<hrl::MethodSection> make_section() {
+std::unique_ptr<MethodSection> make_section() {
   return std::make_unique<T>();
 }
 
-// Each baseline's own keys, in the order config.toml lists them (the hierarchical methods' are
-// TrainConfig's: high.*, low.*, phi.*, hess.*).
-const hrl::SectionType kSections[] = {
+// Each method's own keys, in the order config.toml lists them (the hierarchical methods share
+// TrainConfig's high.*, low.*, phi.*).
+const SectionType kSections[] = {
     {baselines::FlatConfig::kPrefix, make_section<baselines::FlatConfig>},
     {baselines::EmiConfig::kPrefix, make_section<baselines::EmiConfig>},
     {baselines::NorConfig::kPrefix, make_section<baselines::NorConfig>},
     {baselines::DcoConfig::kPrefix, make_section<baselines::DcoConfig>},
+    {subgoal::hess::HessConfig::kPrefix, make_section<subgoal::hess::HessConfig>},
 };
 
 }  // namespace
 
-std::span<const hrl::SectionType> method_sections() { return kSections; }
+std::span<const SectionType> method_sections() { return kSections; }
 
 void bind_config(hrl::TrainConfig& config, OptionBinder& binder) {
   config.bind(binder, method_names(), method_sections());

@@ -25,7 +25,7 @@ struct MethodInfo {
 
 std::vector<MethodInfo> methods();
 // Every method's own config section (flat.*, emi.*, nor.*, dco.*), in key order.
-std::span<const hrl::SectionType> method_sections();
+std::span<const SectionType> method_sections();
 // config.bind with every method name and section: the one way a config gets all its keys.
 void bind_config(hrl::TrainConfig& config, OptionBinder& binder);
 std::vector<std::string> method_names();

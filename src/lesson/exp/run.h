@@ -173,7 +173,4 @@ struct ExportResult {
 ExportResult export_run(const std::filesystem::path& dir, const std::filesystem::path& out,
                         const std::filesystem::path& checkpoint = {});
 
-const std::vector<std::string>& progress_columns();
-const std::vector<std::string>& eval_columns();
-
 }  // namespace lesson::exp

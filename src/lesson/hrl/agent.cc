@@ -31,7 +31,10 @@ void running_mean(double& mean, double value, int n) {
 Agent::Agent(TrainConfig config)
     : config_(std::move(config)),
       train_env_(make_run_env(config_, config_.env.goal_mode.c_str())),  // eval: the hard goal in training too
-      test_env_(make_run_env(config_, "eval")) {
+      test_env_(make_run_env(config_, "eval")),
+      init_rng_(stream_seed(config_.run.seed, 1)),
+      explore_rng_(stream_seed(config_.run.seed, 2)),
+      replay_rng_(stream_seed(config_.run.seed, 3)) {
   train_env_->rng().reseed(config_.run.seed);
   test_env_->rng().reseed(config_.run.seed);
   if (!config_.eval.random_on_train_env) {
@@ -42,9 +45,61 @@ Agent::Agent(TrainConfig config)
 
 Agent::~Agent() = default;
 
+const io::LogColumns& shared_log_columns() {
+  static const io::LogColumns columns = [] {
+    constexpr double kCount = 0;
+    return io::LogColumns{
+        // A learned representation's loss and its attractive and repulsive terms: LESSON's
+        // slowness and margin push, NOR's close and far terms, DCO's smoothness and repulsion,
+        // EMI's model loss; the share of triplets whose hinge is active; its updates.
+        {"phi_loss"}, {"phi_slowness"}, {"phi_push"}, {"phi_hinge_active"}, {"phi_updates", kCount},
+        // Each level's losses and mean Q, averaged over the episode's updates, and their count.
+        {"low_actor_loss"}, {"low_critic_loss"}, {"low_q"}, {"low_updates", kCount},
+        {"high_critic_loss"}, {"high_policy_loss"}, {"high_q"}, {"high_updates", kCount},
+        {"train_success", 0},  // 1 if any step of the episode succeeded
+        {"final_distance"},    // distance to the goal at the last step (mazes)
+        {"high_reward", 0},    // sum of the episode's env rewards
+        {"subgoal_distance"},  // mean over steps of ||phi(s_t+1) - g_t|| (low-level progress)
+        {"coverage"},          // NChain only
+        // How the two levels meet, per high-level interval (phi as it was during collection):
+        {"subgoal_reach"},     // fraction of intervals ending within eval.reach_distance of g
+        {"subgoal_progress"},  // mean of 1 - ||phi(s_end) - g|| / ||phi(s_start) - g||
+        {"delta_norm"},        // mean ||delta||: how far the high level asks to go
+        {"phi_norm"},          // mean ||phi(s_t)||: the size of phi's outputs
+        {"phi_step"},          // mean ||phi(s_t+1) - phi(s_t)||: motion per env step in phi
+        // An exploration bonus (EMI): the mean bonus added to the rewards of the updates' batches.
+        {"intrinsic_reward"}};
+  }();
+  return columns;
+}
+
+const std::shared_ptr<const io::LogColumns>& Agent::log_columns() const {
+  if (!log_columns_)
+    log_columns_ = std::make_shared<const io::LogColumns>(io::concat_columns(shared_log_columns(), own_log_columns()));
+  return log_columns_;
+}
+
+EpisodeStats Agent::episode_stats() const {
+  EpisodeStats stats(log_columns());
+  stats.episode = episode_;
+  return stats;
+}
+
+EpisodeStats Agent::train_episode(bool collect_only) {
+  EpisodeStats stats = episode_stats();
+  const auto started = LoopClock::now();
+  const envs::Obs& first = train_env_->reset();
+  timers_.env += seconds_since(started);
+  collect(first, stats, collect_only);
+  timers_.stepping += seconds_since(started);
+  end_episode(stats, collect_only);
+  finish_episode(stats);
+  return stats;
+}
+
 void Agent::finish_episode(EpisodeStats& stats) {
-  stats.final_distance = goal_distance(train_env_->obs());
-  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) stats.coverage = chain->coverage();
+  stats.set("final_distance", goal_distance(train_env_->obs()));
+  if (auto* chain = dynamic_cast<envs::NChain*>(train_env_.get())) stats.set("coverage", chain->coverage());
   ++episode_;
   stats.env_steps = env_steps_;
 }

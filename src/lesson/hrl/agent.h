@@ -17,6 +17,7 @@
 
 #include "lesson/envs/goal_env.h"
 #include "lesson/hrl/config.h"
+#include "lesson/io/record.h"
 #include "lesson/rl/state.h"
 
 namespace lesson::io {
@@ -30,32 +31,19 @@ namespace lesson::hrl {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// One progress.csv row. Hierarchical methods fill every column; a flat method reports its one
-// learner in the low_* columns (the policy that acts in the env) and leaves the rest NaN.
-struct EpisodeStats {
+// One progress.csv row: the episode and env step counters, then the named scalars that the
+// method's parts write (io/record.h), in the agent's log_columns(). shared_log_columns() lists
+// what each of the columns every method has means.
+struct EpisodeStats : io::Record {
+  using io::Record::Record;
   long episode = 0;    // index of the episode just trained (0-based)
   long env_steps = 0;  // after it
-  // A learned representation's loss and its attractive and repulsive terms: LESSON's slowness
-  // and margin push, NOR's close and far terms.
-  double phi_loss = kNaN, phi_slowness = kNaN, phi_push = kNaN, phi_hinge_active = kNaN;
-  double low_actor_loss = kNaN, low_critic_loss = kNaN, low_q = kNaN;
-  double high_critic_loss = kNaN, high_policy_loss = kNaN, high_q = kNaN;
-  int phi_updates = 0, low_updates = 0, high_updates = 0;
-  double train_success = 0;   // 1 if any step of the episode succeeded
-  double final_distance = kNaN;  // distance to the goal at the last step (maze envs)
-  double high_reward = 0;     // sum of the episode's env rewards
-  double subgoal_distance = kNaN;  // mean over steps of ||phi(s_t+1) - g_t|| (low-level progress)
-  double coverage = kNaN;     // NChain only
-  // How the two levels meet, per high-level interval (phi as it was during collection):
-  double subgoal_reach = kNaN;     // fraction of intervals ending within eval.reach_distance of g
-  double subgoal_progress = kNaN;  // mean of 1 - ||phi(s_end) - g|| / ||phi(s_start) - g||
-  double delta_norm = kNaN;        // mean ||delta||: how far the high level asks to go
-  double phi_norm = kNaN;          // mean ||phi(s_t)||: the size of phi's outputs
-  double phi_step = kNaN;          // mean ||phi(s_t+1) - phi(s_t)||: motion per env step in phi
-  // An exploration bonus (EMI): the mean bonus added to the rewards of the updates' batches.
-  // Its model's loss is reported as phi_loss, its updates as phi_updates.
-  double intrinsic_reward = kNaN;
 };
+
+// The columns of every method's progress.csv (their names are those of runs logged before the
+// record existed, so old runs plot beside new ones). A hierarchical method fills them all; a
+// flat one reports its one learner in the low_* columns and leaves the rest at their fallback.
+const io::LogColumns& shared_log_columns();
 
 struct EvalStats {
   long episode = 0, env_steps = 0;
@@ -105,9 +93,15 @@ class Agent {
   // The method's name (phi.method), as in summary.json and sweeps.
   const std::string& method() const { return config_.phi.method; }
 
-  // One training episode with its updates. collect_only: the same collection without any
-  // learning (benchmarks pre-fill their buffers this way).
-  virtual EpisodeStats train_episode(bool collect_only = false) = 0;
+  // The columns of the method's progress.csv rows after episode and env_steps: the shared ones,
+  // then the method's own (own_log_columns()).
+  const std::shared_ptr<const io::LogColumns>& log_columns() const;
+
+  // One training episode with its updates, in the one skeleton every method shares: the env's
+  // reset (timed as env), the method's steps (collect), their wall time (timers().stepping), the
+  // method's end-of-episode work (end_episode), then finish_episode. collect_only: the same
+  // collection without any learning (benchmarks pre-fill their buffers this way).
+  EpisodeStats train_episode(bool collect_only = false);
   // Whether an evaluation is due after the episode just trained (every eval.interval episodes).
   bool evaluation_due() const;
   // The shared protocol: eval.episodes deterministic rollouts on the hard goal and as many on
@@ -177,6 +171,15 @@ class Agent {
   // Makes the run's envs (training, hard-goal evaluation and, where asked, a separate
   // random-goal one) and seeds them from the run seed, as the reference seeds both (environments.md 10).
   explicit Agent(TrainConfig config);
+  // The episode's env steps, and the updates taken beside them, from the reset observation
+  // `first` until the episode ends (success or the time limit).
+  virtual void collect(const envs::Obs& first, EpisodeStats& stats, bool collect_only) = 0;
+  // After the steps: the method's end-of-episode updates (the Trainer's burst of low-level updates).
+  virtual void end_episode(EpisodeStats& stats, bool collect_only) {}
+  // The columns a method logs beyond the shared ones (HESS's count_prob, ...).
+  virtual io::LogColumns own_log_columns() const { return {}; }
+  // A row for the episode about to be trained, every column at its fallback.
+  EpisodeStats episode_stats() const;
   // Called by evaluate() with its result (the Trainer's early stopping).
   virtual void after_evaluation(const EvalStats&) {}
   // The envs' part of the state: their RNG streams and the training env's extra state.
@@ -184,20 +187,31 @@ class Agent {
   // The end of every training episode, for each method alike: the distance to the goal where it
   // ended, NChain's coverage so far, the episode counted and the env steps after it.
   void finish_episode(EpisodeStats& stats);
-  // The episode and env step counters (then the method's own `extra` integers) as one entry
-  // `name`, each count range-checked on load.
+  // Every method's part of its state: the episode and env step counters (then the method's own
+  // `extra` integers) as one entry `name`, each count range-checked on load; the streams
+  // init, explore and replay; the envs' (env_state).
   template <class... T>
-  void counters_state(rl::StateIo& io, const std::string& name, T&... extra) {
+  void run_state(rl::StateIo& io, const std::string& name, T&... extra) {
     io.counters(name, episode_, env_steps_, extra...);
     constexpr int64_t kMany = int64_t{1} << 50;
     io.check_range(name, "the episode count", episode_, 0, kMany);
     io.check_range(name, "the env step count", env_steps_, 0, kMany);
+    io.rng("rng.init", init_rng_);
+    io.rng("rng.explore", explore_rng_);
+    io.rng("rng.replay", replay_rng_);
+    env_state(io);
   }
 
   TrainConfig config_;
   std::unique_ptr<envs::GoalEnv> train_env_, test_env_, random_env_;
   long episode_ = 0, env_steps_ = 0;
   LoopTimers timers_;
+  // The streams every method draws from (stream_seed 1-3): initial weights, exploration noise,
+  // replay sampling. A method's further streams are its own (4: its learners' draws, 6: ...).
+  Rng init_rng_, explore_rng_, replay_rng_;
+
+ private:
+  mutable std::shared_ptr<const io::LogColumns> log_columns_;  // made at the first call
 };
 
 }  // namespace lesson::hrl

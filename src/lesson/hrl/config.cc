@@ -17,26 +17,6 @@ void bind_sac(OptionBinder& b, rl::SacConfig& sac, const std::string& who) {
               "(Quirk A4); false: one joint step on L1 + L2");
 }
 
-MethodSections& MethodSections::operator=(const MethodSections& other) {
-  if (this == &other) return *this;
-  sections_.clear();
-  for (const auto& [prefix, section] : other.sections_) sections_.emplace_back(prefix, section->clone());
-  return *this;
-}
-
-MethodSection& MethodSections::get(std::string_view prefix, std::unique_ptr<MethodSection> (*make)()) {
-  for (auto& [p, section] : sections_)
-    if (p == prefix) return *section;
-  sections_.emplace_back(std::string(prefix), make());
-  return *sections_.back().second;
-}
-
-const MethodSection* MethodSections::find(std::string_view prefix) const {
-  for (const auto& [p, section] : sections_)
-    if (p == prefix) return section.get();
-  return nullptr;
-}
-
 void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods,
                        std::span<const SectionType> sections_of) {
   constexpr double kBig = 1e12;
@@ -145,8 +125,6 @@ void TrainConfig::bind(OptionBinder& b, const std::vector<std::string>& methods,
         "a high-level interval reaches its subgoal when it ends within this of it in phi space "
         "(the subgoal_reach column; logging only)",
         0.0, kBig);
-  b.set_prefix("hess.");
-  hess.bind(b);
   b.set_prefix("");
 }
 

@@ -14,8 +14,8 @@
 #include "lesson/envs/registry.h"
 #include "lesson/rl/ddpg.h"
 #include "lesson/rl/sac.h"
-#include "lesson/subgoal/hess.h"
 #include "lesson/subgoal/slowness.h"
+#include "lesson/util/method_section.h"
 #include "lesson/util/options.h"
 
 namespace lesson::hrl {
@@ -75,39 +75,6 @@ struct PhiSection {
   long freeze_at_step = 0;   // stop phi updates at this env step (0: never; Fig. 9)
 };
 
-// A method's own section of the config (e.g. `nor.*`), defined beside the method's code with its
-// keys (bind) and registered with the one method registry (exp/methods.cc): hrl/ knows the
-// sections through this interface alone. T::kPrefix names a section type's keys.
-class MethodSection {
- public:
-  virtual ~MethodSection() = default;
-  virtual std::unique_ptr<MethodSection> clone() const = 0;
-  // Its keys, each under its own prefix (the section sets the binder's prefix itself).
-  virtual void bind(OptionBinder& binder) = 0;
-};
-
-// How a section is made, by the registry; TrainConfig::bind makes each one it lacks.
-struct SectionType {
-  std::string_view prefix;
-  std::unique_ptr<MethodSection> (*make)();
-};
-
-// The sections of one config, copied deeply with it.
-class MethodSections {
- public:
-  MethodSections() = default;
-  MethodSections(const MethodSections& other) { *this = other; }
-  MethodSections& operator=(const MethodSections& other);
-  MethodSections(MethodSections&&) = default;
-  MethodSections& operator=(MethodSections&&) = default;
-  // The section of that prefix; made with `make` where missing.
-  MethodSection& get(std::string_view prefix, std::unique_ptr<MethodSection> (*make)());
-  const MethodSection* find(std::string_view prefix) const;
-
- private:
-  std::vector<std::pair<std::string, std::unique_ptr<MethodSection>>> sections_;
-};
-
 struct EvalSection {
   int interval = 50;  // episodes
   int episodes = 10;
@@ -130,8 +97,7 @@ struct TrainConfig {
   HighSection high;
   LowSection low;
   PhiSection phi;
-  subgoal::hess::HessConfig hess;  // phi.method = hess (subgoal/hess.h)
-  MethodSections sections;         // the baselines' own (flat.*, emi.*, nor.*, dco.*), by prefix
+  MethodSections sections;  // the methods' own (flat.*, emi.*, nor.*, dco.*, hess.*), by prefix
   EvalSection eval;
 
   // methods: the names phi.method accepts; sections: every method section there is (both from
@@ -142,15 +108,11 @@ struct TrainConfig {
   // defaults where this config was never bound (a config built in code).
   template <class T>
   T& section() {
-    return static_cast<T&>(sections.get(T::kPrefix, [] () -> std::unique_ptr<MethodSection> {
-      return std::make_unique<T>();
-    }));
+    return sections.get<T>();
   }
   template <class T>
   const T& section() const {
-    static const T defaults;
-    const MethodSection* s = sections.find(T::kPrefix);
-    return s ? static_cast<const T&>(*s) : defaults;
+    return sections.find<T>();
   }
   // Cross-field checks that a single key's range cannot express; throws ConfigError.
   void validate(int episode_length) const;

@@ -32,15 +32,16 @@ std::unique_ptr<subgoal::Space> oracle_space(const TrainConfig& c, int obs_dim, 
 std::unique_ptr<subgoal::Space> hess_space(const TrainConfig& c, int obs_dim, Rng& init_rng) {
   subgoal::SlownessConfig s = c.phi.slowness;
   s.c = c.high.c;
-  auto space = std::make_unique<subgoal::StablePhi>(obs_dim, s, c.hess, c.phi.start_episode, init_rng);
+  auto space = std::make_unique<subgoal::StablePhi>(obs_dim, s, c.section<subgoal::hess::HessConfig>(), c.phi.start_episode, init_rng);
   space->use_onednn(c.run.onednn);
   space->use_raw(c.run.raw_passes);
   return space;
 }
 
 std::unique_ptr<subgoal::Exploration> hess_exploration(const TrainConfig& c) {
-  if (!c.hess.active) return nullptr;
-  return std::make_unique<subgoal::CountExploration>(c.hess, c.high.c);
+  const auto& hess = c.section<subgoal::hess::HessConfig>();
+  if (!hess.active) return nullptr;
+  return std::make_unique<subgoal::CountExploration>(hess, c.high.c);
 }
 
 // How HESS's scripts run the maze tasks (docs/notes/hess-reference.md, section 4): c = 50 and

@@ -50,9 +50,6 @@ Trainer::Trainer(TrainConfig config)
       act_dim_(static_cast<int>(train_env_->spec().action.dim())),
       episode_steps_(train_env_->spec().max_episode_steps),
       action_max_(train_env_->spec().action_max),
-      init_rng_(stream_seed(config_.run.seed, 1)),
-      explore_rng_(stream_seed(config_.run.seed, 2)),
-      replay_rng_(stream_seed(config_.run.seed, 3)),
       sac_rng_(stream_seed(config_.run.seed, 4)),
       // The parts draw their initial weights from init_rng_ in this order.
       space_(make_space(config_, obs_dim_, init_rng_)),
@@ -87,8 +84,6 @@ Trainer::Trainer(TrainConfig config)
   step_success_.resize(episode_steps_);
 }
 
-Trainer::~Trainer() = default;
-
 bool Trainer::phi_frozen() const {
   return low_frozen_ || (config_.phi.freeze_at_step > 0 && env_steps_ >= config_.phi.freeze_at_step) ||
          (explore_ && explore_->freezes_phi());
@@ -103,10 +98,11 @@ void Trainer::update_high(EpisodeStats& stats, concurrency::Worker* worker) {
   const auto t0 = LoopClock::now();
   const std::optional<rl::SacLosses> l = high_->update(replay_rng_, sac_rng_, worker);
   if (!l) return;  // not more than a batch stored yet
-  running_mean(stats.high_critic_loss, l->critic, stats.high_updates);
-  running_mean(stats.high_policy_loss, l->policy, stats.high_updates);
-  running_mean(stats.high_q, l->q_mean, stats.high_updates);
-  ++stats.high_updates;
+  const double seen = stats.get("high_updates");
+  stats.average("high_critic_loss", l->critic, seen);
+  stats.average("high_policy_loss", l->policy, seen);
+  stats.average("high_q", l->q_mean, seen);
+  stats.add("high_updates", 1);
   timers_.high_update += seconds_since(t0);
   ++timers_.high_updates;
 }
@@ -114,10 +110,11 @@ void Trainer::update_high(EpisodeStats& stats, concurrency::Worker* worker) {
 void Trainer::update_low(EpisodeStats& stats, int index) {
   const auto t0 = LoopClock::now();
   const rl::LowLosses l = low_->update(low_replay_, index, replay_rng_, sac_rng_);
-  running_mean(stats.low_actor_loss, l.actor, stats.low_updates);
-  running_mean(stats.low_critic_loss, l.critic, stats.low_updates);
-  running_mean(stats.low_q, l.q_mean, stats.low_updates);
-  ++stats.low_updates;
+  const double seen = stats.get("low_updates");
+  stats.average("low_actor_loss", l.actor, seen);
+  stats.average("low_critic_loss", l.critic, seen);
+  stats.average("low_q", l.q_mean, seen);
+  stats.add("low_updates", 1);
   timers_.low_update += seconds_since(t0);
   ++timers_.low_updates;
 }
@@ -129,11 +126,13 @@ void Trainer::learn_phi(EpisodeStats& stats) {
 }
 
 void Trainer::record_phi(EpisodeStats& stats, const subgoal::UpdateStats& u) {
-  running_mean(stats.phi_loss, u.loss, stats.phi_updates);
-  running_mean(stats.phi_slowness, u.slowness, stats.phi_updates);
-  running_mean(stats.phi_push, u.push, stats.phi_updates);
-  running_mean(stats.phi_hinge_active, u.hinge_active, stats.phi_updates);
-  ++stats.phi_updates;
+  const double seen = stats.get("phi_updates");
+  stats.average("phi_loss", u.loss, seen);
+  stats.average("phi_slowness", u.slowness, seen);
+  stats.average("phi_push", u.push, seen);
+  stats.average("phi_hinge_active", u.hinge_active, seen);
+  space_->record_update(stats, u, seen);
+  stats.add("phi_updates", 1);
   timers_.phi_updates += u.steps;
 }
 
@@ -151,25 +150,21 @@ void Trainer::learn_phi_round(EpisodeStats& stats, long episode) {
 // step t and taken beside step t+1's env step, so consume(t) encodes with phi as it was.
 class Trainer::EpisodeRun final : public StepParts {
  public:
-  EpisodeRun(Trainer& trainer, bool collect_only)
+  EpisodeRun(Trainer& trainer, EpisodeStats& stats, bool collect_only)
       : trainer_(trainer),
+        stats_(stats),
         collect_only_(collect_only),
         phi_learns_(trainer.space_->learns_per_step()),
         learns_in_rounds_(trainer.space_->learnable() && !phi_learns_),
         low_learns_per_step_(trainer.config_.low.update_every_step && !collect_only &&
-                             !trainer.low_frozen_) {
-    stats_.episode = trainer.episode_;
-  }
+                             !trainer.low_frozen_) {}
 
   bool low_learns_per_step() const { return low_learns_per_step_; }
 
-  // s_0 and phi(s_0) (algorithm.md 2.4 steps 2-4).
-  void reset() {
-    auto t0 = LoopClock::now();
-    const envs::Obs& first = trainer_.train_env_->reset();
-    trainer_.timers_.env += seconds_since(t0);
+  // s_0 (the env was just reset) and phi(s_0) (algorithm.md 2.4 steps 2-4).
+  void start(const envs::Obs& first) {
     if (trainer_.goal_dim_ >= 2 && first.desired_goal[1] >= 8) ++trainer_.furthest_task_episodes_;  // Quirk A6
-    t0 = LoopClock::now();
+    const auto t0 = LoopClock::now();
     trainer_.space_->encode_one(first.observation, trainer_.ag_);
     trainer_.timers_.phi_encode += seconds_since(t0);
     std::copy(first.observation.begin(), first.observation.end(), trainer_.episode_data_.obs.begin());
@@ -251,13 +246,13 @@ class Trainer::EpisodeRun final : public StepParts {
     Trainer& trainer = trainer_;
     if (trainer.step_success_[t]) {
       done_ = true;
-      stats_.train_success = 1;
+      stats_.set("train_success", 1);
     }
     const auto t0 = LoopClock::now();
     trainer.space_->encode_one(obs_row(t + 1), trainer.ag_next_);
     trainer.timers_.phi_encode += seconds_since(t0);
     if (!done_) last_reward_ += static_cast<float>(trainer.step_reward_[t]);  // to the first success
-    stats_.high_reward += trainer.step_reward_[t];
+    stats_.add("high_reward", trainer.step_reward_[t]);
     // Diagnostics (no effect on training): how far each interval asks to go and gets.
     const double to_subgoal = l2_distance(trainer.ag_next_, trainer.subgoal_);
     subgoal_distance_sum_ += to_subgoal;
@@ -274,34 +269,37 @@ class Trainer::EpisodeRun final : public StepParts {
     std::swap(trainer.ag_, trainer.ag_next_);
   }
 
-  // Steps 15-18: the last phi update, the last high-level transition (not terminal), the
-  // episode into the buffer, the statistics, the reference's burst of low-level updates.
-  EpisodeStats finish(LoopClock::time_point started) {
+  // Step 15: the last phi update, the last of the episode's steps.
+  void finish_steps() {
+    if (phi_pending_) trainer_.learn_phi(stats_);
+  }
+
+  // Steps 16-18: the last high-level transition (not terminal), the episode into the buffer,
+  // the statistics, the reference's burst of low-level updates.
+  void finish() {
     Trainer& trainer = trainer_;
     const int T = trainer.episode_steps_;
-    if (phi_pending_) trainer.learn_phi(stats_);
-    trainer.timers_.stepping += seconds_since(started);
     std::copy(trainer.ag_.begin(), trainer.ag_.end(), trainer.episode_data_.ag.begin() + T * trainer.subgoal_dim_);
     trainer.high_input(obs(), trainer.x_);
     trainer.high_->store(trainer.last_x_, trainer.last_delta_, last_reward_, trainer.x_, done_);
     trainer.low_replay_.store(trainer.episode_data_);
-    stats_.subgoal_distance = subgoal_distance_sum_ / T;
-    stats_.subgoal_reach = reach_sum_ / intervals_;
-    stats_.subgoal_progress = progress_sum_ / intervals_;
-    stats_.delta_norm = delta_sum_ / intervals_;
-    stats_.phi_norm = phi_norm_sum_ / T;
-    stats_.phi_step = phi_step_sum_ / T;
+    stats_.set("subgoal_distance", subgoal_distance_sum_ / T);
+    stats_.set("subgoal_reach", reach_sum_ / intervals_);
+    stats_.set("subgoal_progress", progress_sum_ / intervals_);
+    stats_.set("delta_norm", delta_sum_ / intervals_);
+    stats_.set("phi_norm", phi_norm_sum_ / T);
+    stats_.set("phi_step", phi_step_sum_ / T);
     if (!trainer.low_frozen_ && !collect_only_ && !trainer.config_.low.update_every_step)
       for (int n = 0; n < trainer.config_.low.updates_per_episode; ++n) trainer.update_low(stats_, n);
     // A space that learns in rounds (HESS), between the method's bookkeeping of the episode
     // and its tables' rebuild with the new phi, in the reference's order.
     if (trainer.explore_ && !collect_only_) {
       trainer.explore_->visit(trainer.episode_, trainer.ag_);  // s_T
-      trainer.explore_->episode_done(trainer.episode_, stats_.train_success > 0);
+      trainer.explore_->record_episode(stats_);  // before episode_done updates count_prob
+      trainer.explore_->episode_done(trainer.episode_, stats_.get("train_success") > 0);
     }
     if (learns_in_rounds_ && !collect_only_ && !trainer.phi_frozen()) trainer.learn_phi_round(stats_, trainer.episode_);
     if (trainer.explore_ && !collect_only_) trainer.explore_->after_phi_round(trainer.episode_, trainer.low_replay_, *trainer.space_);
-    return stats_;
   }
 
  private:
@@ -312,7 +310,7 @@ class Trainer::EpisodeRun final : public StepParts {
   }
 
   Trainer& trainer_;
-  EpisodeStats stats_;
+  EpisodeStats& stats_;
   const bool collect_only_, phi_learns_, learns_in_rounds_, low_learns_per_step_;
   bool have_last_ = false, done_ = false, high_due_ = false, phi_pending_ = false;
   int t0_ = 0;  // the next decision's step
@@ -322,11 +320,13 @@ class Trainer::EpisodeRun final : public StepParts {
   int intervals_ = 0;
 };
 
-EpisodeStats Trainer::train_episode(bool collect_only) {
-  EpisodeRun run(*this, collect_only);
+Trainer::~Trainer() = default;  // here, where EpisodeRun is complete
+
+void Trainer::collect(const envs::Obs& first, EpisodeStats& stats, bool collect_only) {
+  run_ = std::make_unique<EpisodeRun>(*this, stats, collect_only);
+  EpisodeRun& run = *run_;
   low_->start_episode(episode_);  // step 1: the low level's learning-rate schedule
-  const auto started = LoopClock::now();
-  run.reset();
+  run.start(first);
   const int c = config_.high.c;
   for (int t0 = 0; t0 < episode_steps_; t0 += c) {
     run.decide();
@@ -336,9 +336,12 @@ EpisodeStats Trainer::train_episode(bool collect_only) {
     else  // serial, or learning beside each env step (the next action may need its update)
       run_in_step(run, t0, t1, worker_.get());
   }
-  EpisodeStats stats = run.finish(started);
-  finish_episode(stats);
-  return stats;
+  run.finish_steps();
+}
+
+void Trainer::end_episode(EpisodeStats&, bool) {
+  run_->finish();
+  run_.reset();
 }
 
 // ---- evaluation ----------------------------------------------------------------------------
@@ -442,15 +445,15 @@ double Trainer::update_flops() const {
 
 // ---- checkpoints ---------------------------------------------------------------------------
 
+io::LogColumns Trainer::own_log_columns() const {
+  return io::concat_columns(space_->log_columns(), explore_ ? explore_->log_columns() : io::LogColumns{});
+}
+
 void Trainer::state(rl::StateIo& io) {
   io.dims("trainer.dims", "obs/goal/action/k/T", {obs_dim_, goal_dim_, act_dim_, subgoal_dim_, episode_steps_});
-  counters_state(io, "trainer.counters", furthest_task_episodes_, low_frozen_);
+  run_state(io, "trainer.counters", furthest_task_episodes_, low_frozen_);
   io.doubles("trainer.hard_success_log", hard_success_log_);
-  io.rng("rng.init", init_rng_);
-  io.rng("rng.explore", explore_rng_);
-  io.rng("rng.replay", replay_rng_);
   io.rng("rng.sac", sac_rng_);
-  env_state(io);
   rl::StateIo phi = io.scope("phi");
   space_->state(phi);
   rl::StateIo low = io.scope("low");

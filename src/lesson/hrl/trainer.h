@@ -30,8 +30,6 @@ class Trainer final : public Agent {
   // it is allocated.
   static MemoryEstimate memory_estimate(const TrainConfig& config, const envs::EnvSpec& env);
 
-  // One training episode, with its updates, as algorithm.md 2.4 steps 1-18.
-  EpisodeStats train_episode(bool collect_only = false) override;
   // Evaluation's policy (algorithm.md 2.8): the high level's greedy delta every c steps, the low
   // level's greedy action towards phi(s_decision) + delta.
   std::unique_ptr<Policy> greedy_policy() override;
@@ -57,6 +55,8 @@ class Trainer final : public Agent {
   double update_flops() const override;
 
   void state(rl::StateIo& io) override;
+  // The space's and the exploration's own columns (HESS: phi_stable, count_prob, ...).
+  io::LogColumns own_log_columns() const override;
   // Transfer (Fig. 6): phi and the low level from another run; high level stays fresh.
   void load_transfer(const io::Archive& ar, bool with_low_critic = true) override;
   std::vector<std::string> parts() const override { return {"phi", "low", "high"}; }
@@ -65,6 +65,11 @@ class Trainer final : public Agent {
 
  private:
   class EpisodeRun;  // one training episode's parts (trainer.cc)
+
+  // One training episode, with its updates, as algorithm.md 2.4 steps 1-18: the steps, then
+  // (end_episode) the stores, the burst of low-level updates and a space's round.
+  void collect(const envs::Obs& first, EpisodeStats& stats, bool collect_only) override;
+  void end_episode(EpisodeStats& stats, bool collect_only) override;
 
   void high_input(const envs::Obs& obs, std::vector<float>& x) const;
   void update_high(EpisodeStats& stats, concurrency::Worker* worker);
@@ -78,7 +83,7 @@ class Trainer final : public Agent {
 
   int obs_dim_, goal_dim_, act_dim_, episode_steps_;
   double action_max_;
-  Rng init_rng_, explore_rng_, replay_rng_, sac_rng_;
+  Rng sac_rng_;  // stream 4: the SAC levels' draws
   std::unique_ptr<subgoal::Space> space_;
   int subgoal_dim_;  // subgoal dimension, from the space
   std::unique_ptr<LowLevel> low_;
@@ -86,6 +91,7 @@ class Trainer final : public Agent {
   std::unique_ptr<subgoal::Exploration> explore_;  // the method's own subgoals, if any (HESS)
   std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2
   rl::EpisodeReplay low_replay_;
+  std::unique_ptr<EpisodeRun> run_;  // the episode between collect and end_episode
 
   long furthest_task_episodes_ = 0;  // Quirk A6 logging: training goals with y >= 8
   bool low_frozen_ = false;

@@ -28,8 +28,10 @@ class Exploration {
   virtual void after_phi_round(long episode, const rl::EpisodeReplay& replay, const Space& space) {}
   // Whether phi should stop learning for good (HESS's rule on missed count-based subgoals).
   virtual bool freezes_phi() const { return false; }
-  // Logging: the probability that a decision is the method's own, and how many grid cells it counts.
-  virtual double choice_probability() const { return 0; }
+  // Logging (io/record.h): the progress.csv columns it writes, and its numbers of the episode
+  // just collected (called once per training episode, before episode_done).
+  virtual io::LogColumns log_columns() const { return {}; }
+  virtual void record_episode(io::Record& row) {}
   virtual void state(rl::StateIo& io) {}
 };
 

@@ -12,6 +12,7 @@
 namespace lesson::subgoal::hess {
 
 void HessConfig::bind(OptionBinder& b) {
+  b.set_prefix("hess.");
   constexpr double kBig = 1e12;
   constexpr int kMany = 1 << 30;
   b.add("round_every", &round_every, "phi trains in a round after every n-th episode", 1, kMany);

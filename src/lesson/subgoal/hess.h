@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "lesson/rl/state.h"
+#include "lesson/util/method_section.h"
 #include "lesson/util/options.h"
 
 namespace lesson::subgoal::hess {
@@ -21,7 +22,8 @@ namespace lesson::subgoal::hess {
 // Every HESS key (`hess.*`), with the reference's values (its hier_sac.py constants). The three
 // parts switch off one by one for the ablations: `stable` (the stability term), `prioritized`
 // (phi's batches by their last triplet losses) and `active` (count-based subgoals).
-struct HessConfig {
+struct HessConfig final : MethodSection {
+  static constexpr std::string_view kPrefix = "hess";
   // phi's training: rounds of `round_steps` Adam steps after every `round_every`-th episode
   // (from episode > phi.start_episode), instead of one step per env step.
   int round_every = 100;
@@ -48,7 +50,8 @@ struct HessConfig {
   int success_every = 50;          // episodes per count_prob update (the reference's eval interval)
   double freeze_distance = 100;    // phi freezes once the missed distances of an interval's
                                    // count-based subgoals sum below this (0: never)
-  void bind(OptionBinder& binder);
+  std::unique_ptr<MethodSection> clone() const override { return std::make_unique<HessConfig>(*this); }
+  void bind(OptionBinder& binder) override;
 };
 
 // A table over the cells of a square grid in phi space (side `cell`, 3.0 in HESS). A point's

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "lesson/util/distance.h"
 
@@ -32,6 +33,7 @@ bool CountExploration::choose(long episode, int t, std::span<const float> phi_s,
     missed_sum_ += d;
   }
   last_chosen_ = false;
+  ++decisions_;
   if (episode <= config_.start_explore || replay.size() == 0) return false;
   if (!(rng.uniform() < count_prob_)) return false;
   // Candidates: buffer states, the episode and the step uniform (with replacement).
@@ -51,7 +53,15 @@ bool CountExploration::choose(long episode, int t, std::span<const float> phi_s,
   last_subgoal_ = s.subgoal;
   last_unpushed_ = s.unpushed;
   last_chosen_ = true;
+  ++choices_;
   return true;
+}
+
+void CountExploration::record_episode(io::Record& row) {
+  row.set("count_prob", count_prob_);
+  row.set("count_subgoals", decisions_ > 0 ? static_cast<double>(choices_) / decisions_ : std::numeric_limits<double>::quiet_NaN());
+  row.set("phi_frozen", frozen_ ? 1 : 0);
+  decisions_ = choices_ = 0;
 }
 
 void CountExploration::episode_done(long episode, bool success) {

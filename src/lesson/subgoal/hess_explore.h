@@ -24,7 +24,12 @@ class CountExploration final : public Exploration {
   void episode_done(long episode, bool success) override;
   void after_phi_round(long episode, const rl::EpisodeReplay& replay, const Space& space) override;
   bool freezes_phi() const override { return frozen_; }
-  double choice_probability() const override { return count_prob_; }
+  // count_prob: the probability in force in the episode; count_subgoals: the share of its
+  // decisions that took a count-based subgoal; phi_frozen: 1 once the miss rule froze phi.
+  io::LogColumns log_columns() const override { return {{"count_prob"}, {"count_subgoals"}, {"phi_frozen", 0}}; }
+  void record_episode(io::Record& row) override;
+  // The probability that a decision is count-based, from the training success.
+  double choice_probability() const { return count_prob_; }
   void state(rl::StateIo& io) override;
 
   const hess::GridTable& visits() const { return visits_; }
@@ -39,6 +44,7 @@ class CountExploration final : public Exploration {
   bool future_built_ = false, frozen_ = false;
   double count_prob_ = 1.0, missed_sum_ = 0;
   long successes_ = 0;
+  int decisions_ = 0, choices_ = 0;  // of the episode being collected, for its log row
   // The episode's last decision, when it was count-based (the potential is written at the next).
   bool last_chosen_ = false;
   std::vector<float> last_subgoal_, last_unpushed_;

@@ -25,6 +25,11 @@ class StablePhi final : public Space {
   bool learnable() const override { return true; }
   bool learns_per_step() const override { return false; }
   std::optional<UpdateStats> learn_after_episode(const rl::EpisodeReplay& replay, long episode, Rng& rng) override;
+  // phi_stable: the stability term (unweighted) over the round's steps.
+  io::LogColumns log_columns() const override { return {{"phi_stable"}}; }
+  void record_update(io::Record& row, const UpdateStats& update, double seen) const override {
+    row.average("phi_stable", update.stable, seen);
+  }
   // One step's multiply-adds: the triplet's three passes plus the stability states'.
   int64_t macs_per_update() const override { return net_.macs_per_update() * 4 / 3; }
   void state(rl::StateIo& io) override;

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "lesson/io/record.h"
 #include "lesson/rl/replay.h"
 #include "lesson/rl/state.h"
 #include "lesson/util/rng.h"
@@ -54,6 +55,10 @@ class Space {
                                                          Rng& rng) {
     return std::nullopt;
   }
+  // Logging (io/record.h): the progress.csv columns a space writes beyond the shared phi_* ones,
+  // and its part of one update's numbers (`seen` updates came before it in the episode).
+  virtual io::LogColumns log_columns() const { return {}; }
+  virtual void record_update(io::Record& row, const UpdateStats& update, double seen) const {}
   // Multiply-adds of one update (0 for fixed spaces), for GFLOP/s accounting.
   virtual int64_t macs_per_update() const { return 0; }
   // Its checkpointed state, one list for both directions (rl/state.h).
