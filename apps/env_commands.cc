@@ -2,7 +2,6 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
-#include <chrono>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -10,16 +9,15 @@
 #include "commands.h"
 #include "lesson/envs/maze/maze_env.h"
 #include "lesson/envs/nchain.h"
-#include "lesson/envs/random_actions.h"
 #include "lesson/envs/registry.h"
+#include "lesson/exp/bench.h"
+#include "lesson/exp/env_rollout.h"
 
 namespace lesson::cli {
 namespace {
 
 using envs::EnvOptions;
 using envs::GoalEnv;
-using envs::RandomActions;
-using Clock = std::chrono::steady_clock;
 
 // Validates the name (error lists the valid ones) and applies --option k=v assignments.
 std::unique_ptr<GoalEnv> make_env_from_cli(const std::string& name,
@@ -82,44 +80,22 @@ void show(const std::string& name, const std::vector<std::string>& assignments) 
 void rollout(const std::string& name, const std::vector<std::string>& assignments, long steps,
              uint64_t seed, bool json) {
   auto env = make_env_from_cli(name, assignments);
-  RandomActions actions(env->spec().action, seed + 1);
-  env->reset(seed);
-  double reward_sum = 0.0;
-  long successes = 0, episodes = 1;
-  const auto t0 = Clock::now();
-  for (long t = 0; t < steps; ++t) {
-    auto step = env->step(actions.next());
-    reward_sum += step.reward;
-    successes += step.success;
-    // A new episode where this one ended: at the time limit, or at a success that ends it
-    // (mazes), as lesson.GoalEnv, which refuses a step after the end, needs it.
-    const bool ended = step.truncated || (step.success && env->spec().success_ends_episode);
-    if (ended && t + 1 < steps) {
-      env->reset();
-      ++episodes;
-    }
-  }
-  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  const auto& ag = env->obs().achieved_goal;
-  std::vector<double> final_position(ag.begin(), ag.end());
-  if (!envs::is_maze_env(name)) final_position = {static_cast<double>(dynamic_cast<envs::NChain&>(*env).state())};
-  const double rate = steps / std::max(seconds, 1e-9);
+  const exp::RandomRollout r = exp::random_rollout(*env, steps, seed);
   if (json) {
     nlohmann::json j{{"env", name},           {"steps", steps},
-                     {"seed", seed},          {"episodes", episodes},
-                     {"final_position", final_position},
-                     {"reward_sum", reward_sum}, {"successes", successes},
-                     {"env_steps_per_s", rate}};
-    if (auto* chain = dynamic_cast<envs::NChain*>(env.get())) j["coverage"] = chain->coverage();
+                     {"seed", seed},          {"episodes", r.episodes},
+                     {"final_position", r.final_position},
+                     {"reward_sum", r.reward_sum}, {"successes", r.successes},
+                     {"env_steps_per_s", r.steps_per_s()}};
+    if (r.coverage) j["coverage"] = *r.coverage;
     fmt::print("{}\n", j.dump(2));
   } else {
-    fmt::print("{}: {} steps ({} episodes), seed {}\n", name, steps, episodes, seed);
-    fmt::print("  final position  ({:.4f})\n", fmt::join(final_position, ", "));
-    fmt::print("  reward sum      {:.4f}\n", reward_sum);
-    fmt::print("  success steps   {}\n", successes);
-    if (auto* chain = dynamic_cast<envs::NChain*>(env.get()))
-      fmt::print("  coverage        {:.4f}\n", chain->coverage());
-    fmt::print("  env steps/s     {:.0f}\n", rate);
+    fmt::print("{}: {} steps ({} episodes), seed {}\n", name, steps, r.episodes, seed);
+    fmt::print("  final position  ({:.4f})\n", fmt::join(r.final_position, ", "));
+    fmt::print("  reward sum      {:.4f}\n", r.reward_sum);
+    fmt::print("  success steps   {}\n", r.successes);
+    if (r.coverage) fmt::print("  coverage        {:.4f}\n", *r.coverage);
+    fmt::print("  env steps/s     {:.0f}\n", r.steps_per_s());
   }
 }
 
@@ -129,46 +105,6 @@ void list_options() {
   options.bind(binder);
   for (const auto& d : binder.docs())
     fmt::print("{:<26} {:<12} default {:<8} {}\n", d.key, d.type, d.current, d.doc);
-}
-
-// Env steps/s with random actions vs bare mj_step on the same model (frame_skip included),
-// measured in alternating rounds; the best round of each counts.
-struct EnvThroughput {
-  std::string env;
-  double env_steps_per_s, bare_steps_per_s;
-};
-
-EnvThroughput measure(const std::string& name, long steps, int rounds) {
-  auto env_ptr = envs::make_env(name);
-  auto& env = dynamic_cast<envs::maze::MazeEnv&>(*env_ptr);
-  RandomActions actions(env.spec().action, 1);
-  const mjModel* m = env.model();
-  mjData* bare = mj_makeData(m);
-  const int frame_skip = env.robot().frame_skip();
-  Rng ctrl_rng(2);
-  double best_env = 0, best_bare = 0;
-  env.reset(0);
-  for (long t = 0; t < 200; ++t) env.step(actions.next());  // warm-up
-  mj_forward(m, bare);
-  for (int r = 0; r < rounds; ++r) {
-    env.reset();
-    auto t0 = Clock::now();
-    for (long t = 0; t < steps; ++t)
-      if (env.step(actions.next()).truncated) env.reset();
-    best_env = std::max(best_env, steps / std::chrono::duration<double>(Clock::now() - t0).count());
-
-    mj_resetData(m, bare);
-    t0 = Clock::now();
-    for (long t = 0; t < steps; ++t) {
-      for (int i = 0; i < m->nu; ++i)
-        bare->ctrl[i] = ctrl_rng.uniform(m->actuator_ctrlrange[2 * i], m->actuator_ctrlrange[2 * i + 1]);
-      for (int k = 0; k < frame_skip; ++k) mj_step(m, bare);
-      if ((t + 1) % env.spec().max_episode_steps == 0) mj_resetData(m, bare);
-    }
-    best_bare = std::max(best_bare, steps / std::chrono::duration<double>(Clock::now() - t0).count());
-  }
-  mj_deleteData(bare);
-  return {name, best_env, best_bare};
 }
 
 }  // namespace
@@ -236,11 +172,11 @@ void add_bench_commands(CLI::App& app) {
   cmd->add_option("--rounds", rounds, "alternating rounds; the best counts")->check(CLI::PositiveNumber);
   cmd->add_option("--env", only, "only these environments")->check(CLI::IsMember(envs::env_names()));
   cmd->callback([] {
-    std::vector<EnvThroughput> rows;
+    std::vector<exp::EnvThroughput> rows;
     for (const auto& n : envs::env_names()) {
       if (!envs::is_maze_env(n)) continue;
       if (!only.empty() && std::find(only.begin(), only.end(), n) == only.end()) continue;
-      rows.push_back(measure(n, steps, rounds));
+      rows.push_back(exp::env_throughput(n, steps, rounds));
       if (!json) {
         const auto& r = rows.back();
         fmt::print("{:<16} env {:>8.0f} steps/s   bare {:>8.0f} steps/s   env/bare {:.3f}\n",

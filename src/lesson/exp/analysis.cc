@@ -1,16 +1,11 @@
 #include "lesson/exp/analysis.h"
 
 #include <fmt/format.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <fstream>
-#include <sstream>
 #include <stdexcept>
 
-#include "lesson/envs/maze/maze_env.h"
 #include "lesson/io/archive.h"
 #include "lesson/io/csv.h"
 #include "lesson/exp/plot.h"
@@ -308,150 +303,6 @@ void plot_stability(const std::vector<StabilityCurve>& curves, const fs::path& p
         return script + "plot " + plots + "\n";
       },
       png, data);
-}
-
-namespace {
-
-struct Trace {
-  std::vector<std::array<float, 3>> xy;      // x, y, t
-  std::vector<std::array<float, 3>> latent;  // phi0, phi1, t
-  std::vector<std::array<float, 4>> arrows;  // from phi(s_decision) to the subgoal
-  bool success = false;
-};
-
-Trace trace_rollout(hrl::Trainer& trainer) {
-  Trace trace;
-  trace.success = trainer.rollout(trainer.test_env(), [&](const hrl::RolloutStep& s) {
-    const auto t = static_cast<float>(s.t);
-    trace.xy.push_back({s.position[0], s.position[1], t});
-    trace.latent.push_back({s.latent[0], s.latent[1], t});
-    if (s.decision)
-      trace.arrows.push_back({s.latent[0], s.latent[1], s.subgoal[0] - s.latent[0], s.subgoal[1] - s.latent[1]});
-  });
-  return trace;
-}
-
-template <size_t N>
-void write_block(std::ostream& f, const std::vector<std::array<float, N>>& rows) {
-  for (const auto& r : rows) {
-    for (size_t i = 0; i < N; ++i) f << r[i] << (i + 1 < N ? " " : "\n");
-  }
-  f << "\n\n";
-}
-
-// Walls, chasms and the start/goal as gnuplot objects, in world coordinates.
-std::string maze_objects(const envs::maze::Layout& l) {
-  std::string s;
-  int id = 1;
-  const double h = 0.5 * l.scaling();
-  for (int i = 0; i < l.rows(); ++i)
-    for (int j = 0; j < l.cols(); ++j) {
-      const auto c = l.at(i, j);
-      auto [x, y] = l.center(i, j);
-      const char* color = c == envs::maze::Cell::kWall    ? "#707070"
-                          : c == envs::maze::Cell::kChasm ? "#1a1a4d"
-                          : envs::maze::is_movable(c)     ? "#c04040"
-                                                          : nullptr;
-      if (!color) continue;
-      s += fmt::format("set object {} rect from {},{} to {},{} fc rgb '{}' fs solid 0.8 noborder behind\n", id++,
-                       x - h, y - h, x + h, y + h, color);
-    }
-  return s;
-}
-
-}  // namespace
-
-SwapTable swap_parts(const fs::path& run, const fs::path& a, const fs::path& b, int episodes,
-                     bool hard_only) {
-  auto agent = load_run(run, a);
-  configure_threads(agent->config().run.threads);
-  SwapTable table;
-  table.parts = agent->parts();
-  if (table.parts.empty())
-    throw std::runtime_error(fmt::format("method '{}' of run {} has no parts to swap", agent->method(),
-                                         run.string()));
-  const io::Archive archive_a = io::Archive::load(a), archive_b = io::Archive::load(b);
-  table.a_steps = agent->env_steps();
-  agent->load(archive_b);  // checks that b is a checkpoint of this configuration, as a whole
-  table.b_steps = agent->env_steps();
-  const size_t n = table.parts.size();
-  for (unsigned mask = 0; mask < (1u << n); ++mask) {
-    SwapRow row;
-    agent->load(archive_a);  // a's state, its envs' streams included: every row starts alike
-    for (size_t i = 0; i < n; ++i)
-      if (mask & (1u << i)) {
-        agent->load_part(archive_b, table.parts[i]);
-        row.from_b.push_back(table.parts[i]);
-      }
-    row.hard = agent->evaluate_success(agent->test_env(), episodes);
-    if (hard_only)
-      row.random = {hrl::kNaN, hrl::kNaN};
-    else
-      row.random = agent->evaluate_success(agent->random_goal_env(), episodes);
-    table.rows.push_back(std::move(row));
-  }
-  return table;
-}
-
-void draw_rollout(const fs::path& run, const VizOptions& o) {
-  auto trainer = load_hierarchical_run(run, "viz");
-  configure_threads(trainer->config().run.threads);
-  auto* maze = dynamic_cast<envs::maze::MazeEnv*>(&trainer->test_env());
-  if (!maze) throw std::runtime_error("viz draws maze runs (NChain has no x, y plane)");
-  if (trainer->space().dim() != 2)
-    throw std::runtime_error(fmt::format("viz draws 2-D subgoal spaces; this run's has {}", trainer->space().dim()));
-  const auto& layout = maze->layout();
-  const auto goal = layout.hard_goal();
-
-  std::vector<std::pair<std::string, Trace>> latents;  // (title, trace)
-  const Trace final_trace = trace_rollout(*trainer);
-  for (const auto& ck : o.checkpoints) {
-    load_checkpoint(*trainer, ck);
-    latents.emplace_back(fmt::format("phi at {} steps", trainer->env_steps()), trace_rollout(*trainer));
-  }
-  if (o.checkpoints.empty())
-    latents.emplace_back(fmt::format("phi space at {} steps", trainer->env_steps()), final_trace);
-
-  std::ostringstream data;
-  write_block(data, final_trace.xy);  // index 0
-  for (const auto& [title, trace] : latents) {
-    write_block(data, trace.latent);
-    write_block(data, trace.arrows);
-  }
-  auto script_for = [&](const fs::path& tmp_png, const fs::path& data_file) {
-  const int panels = 1 + static_cast<int>(latents.size());
-  std::string s = fmt::format(
-      "set terminal pngcairo size {},{} enhanced font 'sans,10'\nset output '{}'\n"
-      "set multiplot layout 1,{} title '{}: hard-goal rollout ({})' noenhanced\n"
-      "set palette defined (0 '#d62728', 1 '#1f77b4')\nset cbrange [0:{}]\nset size ratio -1\n",
-      o.width, o.height, gnuplot_quoted(tmp_png.string()), panels, trainer->config().run.env,
-      final_trace.success ? "reached the goal" : "did not reach the goal",
-      std::max<size_t>(1, final_trace.xy.size()));
-  // Left: the maze in x, y.
-  s += maze_objects(layout);
-  s += fmt::format("set xrange [{}:{}]\nset yrange [{}:{}]\n", layout.x_low() - layout.scaling(),
-                   layout.x_high() + layout.scaling(), layout.y_low() - layout.scaling(),
-                   layout.y_high() + layout.scaling());
-  s += fmt::format(
-      "set title 'x, y (colour: time step)'\nset xlabel 'x'\nset ylabel 'y'\nset cblabel 'step'\n"
-      "set label 1 'start' at 0,0 point pt 7 ps 1.5 lc rgb 'black' offset 0.8,0.8\n"
-      "set label 2 'goal' at {},{} point pt 3 ps 2.5 lw 2 lc rgb '#2ca02c' offset 0.8,0.8\n"
-      "plot '{}' index 0 using 1:2:3 with lines lw 2.5 lc palette notitle\n",
-      goal[0], goal[1], gnuplot_quoted(data_file.string()));
-  s += "unset object\nunset label\nset autoscale\nset size noratio\nset size ratio -1\n";
-  for (size_t i = 0; i < latents.size(); ++i) {
-    s += fmt::format(
-        "set title '{} (arrows: phi(s) to subgoal)' noenhanced\nset xlabel 'phi_1'\nset ylabel 'phi_2'\n"
-        "plot '{}' index {} using 1:2:3 with lines lw 2 lc palette notitle, "
-        "'{}' index {} using 1:2:3:4 with vectors head filled size screen 0.008,20 lc rgb 'black' notitle\n",
-        gnuplot_quoted(latents[i].first), gnuplot_quoted(data_file.string()), 1 + 2 * i,
-        gnuplot_quoted(data_file.string()),
-        2 + 2 * i);
-  }
-  s += "unset multiplot\n";
-  return s;
-  };
-  run_gnuplot(script_for, o.out, data.str());
 }
 
 }  // namespace lesson::exp
