@@ -174,7 +174,6 @@ Dco::Dco(hrl::TrainConfig config)
       x_dim_, num_options(),
       rl::DqnConfig{.hidden = d.high_hidden, .lr = d.high_lr, .tau = d.high_tau, .loss = d.high_loss}, init_rng_);
   q_->use_onednn(config_.run.onednn);
-  worker_ = learner_worker(config_.run);
   space_ = std::make_unique<DcoSpace>(*this);
 }
 

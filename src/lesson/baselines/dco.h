@@ -186,7 +186,6 @@ class Dco final : public hrl::Agent {
   int created_ = 0;
   std::unique_ptr<rl::Dqn> q_;  // the policy over options (made after the options, from the init stream)
   OptionReplay option_replay_;
-  std::unique_ptr<concurrency::Worker> worker_;
   std::unique_ptr<subgoal::Space> space_;  // the created f_i, for `lesson slowness`
   // Scratch.
   mutable std::vector<float> q_scratch_;

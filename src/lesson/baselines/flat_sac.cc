@@ -95,12 +95,6 @@ void FlatLearner::state(rl::StateIo& io) {
   replay_.state(buffer);
 }
 
-std::unique_ptr<concurrency::Worker> learner_worker(const hrl::RunSection& run) {
-  if (concurrency::resolve_learner_threads(run.learner_threads).threads >= 2)
-    return std::make_unique<concurrency::Worker>();
-  return nullptr;
-}
-
 MemoryEstimate FlatSac::memory_estimate(const hrl::TrainConfig& c, const envs::EnvSpec& env) {
   const double s = double(env.observation.dim()), g = double(env.desired_goal.dim()), a = double(env.action.dim());
   const double steps = double(c.run.total_steps);
@@ -126,7 +120,6 @@ FlatSac::FlatSac(hrl::TrainConfig config, BonusMaker bonus)
       action_(act_dim_) {
   if (config_.env.goal_mode != "train")
     throw ConfigError("env.goal_mode: training needs 'train' (evaluation makes its own env)");
-  worker_ = learner_worker(config_.run);
 }
 
 FlatSac::~FlatSac() = default;

@@ -76,7 +76,6 @@ class FlatLearner {
 };
 
 // The second thread of run.learner_threads = 2, where the machine has a second core; else none.
-std::unique_ptr<concurrency::Worker> learner_worker(const hrl::RunSection& run);
 
 class FlatSac final : public hrl::Agent {
  public:
@@ -110,7 +109,6 @@ class FlatSac final : public hrl::Agent {
   Rng sac_rng_, bonus_rng_;  // streams 4 and 6
   FlatLearner flat_;
   std::unique_ptr<Bonus> bonus_;  // none for plain SAC
-  std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2: Q2's share there
   std::vector<float> x_, next_x_, action_;
 };
 

@@ -7,7 +7,6 @@
 #include <cmath>
 #include <limits>
 
-#include "lesson/baselines/flat_sac.h"
 #include "lesson/envs/nchain.h"
 
 namespace lesson::baselines {
@@ -197,7 +196,6 @@ Nor::Nor(hrl::TrainConfig config)
   high_.use_onednn(config_.run.onednn);
   repr_.params().set_onednn(config_.run.onednn);
   space_ = std::make_unique<NorSpace>(repr_);
-  worker_ = learner_worker(config_.run);
 }
 
 Nor::~Nor() = default;

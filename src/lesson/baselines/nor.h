@@ -71,8 +71,6 @@ class Nor final : public hrl::Agent {
   const rl::TransitionReplay& low_replay() const { return low_replay_; }
   const MetaReplay& meta_replay() const { return meta_replay_; }
   int c() const { return c_; }
-  // Whether the updates share two threads (run.learner_threads = 2).
-  bool has_worker() const { return worker_ != nullptr; }
 
   // The low level's reward of n stored transitions (x = s + g, x' = s' + g') with the current f.
   void low_rewards(const std::vector<float>& x, const std::vector<float>& next_x, int n, std::vector<float>& out) const;
@@ -104,7 +102,6 @@ class Nor final : public hrl::Agent {
   MetaBatch meta_batch_;
   std::vector<float> meta_actions_;
   std::unique_ptr<subgoal::Space> space_;  // f as a subgoal::Space, for `lesson slowness`
-  std::unique_ptr<concurrency::Worker> worker_;  // the representation's update, beside the low level's
   int low_actor_steps_ = 0, high_actor_steps_ = 0;  // actor steps this episode (for the loss means)
   std::vector<double> last_actor_losses_{hrl::kNaN, hrl::kNaN};  // low, high: the last logged
 };

@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <algorithm>
+
 #include "lesson/baselines/dco.h"
 #include "lesson/baselines/dco_config.h"
 #include "lesson/baselines/emi_config.h"
@@ -13,7 +15,6 @@
 #include "lesson/baselines/nor.h"
 #include "lesson/hrl/methods.h"
 #include "lesson/hrl/trainer.h"
-#include "lesson/subgoal/hess.h"
 
 namespace lesson::exp {
 namespace {
@@ -24,6 +25,7 @@ struct Baseline {
   std::unique_ptr<hrl::Agent> (*make)(const hrl::TrainConfig& config);
   std::vector<std::pair<std::string, std::string>> defaults;
   MemoryEstimate (*memory)(const hrl::TrainConfig& config, const envs::EnvSpec& env);
+  std::vector<SectionType> sections;  // its config sections, in the order config.toml lists them
 };
 
 // Quirk E2 belongs to LESSON's agent, which copies the Point's action into its replay after
@@ -39,7 +41,7 @@ const Baseline kBaselines[] = {
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> {
        return std::make_unique<baselines::FlatSac>(c);
      },
-     kFlatDefaults, &baselines::FlatSac::memory_estimate},
+     kFlatDefaults, &baselines::FlatSac::memory_estimate, {section_type<baselines::FlatConfig>()}},
     {"emi",
      "EMI on flat SAC: an embedding model's prediction error as an intrinsic reward (baselines.md "
      "5.4; flat.* and emi.* keys)",
@@ -51,13 +53,14 @@ const Baseline kBaselines[] = {
        MemoryEstimate e = baselines::FlatSac::memory_estimate(c, env);
        e.add(baselines::Emi::memory_estimate(c, env));
        return e;
-     }},
+     },
+     {section_type<baselines::FlatConfig>(), section_type<baselines::EmiConfig>()}},
     {"nor",
      "NOR: efficient-hrl's TD3 hierarchy with goals relative to a learned f(s), c = 10 (baselines.md "
      "3.7; nor.* keys)",
      [](const hrl::TrainConfig& c) -> std::unique_ptr<hrl::Agent> { return std::make_unique<baselines::Nor>(c); },
      {},  // efficient-hrl's Point stores the action as taken: NOR never applied E2
-     &baselines::Nor::memory_estimate},
+     &baselines::Nor::memory_estimate, {section_type<baselines::NorConfig>()}},
     {"dco",
      "online DCO: a DQN over the primitive flat SAC and covering options that descend learned Laplacian "
      "eigenfunctions (baselines.md 4.5; flat.* and dco.* keys)",
@@ -67,27 +70,27 @@ const Baseline kBaselines[] = {
        MemoryEstimate e = baselines::FlatSac::memory_estimate(c, env);  // the primitive option
        e.add(baselines::Dco::memory_estimate(c, env));
        return e;
-     }},
-};
-
-template <class T>
-std::unique_ptr<MethodSection> make_section() {
-  return std::make_unique<T>();
-}
-
-// Each method's own keys, in the order config.toml lists them (the hierarchical methods share
-// TrainConfig's high.*, low.*, phi.*).
-const SectionType kSections[] = {
-    {baselines::FlatConfig::kPrefix, make_section<baselines::FlatConfig>},
-    {baselines::EmiConfig::kPrefix, make_section<baselines::EmiConfig>},
-    {baselines::NorConfig::kPrefix, make_section<baselines::NorConfig>},
-    {baselines::DcoConfig::kPrefix, make_section<baselines::DcoConfig>},
-    {subgoal::hess::HessConfig::kPrefix, make_section<subgoal::hess::HessConfig>},
+     },
+     {section_type<baselines::FlatConfig>(), section_type<baselines::DcoConfig>()}},
 };
 
 }  // namespace
 
-std::span<const SectionType> method_sections() { return kSections; }
+std::span<const SectionType> method_sections() {
+  // Each entry's sections, the baselines' first, each prefix once (flat.* is three methods').
+  static const std::vector<SectionType> sections = [] {
+    std::vector<SectionType> all;
+    auto add = [&](const std::vector<SectionType>& of) {
+      for (const SectionType& t : of)
+        if (std::none_of(all.begin(), all.end(), [&](const SectionType& have) { return have.prefix == t.prefix; }))
+          all.push_back(t);
+    };
+    for (const Baseline& b : kBaselines) add(b.sections);
+    for (const hrl::Method& m : hrl::methods()) add(m.sections);
+    return all;
+  }();
+  return sections;
+}
 
 void bind_config(hrl::TrainConfig& config, OptionBinder& binder) {
   config.bind(binder, method_names(), method_sections());

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include "lesson/concurrency/machine.h"
+#include "lesson/concurrency/worker.h"
 #include "lesson/envs/nchain.h"
 #include "lesson/io/archive.h"
 #include "lesson/util/distance.h"
@@ -35,6 +37,8 @@ Agent::Agent(TrainConfig config)
       init_rng_(stream_seed(config_.run.seed, 1)),
       explore_rng_(stream_seed(config_.run.seed, 2)),
       replay_rng_(stream_seed(config_.run.seed, 3)) {
+  if (concurrency::resolve_learner_threads(config_.run.learner_threads).threads >= 2)
+    worker_ = std::make_unique<concurrency::Worker>();
   train_env_->rng().reseed(config_.run.seed);
   test_env_->rng().reseed(config_.run.seed);
   if (!config_.eval.random_on_train_env) {

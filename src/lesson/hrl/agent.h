@@ -20,6 +20,9 @@
 #include "lesson/io/record.h"
 #include "lesson/rl/state.h"
 
+namespace lesson::concurrency {
+class Worker;
+}
 namespace lesson::io {
 class Archive;
 }
@@ -145,6 +148,9 @@ class Agent {
   // Where the protocol's random-goal rollouts run: the training env (Quirk A25) or its own.
   envs::GoalEnv& random_goal_env() { return random_env_ ? *random_env_ : *train_env_; }
   LoopTimers& timers() { return timers_; }
+  // Whether the updates share a second thread (run.learner_threads = 2, or auto on a machine
+  // with a second core free for it: concurrency/machine.h).
+  bool has_worker() const { return worker_ != nullptr; }
   // Episodes to collect before the updates run at their steady-state size (benchmarks).
   virtual int warmup_episodes() const = 0;
   // Floating-point operations of the updates that timers() counted, for GFLOP/s accounting.
@@ -209,6 +215,7 @@ class Agent {
   // The streams every method draws from (stream_seed 1-3): initial weights, exploration noise,
   // replay sampling. A method's further streams are its own (4: its learners' draws, 6: ...).
   Rng init_rng_, explore_rng_, replay_rng_;
+  std::unique_ptr<concurrency::Worker> worker_;  // the second learner thread, or none
 
  private:
   mutable std::shared_ptr<const io::LogColumns> log_columns_;  // made at the first call

@@ -58,7 +58,7 @@ const Method kMethods[] = {
     {"hess",
      "HESS: LESSON's phi trained in rounds with a stability term and prioritised batches, and count-based "
      "subgoals (Li et al., ICLR 2022; hess.* keys)",
-     hess_space, hess_exploration, kHessDefaults},
+     hess_space, hess_exploration, kHessDefaults, {section_type<subgoal::hess::HessConfig>()}},
     {"oracle", "the robot's (x, y) as the subgoal space (the paper's Oracle)", oracle_space},
     {"lowest-bit", "NChain: the observation's lowest bit (algorithm.md 4.3)",
      [](const TrainConfig&, int obs_dim, Rng&) -> std::unique_ptr<subgoal::Space> {

@@ -28,6 +28,8 @@ struct Method {
   std::unique_ptr<subgoal::Exploration> (*make_exploration)(const TrainConfig& config) = nullptr;
   // Keys it sets over the preset's values (and under --set), as exp/methods.h's baselines do.
   std::vector<std::pair<std::string, std::string>> defaults = {};
+  // Its own config sections (HESS's hess.*), beside high.*, low.* and phi.*.
+  std::vector<SectionType> sections = {};
 };
 
 std::span<const Method> methods();

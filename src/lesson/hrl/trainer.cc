@@ -61,9 +61,6 @@ Trainer::Trainer(TrainConfig config)
                   {episode_steps_, obs_dim_, subgoal_dim_, act_dim_,
                    static_cast<int>(train_env_->spec().achieved_goal.dim())}) {
   config_.validate(episode_steps_);
-  // A second thread only where a second core is free for it (concurrency/machine.h).
-  if (concurrency::resolve_learner_threads(config_.run.learner_threads).threads >= 2)
-    worker_ = std::make_unique<concurrency::Worker>();
   low_->use_onednn(config_.run.onednn);
   low_->use_raw(config_.run.raw_passes, worker_.get());
   if (config_.low.fresh_phi) low_->use_fresh_phi(space_.get(), config_.high.c, config_.high.subgoal_clip);

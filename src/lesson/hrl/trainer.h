@@ -46,7 +46,6 @@ class Trainer final : public Agent {
   HighLevel& high() { return *high_; }
   const rl::EpisodeReplay& low_replay() const { return low_replay_; }
   // The second thread, where run.learner_threads = 2 and the machine has a second core.
-  bool has_worker() const { return worker_ != nullptr; }
   // Multiply-adds per update, for GFLOP/s accounting.
   int64_t macs_low_update() const;
   int64_t macs_high_update() const;
@@ -89,7 +88,6 @@ class Trainer final : public Agent {
   std::unique_ptr<LowLevel> low_;
   std::unique_ptr<HighLevel> high_;
   std::unique_ptr<subgoal::Exploration> explore_;  // the method's own subgoals, if any (HESS)
-  std::unique_ptr<concurrency::Worker> worker_;  // run.learner_threads = 2
   rl::EpisodeReplay low_replay_;
   std::unique_ptr<EpisodeRun> run_;  // the episode between collect and end_episode
 

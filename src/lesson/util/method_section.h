@@ -28,6 +28,16 @@ struct SectionType {
   std::unique_ptr<MethodSection> (*make)();
 };
 
+template <class T>
+std::unique_ptr<MethodSection> make_section() {
+  return std::make_unique<T>();
+}
+// The registry's entry for a section type T.
+template <class T>
+constexpr SectionType section_type() {
+  return {T::kPrefix, make_section<T>};
+}
+
 // The sections of one config, copied deeply with it.
 class MethodSections {
  public:
