@@ -222,6 +222,14 @@ TEST(HessTrainer, TakesTheScriptsSettingsAndResumesExactly) {
   b.save(again);
   ASSERT_EQ(saved.keys(), again.keys());
   for (const auto& k : saved.keys()) EXPECT_EQ(saved.raw(k), again.raw(k)) << k;
+  // An export leaves the priorities out (training state, like the replay's rows), and loads.
+  io::Archive exported;
+  a.save(exported, /*for_export=*/true);
+  EXPECT_GT(saved.raw("phi.priorities").size(), 100'000u);
+  EXPECT_TRUE(exported.raw("phi.priorities").empty());
+  hrl::Trainer from_export(small_hess(1));
+  from_export.load(exported);
+  EXPECT_EQ(from_export.env_steps(), a.env_steps());
   // Both go on identically through rounds, rebuilds and count-based decisions.
   test::expect_same_run(a, b, 5, "hess resumed");
 }

@@ -89,11 +89,13 @@ std::optional<UpdateStats> StablePhi::learn_after_episode(const rl::EpisodeRepla
 
 void StablePhi::state(rl::StateIo& io) {
   net_.state(io);
-  int64_t n = static_cast<int64_t>(priority_.size());
+  // An export leaves the priorities out, as it leaves the replay's rows: they are training state
+  // (loading one starts them afresh at 1, as a new run does).
+  int64_t n = io.exported() && !io.loading() ? 0 : static_cast<int64_t>(priority_.size());
   io.counters("priorities.count", n);
   io.check_range("priorities.count", "the priority count", n, 0, int64_t{1} << 36);
-  priority_.resize(static_cast<size_t>(n));
-  io.floats("priorities", priority_.data(), priority_.size());
+  if (io.loading()) priority_.resize(static_cast<size_t>(n));
+  io.floats("priorities", priority_.data(), static_cast<size_t>(n));
 }
 
 }  // namespace lesson::subgoal
