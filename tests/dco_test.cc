@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <numeric>
+#include <thread>
 
 #include "error_of.h"
 #include "lesson/exp/analysis.h"
@@ -197,6 +198,16 @@ hrl::TrainConfig dco_run(long steps, std::vector<std::string> sets = {}, uint64_
                "dco.option_update_every=2", "dco.option_initial_updates=5", "dco.high_hidden=16,16",
                "dco.high_batch=16", "dco.epsilon_steps=600"});
   return test::small(preset, steps, sets, seed);
+}
+
+// A second learner thread (the primitive SAC's Q2 share there) changes nothing: the runs agree
+// on every column of every episode, through the options' creation, and on every checkpoint entry.
+TEST(Dco, LearnerThreadsDoNotChangeTheRun) {
+  if (std::thread::hardware_concurrency() < 2) GTEST_SKIP() << "one core: nothing to compare";
+  baselines::Dco one(dco_run(100000, {"run.learner_threads=1"})), two(dco_run(100000, {"run.learner_threads=2"}));
+  ASSERT_TRUE(two.has_worker());
+  test::expect_same_run(one, two, 6, "dco threads");
+  EXPECT_EQ(one.options_created(), 2);
 }
 
 TEST(Dco, IsMadeForItsMethodNameAndBadValuesNameTheirKey) {

@@ -8,8 +8,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <thread>
 
 #include "error_of.h"
+#include "lesson/baselines/emi.h"
 #include "lesson/exp/methods.h"
 #include "lesson/io/archive.h"
 #include "run_util.h"
@@ -147,6 +149,23 @@ TEST(FlatSac, RefusesWhatNeedsASubgoalSpace) {
   });
   EXPECT_NE(e.find("no learned part to transfer"), std::string::npos) << e;
   std::filesystem::remove_all(d);
+}
+
+// With a second learner thread (Q2's share of each update there) flat SAC and EMI on it run
+// bit for bit as on one: every progress.csv column of every episode, then every checkpoint entry.
+TEST(FlatSac, LearnerThreadsDoNotChangeTheRun) {
+  if (std::thread::hardware_concurrency() < 2) GTEST_SKIP() << "one core: nothing to compare";
+  for (const char* method : {"sac", "emi"}) {
+    auto config = [&](int threads) {
+      return flat(100000, {fmt::format("phi.method={}", method), "env.max_episode_steps=60", "emi.batch=64",
+                           fmt::format("run.learner_threads={}", threads)});
+    };
+    baselines::FlatSac one(config(1), std::string(method) == "emi" ? &baselines::make_emi : nullptr),
+        two(config(2), std::string(method) == "emi" ? &baselines::make_emi : nullptr);
+    ASSERT_TRUE(two.has_worker()) << method;
+    EXPECT_FALSE(one.has_worker()) << method;
+    EXPECT_GT(test::expect_same_run(one, two, 5, method).get("low_updates"), 0) << method;
+  }
 }
 
 // The learning check: on Point Maze with 100-step episodes and goals anywhere in the maze,

@@ -230,6 +230,7 @@ TEST(HessTrainer, TakesTheScriptsSettingsAndResumesExactly) {
   hrl::Trainer from_export(small_hess(1));
   from_export.load(exported);
   EXPECT_EQ(from_export.env_steps(), a.env_steps());
+  EXPECT_TRUE(std::isfinite(from_export.evaluate_success(from_export.test_env(), 1).final_distance));
   // Both go on identically through rounds, rebuilds and count-based decisions.
   test::expect_same_run(a, b, 5, "hess resumed");
 }
@@ -315,9 +316,17 @@ TEST(RunLog, AnOlderHessLogGainsTheMethodsColumnsAtTheResume) {
   EXPECT_GE(old_rows, 1u);
   EXPECT_LE(old_rows, 6u);
   for (size_t r = old_rows; r < after.rows(); ++r) EXPECT_FALSE(std::isnan(after.number(r, prob))) << r;
-  // A header that is not the columns with some left out is refused, naming the file.
+  // What is upgraded and what is not: a header that is the columns with some left out (rows
+  // that `keep` drops dropped), and neither another header nor an empty file.
+  const auto all = [](const std::vector<std::string>&) { return true; };
+  const std::vector<std::string> columns{"episode", "env_steps", "count_prob", "wall_time_s"};
+  io::write_file_atomic(progress, "episode,env_steps,wall_time_s\n0,100,1.5\n1,200,3\n");
+  EXPECT_EQ(exp::with_missing_columns(progress, columns, [](const std::vector<std::string>& row) { return row[0] == "0"; }),
+            "episode,env_steps,count_prob,wall_time_s\n0,100,nan,1.5\n");
   io::write_file_atomic(progress, "episode,env_steps,something_else\n");
-  EXPECT_FALSE(exp::add_missing_columns(progress, exp::progress_columns(*exp::load_run(dir))));
+  EXPECT_FALSE(exp::with_missing_columns(progress, columns, all));
+  io::write_file_atomic(progress, "episode,env_steps,count_prob,wall_time_s\n");
+  EXPECT_FALSE(exp::with_missing_columns(progress, columns, all));  // already the columns
   std::filesystem::remove_all(dir);
 }
 

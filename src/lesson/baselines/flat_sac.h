@@ -75,7 +75,6 @@ class FlatLearner {
   std::vector<float> replay_action_, env_action_;
 };
 
-// The second thread of run.learner_threads = 2, where the machine has a second core; else none.
 
 class FlatSac final : public hrl::Agent {
  public:

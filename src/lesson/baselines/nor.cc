@@ -32,14 +32,15 @@ NorReprConfig repr_config(const NorConfig& n) {
   return r;
 }
 
-// One TD3 update's losses into an episode's running means (the actor's over its actor steps
-// only, the last of which is kept for episodes without one).
+// The log columns of one TD3 level.
 struct LevelColumns {
   const char *actor, *critic, *q, *updates;
 };
 constexpr LevelColumns kLowColumns{"low_actor_loss", "low_critic_loss", "low_q", "low_updates"};
 constexpr LevelColumns kHighColumns{"high_policy_loss", "high_critic_loss", "high_q", "high_updates"};
 
+// One TD3 update's losses into an episode's running means (the actor's over its actor steps
+// only, the last of which is kept for episodes without one).
 void record(const rl::Td3Losses& l, io::Record& row, const LevelColumns& c, int& actor_steps, double& last_actor) {
   if (l.actor_step) {
     row.average(c.actor, l.actor, actor_steps++);

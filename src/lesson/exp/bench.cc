@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <memory>
 #include <vector>
 
 #include "lesson/concurrency/machine.h"
@@ -93,7 +94,8 @@ EnvThroughput env_throughput(const std::string& name, long steps, int rounds) {
   auto& env = dynamic_cast<envs::maze::MazeEnv&>(*env_ptr);
   envs::RandomActions actions(env.spec().action, 1);
   const mjModel* m = env.model();
-  mjData* bare = mj_makeData(m);
+  const std::unique_ptr<mjData, void (*)(mjData*)> owned(mj_makeData(m), mj_deleteData);
+  mjData* bare = owned.get();
   const int frame_skip = env.robot().frame_skip();
   Rng ctrl_rng(2);
   double best_env = 0, best_bare = 0;
@@ -117,7 +119,6 @@ EnvThroughput env_throughput(const std::string& name, long steps, int rounds) {
     }
     best_bare = std::max(best_bare, steps / std::chrono::duration<double>(Clock::now() - t0).count());
   }
-  mj_deleteData(bare);
   return {name, best_env, best_bare};
 }
 

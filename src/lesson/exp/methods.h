@@ -24,7 +24,7 @@ struct MethodInfo {
 };
 
 std::vector<MethodInfo> methods();
-// Every method's own config section (flat.*, emi.*, nor.*, dco.*), in key order.
+// Every method's own config section (flat.*, emi.*, nor.*, dco.*, hess.*), in key order.
 std::span<const SectionType> method_sections();
 // config.bind with every method name and section: the one way a config gets all its keys.
 void bind_config(hrl::TrainConfig& config, OptionBinder& binder);

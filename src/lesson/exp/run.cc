@@ -174,16 +174,21 @@ Started resume_run(hrl::TrainConfig& config, const RunFiles& files, const TrainO
   const bool extended = !agent->finished();
   std::vector<std::pair<fs::path, std::string>> rewrites;
   const std::vector<std::string> progress_header = progress_columns(*agent);
-  if (fs::exists(files.progress())) add_missing_columns(files.progress(), progress_header);
   for (const auto& [csv, columns] : {std::pair{files.progress(), &progress_header}, {files.eval(), &eval_columns()}})
     if (fs::exists(csv)) {
-      io::check_csv_header(csv, *columns);
       const bool eval_log = csv == files.eval();
-      rewrites.emplace_back(csv, io::truncated_csv(csv, [&](const std::vector<std::string>& row) {
+      auto keep = [&, csv = csv](const std::vector<std::string>& row) {
         const long e = io::parse_integer(row[0], fmt::format("{} column 'episode'", csv.string()));
         const bool on_interval = e > 0 && e % config.eval.interval == 0;
         return e < episodes && (!eval_log || !extended || on_interval);
-      }));
+      };
+      // A progress.csv from before the method's own columns existed gains them (NaN in its rows).
+      if (std::optional<std::string> upgraded = eval_log ? std::nullopt : with_missing_columns(csv, *columns, keep)) {
+        rewrites.emplace_back(csv, std::move(*upgraded));
+        continue;
+      }
+      io::check_csv_header(csv, *columns);
+      rewrites.emplace_back(csv, io::truncated_csv(csv, keep));
     }
   for (const auto& [csv, text] : rewrites) io::write_file_atomic(csv, text);
   for (const fs::path& f : io::event_files(o.out)) io::truncate_events(f, agent->env_steps());

@@ -3,7 +3,6 @@
 #include <cmath>
 #include <limits>
 
-#include "lesson/io/atomic_file.h"
 
 namespace lesson::exp {
 namespace {
@@ -25,12 +24,6 @@ const std::shared_ptr<const io::LogColumns>& eval_schema() {
   return schema;
 }
 
-std::vector<std::string> names(const io::LogColumns& columns) {
-  std::vector<std::string> out;
-  for (const io::LogColumn& c : columns) out.push_back(c.name);
-  return out;
-}
-
 // The CSV row and the TensorBoard scalars (against env steps) of one record.
 void write(const io::Record& row, io::CsvWriter& csv, io::EventWriter& events, const std::string& group) {
   std::vector<std::string> fields;
@@ -49,17 +42,19 @@ void write(const io::Record& row, io::CsvWriter& csv, io::EventWriter& events, c
 
 }  // namespace
 
-std::vector<std::string> progress_columns(const hrl::Agent& agent) { return names(*progress_schema(agent)); }
+std::vector<std::string> progress_columns(const hrl::Agent& agent) { return io::column_names(*progress_schema(agent)); }
 
 const std::vector<std::string>& eval_columns() {
-  static const std::vector<std::string> c = names(*eval_schema());
+  static const std::vector<std::string> c = io::column_names(*eval_schema());
   return c;
 }
 
-bool add_missing_columns(const std::filesystem::path& csv, const std::vector<std::string>& columns) {
+std::optional<std::string> with_missing_columns(const std::filesystem::path& csv,
+                                                const std::vector<std::string>& columns,
+                                                const std::function<bool(const std::vector<std::string>&)>& keep) {
   const io::CsvTable table(csv);
   const std::vector<std::string>& had = table.header();
-  if (had == columns) return false;
+  if (had.empty() || had == columns) return std::nullopt;
   // The old header must be the new one with columns left out, in the same order.
   std::vector<long> from;  // for each new column, its index in the old rows (-1: missing)
   size_t next = 0;
@@ -67,7 +62,7 @@ bool add_missing_columns(const std::filesystem::path& csv, const std::vector<std
     const bool there = next < had.size() && had[next] == c;
     from.push_back(there ? static_cast<long>(next++) : -1);
   }
-  if (next != had.size()) return false;
+  if (next != had.size()) return std::nullopt;
   const std::string missing = io::fmt_num(std::numeric_limits<double>::quiet_NaN());
   std::string text;
   auto line = [&](auto field) {
@@ -75,10 +70,13 @@ bool add_missing_columns(const std::filesystem::path& csv, const std::vector<std
     text += "\n";
   };
   line([&](size_t i) { return columns[i]; });
-  for (size_t r = 0; r < table.rows(); ++r)
-    line([&](size_t i) { return from[i] < 0 ? missing : table.text(r, static_cast<size_t>(from[i])); });
-  io::write_file_atomic(csv, text);
-  return true;
+  std::vector<std::string> row(had.size());
+  for (size_t r = 0; r < table.rows(); ++r) {
+    for (size_t c = 0; c < had.size(); ++c) row[c] = table.text(r, c);
+    if (keep(row))
+      line([&](size_t i) { return from[i] < 0 ? missing : row[static_cast<size_t>(from[i])]; });
+  }
+  return text;
 }
 
 RunLog::RunLog(const std::filesystem::path& dir, const hrl::Agent& agent, bool resume)
@@ -86,16 +84,15 @@ RunLog::RunLog(const std::filesystem::path& dir, const hrl::Agent& agent, bool r
       eval_schema_(eval_schema()),
       progress_row_(progress_schema_),
       eval_row_(eval_schema_),
-      progress_(dir / "progress.csv", names(*progress_schema_), resume),
-      eval_(dir / "eval.csv", names(*eval_schema_), resume),
+      progress_(dir / "progress.csv", io::column_names(*progress_schema_), resume),
+      eval_(dir / "eval.csv", io::column_names(*eval_schema_), resume),
       events_(dir) {}
 
 const io::Record& RunLog::episode(const hrl::EpisodeStats& stats, double wall_s, double steps_per_s) {
   io::Record& row = progress_row_;
   row.set("episode", static_cast<double>(stats.episode));
   row.set("env_steps", static_cast<double>(stats.env_steps));
-  const io::LogColumns& columns = stats.columns();
-  for (size_t i = 0; i < columns.size(); ++i) row.set(columns[i].name, stats.values()[i]);
+  row.set_from(2, stats);  // after episode and env_steps
   row.set("wall_time_s", wall_s);
   row.set("wall_steps_per_s", steps_per_s);
   write(row, progress_, events_, "train");

@@ -6,7 +6,9 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,10 +24,13 @@ std::vector<std::string> progress_columns(const hrl::Agent& agent);
 const std::vector<std::string>& eval_columns();
 
 // A log written before some of these columns existed (a HESS run's progress.csv from before the
-// method had its own columns) gains them, NaN in its rows, so that the run resumes with the new
-// columns; it is rewritten atomically. Returns whether it was. A header that is not the columns
-// with some left out is not touched (the resume's header check refuses it, naming both).
-bool add_missing_columns(const std::filesystem::path& csv, const std::vector<std::string>& columns);
+// method had its own columns) as it reads with them: the new header, then the rows that `keep`
+// keeps with NaN in the new columns, for the resume to write. Nothing when its header is already
+// `columns`, is empty, or is not `columns` with some left out (the resume's header check then
+// refuses it, naming both).
+std::optional<std::string> with_missing_columns(const std::filesystem::path& csv,
+                                                const std::vector<std::string>& columns,
+                                                const std::function<bool(const std::vector<std::string>&)>& keep);
 
 class RunLog {
  public:

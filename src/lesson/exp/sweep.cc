@@ -57,6 +57,8 @@ std::vector<unsigned long> parse_seed_list(const std::string& text) {
 }
 
 
+namespace sweep_detail {
+
 bool finished(const fs::path& dir) {
   const fs::path summary = dir / "summary.json";
   if (!fs::exists(summary)) return false;
@@ -162,6 +164,10 @@ std::vector<Job> plan(const SweepOptions& o, bool one_learner_thread, SweepResul
     }
   return pending;
 }
+
+}  // namespace sweep_detail
+
+using namespace sweep_detail;
 
 SweepResult run_sweep(const SweepOptions& o) {
   if (o.methods.empty()) throw ConfigError("--methods: give at least one method");

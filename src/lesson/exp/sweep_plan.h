@@ -13,7 +13,7 @@
 
 #include "lesson/exp/sweep.h"
 
-namespace lesson::exp {
+namespace lesson::exp::sweep_detail {
 
 // One run of a sweep.
 struct Job {
@@ -44,4 +44,4 @@ std::vector<Job> plan(const SweepOptions& o, bool one_learner_thread, SweepResul
 // job's task wins: it was submitted for the run after the earlier one's ended).
 std::map<std::string, std::string> slurm_run_states(const std::filesystem::path& dir);
 
-}  // namespace lesson::exp
+}  // namespace lesson::exp::sweep_detail

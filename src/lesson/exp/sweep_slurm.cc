@@ -3,33 +3,26 @@
 #include "lesson/exp/sweep.h"
 #include "lesson/exp/sweep_plan.h"
 
-#include <fcntl.h>
 #include <fmt/format.h>
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
-#include <csignal>
-#include <cstring>
 #include <map>
-#include <set>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <stdexcept>
-#include <thread>
 
 #include "lesson/exp/guard.h"
 #include "lesson/exp/process.h"
 #include "lesson/io/atomic_file.h"
-#include "lesson/io/csv.h"
-#include "lesson/io/progress.h"
 #include "lesson/io/toml_config.h"
 #include "lesson/util/options.h"
 
 namespace lesson::exp {
 namespace fs = std::filesystem;
+using namespace sweep_detail;
 
 namespace {
 
@@ -258,7 +251,7 @@ std::map<int, std::string> slurm_states(const std::string& job, const fs::path& 
 
 }  // namespace
 
-std::map<std::string, std::string> slurm_run_states(const fs::path& dir) {
+std::map<std::string, std::string> sweep_detail::slurm_run_states(const fs::path& dir) {
   std::map<std::string, std::string> out;
   for (const auto& j : recorded_jobs(dir)) {
     const auto& tasks = j.at("tasks");

@@ -3,33 +3,21 @@
 #include "lesson/exp/sweep.h"
 #include "lesson/exp/sweep_plan.h"
 
-#include <fcntl.h>
 #include <fmt/format.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
-#include <csignal>
-#include <cstring>
 #include <map>
-#include <set>
 #include <nlohmann/json.hpp>
-#include <optional>
-#include <sstream>
-#include <stdexcept>
-#include <thread>
 
 #include "lesson/exp/guard.h"
 #include "lesson/exp/process.h"
 #include "lesson/io/atomic_file.h"
 #include "lesson/io/csv.h"
-#include "lesson/io/progress.h"
 #include "lesson/io/toml_config.h"
-#include "lesson/util/options.h"
 
 namespace lesson::exp {
 namespace fs = std::filesystem;
+using namespace sweep_detail;
 
 namespace {
 

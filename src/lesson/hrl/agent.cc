@@ -26,10 +26,6 @@ double goal_distance(const envs::Obs& obs) {
   return l2_distance(obs.achieved_goal, obs.desired_goal);
 }
 
-void running_mean(double& mean, double value, int n) {
-  mean = n == 0 ? value : mean + (value - mean) / (n + 1);
-}
-
 Agent::Agent(TrainConfig config)
     : config_(std::move(config)),
       train_env_(make_run_env(config_, config_.env.goal_mode.c_str())),  // eval: the hard goal in training too

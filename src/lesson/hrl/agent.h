@@ -86,8 +86,6 @@ struct RolloutStep {
 uint64_t stream_seed(uint64_t seed, uint64_t stream);
 // ||achieved - desired||, where the two are comparable (mazes); NaN otherwise (NChain).
 double goal_distance(const envs::Obs& obs);
-// A running mean over the n values seen so far.
-void running_mean(double& mean, double value, int n);
 
 class Agent {
  public:

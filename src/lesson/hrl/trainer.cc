@@ -292,8 +292,8 @@ class Trainer::EpisodeRun final : public StepParts {
     // and its tables' rebuild with the new phi, in the reference's order.
     if (trainer.explore_ && !collect_only_) {
       trainer.explore_->visit(trainer.episode_, trainer.ag_);  // s_T
-      trainer.explore_->record_episode(stats_);  // before episode_done updates count_prob
       trainer.explore_->episode_done(trainer.episode_, stats_.get("train_success") > 0);
+      trainer.explore_->record_episode(stats_);
     }
     if (learns_in_rounds_ && !collect_only_ && !trainer.phi_frozen()) trainer.learn_phi_round(stats_, trainer.episode_);
     if (trainer.explore_ && !collect_only_) trainer.explore_->after_phi_round(trainer.episode_, trainer.low_replay_, *trainer.space_);
@@ -320,8 +320,8 @@ class Trainer::EpisodeRun final : public StepParts {
 Trainer::~Trainer() = default;  // here, where EpisodeRun is complete
 
 void Trainer::collect(const envs::Obs& first, EpisodeStats& stats, bool collect_only) {
-  run_ = std::make_unique<EpisodeRun>(*this, stats, collect_only);
-  EpisodeRun& run = *run_;
+  auto episode = std::make_unique<EpisodeRun>(*this, stats, collect_only);
+  EpisodeRun& run = *episode;
   low_->start_episode(episode_);  // step 1: the low level's learning-rate schedule
   run.start(first);
   const int c = config_.high.c;
@@ -334,11 +334,13 @@ void Trainer::collect(const envs::Obs& first, EpisodeStats& stats, bool collect_
       run_in_step(run, t0, t1, worker_.get());
   }
   run.finish_steps();
+  episode_run_ = std::move(episode);  // only a fully collected episode goes on to end_episode
 }
 
 void Trainer::end_episode(EpisodeStats&, bool) {
-  run_->finish();
-  run_.reset();
+  // The episode's own stats and flags, as collect made it (the same objects as the arguments).
+  const std::unique_ptr<EpisodeRun> episode = std::move(episode_run_);
+  episode->finish();
 }
 
 // ---- evaluation ----------------------------------------------------------------------------

@@ -20,8 +20,9 @@
 namespace lesson::hrl {
 
 // The hierarchical Agent: the three parts (the subgoal space, the low level, the high level),
-// the episode buffer and the RNG streams, over the base's envs and counters. train_episode is
-// the algorithm; schedule.h spreads each interval's steps over the threads.
+// the episode buffer and the SAC levels' stream, over the base's envs, counters, streams and
+// second thread. collect and end_episode are the algorithm's episode; schedule.h spreads each
+// interval's steps over the threads.
 class Trainer final : public Agent {
  public:
   explicit Trainer(TrainConfig config);
@@ -45,7 +46,6 @@ class Trainer final : public Agent {
   LowLevel& low() { return *low_; }
   HighLevel& high() { return *high_; }
   const rl::EpisodeReplay& low_replay() const { return low_replay_; }
-  // The second thread, where run.learner_threads = 2 and the machine has a second core.
   // Multiply-adds per update, for GFLOP/s accounting.
   int64_t macs_low_update() const;
   int64_t macs_high_update() const;
@@ -89,7 +89,7 @@ class Trainer final : public Agent {
   std::unique_ptr<HighLevel> high_;
   std::unique_ptr<subgoal::Exploration> explore_;  // the method's own subgoals, if any (HESS)
   rl::EpisodeReplay low_replay_;
-  std::unique_ptr<EpisodeRun> run_;  // the episode between collect and end_episode
+  std::unique_ptr<EpisodeRun> episode_run_;  // the episode between collect and end_episode
 
   long furthest_task_episodes_ = 0;  // Quirk A6 logging: training goals with y >= 8
   bool low_frozen_ = false;

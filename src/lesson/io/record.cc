@@ -22,10 +22,21 @@ bool Record::has(std::string_view name) const {
   return false;
 }
 
-std::vector<std::string> Record::names() const {
+std::vector<std::string> Record::names() const { return column_names(*columns_); }
+
+void Record::set_from(size_t first, const Record& part) {
+  const LogColumns& theirs = part.columns();
+  for (size_t i = 0; i < theirs.size(); ++i) {
+    if (first + i >= values_.size() || (*columns_)[first + i].name != theirs[i].name)
+      throw std::logic_error(fmt::format("the log has no column '{}' at position {}", theirs[i].name, first + i));
+    values_[first + i] = part.values()[i];
+  }
+}
+
+std::vector<std::string> column_names(const LogColumns& columns) {
   std::vector<std::string> out;
-  out.reserve(columns_->size());
-  for (const LogColumn& c : *columns_) out.push_back(c.name);
+  out.reserve(columns.size());
+  for (const LogColumn& c : columns) out.push_back(c.name);
   return out;
 }
 

@@ -31,7 +31,7 @@ class Record {
   void set(std::string_view name, double value) { values_[index(name)] = value; }
   void add(std::string_view name, double amount) { values_[index(name)] += amount; }
   // The running mean of a value over an episode's updates: `seen` values came before this one
-  // (0: this value alone), as hrl::running_mean computes it.
+  // (0: this value alone): mean + (value - mean) / (seen + 1).
   void average(std::string_view name, double value, double seen);
   double get(std::string_view name) const { return values_[index(name)]; }
   bool has(std::string_view name) const;
@@ -39,6 +39,9 @@ class Record {
   const LogColumns& columns() const { return *columns_; }
   const std::vector<double>& values() const { return values_; }
   std::vector<std::string> names() const;
+  // Values of another record, in its column order, into this one's columns from `first` on
+  // (a progress row holds the episode's record after its counters).
+  void set_from(size_t first, const Record& part);
 
  private:
   size_t index(std::string_view name) const;
@@ -47,6 +50,7 @@ class Record {
   std::vector<double> values_;
 };
 
+std::vector<std::string> column_names(const LogColumns& columns);
 // Columns `a` then `b`; a name in both is an error that names it.
 LogColumns concat_columns(const LogColumns& a, const LogColumns& b);
 

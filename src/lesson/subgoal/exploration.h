@@ -29,7 +29,7 @@ class Exploration {
   // Whether phi should stop learning for good (HESS's rule on missed count-based subgoals).
   virtual bool freezes_phi() const { return false; }
   // Logging (io/record.h): the progress.csv columns it writes, and its numbers of the episode
-  // just collected (called once per training episode, before episode_done).
+  // just collected (called once per training episode, after episode_done).
   virtual io::LogColumns log_columns() const { return {}; }
   virtual void record_episode(io::Record& row) {}
   virtual void state(rl::StateIo& io) {}

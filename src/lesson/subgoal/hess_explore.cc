@@ -34,6 +34,7 @@ bool CountExploration::choose(long episode, int t, std::span<const float> phi_s,
   }
   last_chosen_ = false;
   ++decisions_;
+  decision_count_prob_ = count_prob_;
   if (episode <= config_.start_explore || replay.size() == 0) return false;
   if (!(rng.uniform() < count_prob_)) return false;
   // Candidates: buffer states, the episode and the step uniform (with replacement).
@@ -58,10 +59,12 @@ bool CountExploration::choose(long episode, int t, std::span<const float> phi_s,
 }
 
 void CountExploration::record_episode(io::Record& row) {
-  row.set("count_prob", count_prob_);
-  row.set("count_subgoals", decisions_ > 0 ? static_cast<double>(choices_) / decisions_ : std::numeric_limits<double>::quiet_NaN());
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  row.set("count_prob", decision_count_prob_);
+  row.set("count_subgoals", decisions_ > 0 ? static_cast<double>(choices_) / decisions_ : kNaN);
   row.set("phi_frozen", frozen_ ? 1 : 0);
   decisions_ = choices_ = 0;
+  decision_count_prob_ = kNaN;
 }
 
 void CountExploration::episode_done(long episode, bool success) {

@@ -8,6 +8,7 @@
 // hess.freeze_distance in all.
 #pragma once
 
+#include <limits>
 #include <vector>
 
 #include "lesson/subgoal/exploration.h"
@@ -24,8 +25,9 @@ class CountExploration final : public Exploration {
   void episode_done(long episode, bool success) override;
   void after_phi_round(long episode, const rl::EpisodeReplay& replay, const Space& space) override;
   bool freezes_phi() const override { return frozen_; }
-  // count_prob: the probability in force in the episode; count_subgoals: the share of its
-  // decisions that took a count-based subgoal; phi_frozen: 1 once the miss rule froze phi.
+  // count_prob: the probability in force in the episode's decisions; count_subgoals: the share
+  // of them that took a count-based subgoal; phi_frozen: 1 once the miss rule froze phi (from
+  // the episode whose misses froze it).
   io::LogColumns log_columns() const override { return {{"count_prob"}, {"count_subgoals"}, {"phi_frozen", 0}}; }
   void record_episode(io::Record& row) override;
   // The probability that a decision is count-based, from the training success.
@@ -44,7 +46,9 @@ class CountExploration final : public Exploration {
   bool future_built_ = false, frozen_ = false;
   double count_prob_ = 1.0, missed_sum_ = 0;
   long successes_ = 0;
-  int decisions_ = 0, choices_ = 0;  // of the episode being collected, for its log row
+  // Of the episode being collected, for its log row.
+  int decisions_ = 0, choices_ = 0;
+  double decision_count_prob_ = std::numeric_limits<double>::quiet_NaN();
   // The episode's last decision, when it was count-based (the potential is written at the next).
   bool last_chosen_ = false;
   std::vector<float> last_subgoal_, last_unpushed_;
