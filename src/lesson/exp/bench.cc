@@ -17,7 +17,7 @@
 namespace lesson::exp {
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using BenchClock = std::chrono::steady_clock;
 
 // How fast this machine is right now, to read the loop's numbers against: one core's sgemm
 // rate at the critic's hidden shape (128x400x400), the median of short rounds before and
@@ -28,9 +28,9 @@ double sgemm_gflop_per_s(std::vector<double>& rounds) {
   std::vector<float> a(static_cast<size_t>(n) * d, 0.5f), w(static_cast<size_t>(d) * d, 0.01f),
       c(static_cast<size_t>(n) * d);
   for (int round = 0; round < 5; ++round) {
-    const auto t0 = Clock::now();
+    const auto t0 = BenchClock::now();
     for (int i = 0; i < 40; ++i) rl::raw_sgemm('N', 'T', n, d, d, a.data(), d, w.data(), d, 0.f, c.data(), d);
-    const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+    const double s = std::chrono::duration<double>(BenchClock::now() - t0).count();
     rounds.push_back(40 * 2.0 * n * d * d / s / 1e9);
   }
   std::vector<double> sorted = rounds;
@@ -55,9 +55,9 @@ nlohmann::json bench_train(const PresetRequest& request, int episodes) {
   sgemm_gflop_per_s(sgemm_rounds);
   std::vector<double> seconds;
   for (int i = 0; i < episodes; ++i) {
-    const auto t0 = Clock::now();
+    const auto t0 = BenchClock::now();
     agent->train_episode();
-    seconds.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
+    seconds.push_back(std::chrono::duration<double>(BenchClock::now() - t0).count());
   }
   const double machine_sgemm = sgemm_gflop_per_s(sgemm_rounds);
   std::sort(seconds.begin(), seconds.end());
@@ -104,20 +104,20 @@ EnvThroughput env_throughput(const std::string& name, long steps, int rounds) {
   mj_forward(m, bare);
   for (int r = 0; r < rounds; ++r) {
     env.reset();
-    auto t0 = Clock::now();
+    auto t0 = BenchClock::now();
     for (long t = 0; t < steps; ++t)
       if (env.step(actions.next()).truncated) env.reset();
-    best_env = std::max(best_env, steps / std::chrono::duration<double>(Clock::now() - t0).count());
+    best_env = std::max(best_env, steps / std::chrono::duration<double>(BenchClock::now() - t0).count());
 
     mj_resetData(m, bare);
-    t0 = Clock::now();
+    t0 = BenchClock::now();
     for (long t = 0; t < steps; ++t) {
       for (int i = 0; i < m->nu; ++i)
         bare->ctrl[i] = ctrl_rng.uniform(m->actuator_ctrlrange[2 * i], m->actuator_ctrlrange[2 * i + 1]);
       for (int k = 0; k < frame_skip; ++k) mj_step(m, bare);
       if ((t + 1) % env.spec().max_episode_steps == 0) mj_resetData(m, bare);
     }
-    best_bare = std::max(best_bare, steps / std::chrono::duration<double>(Clock::now() - t0).count());
+    best_bare = std::max(best_bare, steps / std::chrono::duration<double>(BenchClock::now() - t0).count());
   }
   return {name, best_env, best_bare};
 }
