@@ -213,7 +213,9 @@ add_test(NAME stop_resume COMMAND ${CMAKE_SOURCE_DIR}/tests/stop_resume.sh $<TAR
 add_test(NAME kill_soak COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/kill_soak.py $<TARGET_FILE:lesson> --kills 6)
 # The hostile-user probes (issue 31): links, deep configs, crafted checkpoints, signals, bad input.
 add_test(NAME hostile COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/hostile.py $<TARGET_FILE:lesson>)
-set_tests_properties(cli_smoke stop_resume kill_soak hostile PROPERTIES LABELS cli TIMEOUT 600)
+# Every curve figure of docs/results.md, redrawn from docs/evidence (scripts/figures).
+add_test(NAME figures COMMAND ${CMAKE_SOURCE_DIR}/tests/figures.sh $<TARGET_FILE:lesson>)
+set_tests_properties(cli_smoke stop_resume kill_soak hostile figures PROPERTIES LABELS cli TIMEOUT 600)
 
 # ---- Python bindings: `import lesson` with PYTHONPATH=build/python (python/, README "Python") ----
 # Debian's interpreter: its numpy and pytest are the ones scripts/setup installs.

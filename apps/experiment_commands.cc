@@ -124,7 +124,9 @@ void add_experiment_commands(CLI::App& app) {
     static std::vector<std::string> dirs;
     static exp::PlotOptions o;
     static std::string out;
-    cmd->add_option("DIR", dirs, "sweep or run directories, or logs kept on their own (NAME.eval.csv, progress.csv)")
+    cmd->add_option("DIR", dirs,
+                    "sweep or run directories, logs kept on their own (NAME.eval.csv, progress.csv), or the curves "
+                    "that --csv wrote (drawn as they are)")
         ->required();
     cmd->add_option("--out", out, "PNG file")->required();
     cmd->add_option("--metric", o.metric, "auto | hard_success | random_success | coverage")
@@ -229,7 +231,10 @@ void add_analysis_commands(CLI::App& app) {
     static std::string csv, out, title = "phi's change between evaluations on a fixed set of states";
     static int states = 2000;
     static uint64_t seed = 0;
-    cmd->add_option("RUN", dirs, "run directories (trained with --set eval.phi_snapshots=true)")->required();
+    cmd->add_option("RUN", dirs,
+                    "run directories (trained with --set eval.phi_snapshots=true), or CSVs that --csv wrote "
+                    "(drawn as they are)")
+        ->required();
     cmd->add_option("--label", labels, "one label per run (default: its directory's name)");
     cmd->add_option("--states", states, "replay states phi is compared on")->check(CLI::Range(1, 1'000'000));
     cmd->add_option("--seed", seed, "seed of the state sample");
@@ -241,6 +246,17 @@ void add_analysis_commands(CLI::App& app) {
         throw std::runtime_error(fmt::format("stability: {} labels for {} runs", labels.size(), dirs.size()));
       std::vector<exp::StabilityCurve> curves;
       for (size_t i = 0; i < dirs.size(); ++i) {
+        if (std::filesystem::is_regular_file(dirs[i])) {  // an earlier --csv: its curves as they are
+          auto kept = exp::read_stability_csv(dirs[i]);
+          if (!labels.empty()) {
+            if (kept.size() != 1)
+              throw std::runtime_error(fmt::format("stability: {} holds {} curves, so one --label cannot name them",
+                                                   dirs[i], kept.size()));
+            kept.front().label = labels[i];
+          }
+          for (auto& c : kept) curves.push_back(std::move(c));
+          continue;
+        }
         const auto snapshots = exp::RunFiles{dirs[i]}.phi_snapshots();
         if (snapshots.size() < 2)
           throw std::runtime_error(fmt::format(

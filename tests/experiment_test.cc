@@ -273,6 +273,80 @@ TEST(Plot, AggregatesSeedsAndWritesAPngOfTheRequestedSize) {
   fs::remove_all(root);
 }
 
+// A figure's --csv redraws it without its runs: the curves come back as they were written (seed
+// counts, bands), beside a run's log; one --label cannot name a file of several curves.
+TEST(Plot, AKeptCurvesFileIsDrawnAsItIs) {
+  const fs::path root = fs::temp_directory_path() / ("lesson_plot_kept_" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  fs::create_directories(root);
+  const std::string text =
+      "label,env_steps,seeds,mean,low,high\n"
+      "lesson,25000,3,0.2,-0.1,0.5\nlesson,50000,2,0.7,0.4,1\noracle,25000,1,0.1,0.1,0.1\n";
+  std::ofstream(root / "fig.csv") << text;
+  ASSERT_TRUE(is_curves_file(root / "fig.csv"));
+  std::string x;
+  const auto groups = read_curves_file(root / "fig.csv", &x);
+  EXPECT_EQ(x, "env_steps");
+  ASSERT_EQ(groups.size(), 2u);
+  EXPECT_EQ(groups[0].x, (std::vector<double>{25000, 50000}));
+  EXPECT_EQ(groups[0].y[0].n, 3);
+  EXPECT_DOUBLE_EQ(groups[0].y[0].low, -0.1);
+
+  PlotOptions o;
+  o.out = root / "again.png";
+  o.csv = root / "again.csv";
+  plot_runs({root / "fig.csv"}, o);
+  std::ifstream again(o.csv);
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(again), {}), text);  // the curves unchanged
+  EXPECT_GT(fs::file_size(o.out), 5000u);
+
+  // Beside an eval.csv kept on its own: the log's curve first, the kept ones after it.
+  std::ofstream(root / "nor.eval.csv") << "episode,env_steps,hard_success,random_success,wall_time_s\n"
+                                       << "50,25000,0.4,0,1\n";
+  plot_runs({root / "nor.eval.csv", root / "fig.csv"}, o);
+  const auto mixed = io::read_csv(o.csv);
+  ASSERT_EQ(mixed.size(), 5u);
+  EXPECT_EQ(mixed[1][0], "nor");
+  EXPECT_EQ(mixed[2][0], "lesson");
+  EXPECT_EQ(mixed[2][2], "3");
+
+  o.labels = {"a", "b"};
+  EXPECT_NE(test::error_of([&] { plot_runs({root / "nor.eval.csv", root / "fig.csv"}, o); }).find("fig.csv holds 2 curves"),
+            std::string::npos);
+  std::ofstream(root / "one.csv") << "label,env_steps,seeds,mean,low,high\nlesson,25000,1,0.5,0.5,0.5\n";
+  plot_runs({root / "nor.eval.csv", root / "one.csv"}, o);
+  EXPECT_EQ(io::read_csv(o.csv)[2][0], "b");
+  // A coverage figure (x in episodes) beside a success log: one metric per figure.
+  o.labels.clear();
+  std::ofstream(root / "cov.csv") << "label,episodes,seeds,mean,low,high\nlesson,1,20,0.3,0.2,0.4\n";
+  EXPECT_THROW(plot_runs({root / "nor.eval.csv", root / "cov.csv"}, o), std::runtime_error);
+  fs::remove_all(root);
+}
+
+// lesson stability --csv, read back: the curves in file order, NaN kept; rows of one label split
+// by another's are refused.
+TEST(Stability, AKeptCsvReadsBackItsCurves) {
+  const fs::path dir = fs::temp_directory_path() / ("lesson_stability_kept_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::vector<StabilityCurve> curves{{"hess", {{25500, NAN, 0.5, NAN}, {50500, 2.0, 4.0, 0.5}}},
+                                     {"lesson", {{25500, NAN, 1.0, NAN}}}};
+  io::write_file_atomic(dir / "s.csv", stability_csv(curves));
+  const auto back = read_stability_csv(dir / "s.csv");
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back[0].label, "hess");
+  ASSERT_EQ(back[0].rows.size(), 2u);
+  EXPECT_EQ(back[0].rows[1].env_steps, 50500);
+  EXPECT_DOUBLE_EQ(back[0].rows[1].relative, 0.5);
+  EXPECT_TRUE(std::isnan(back[0].rows[0].change));
+  EXPECT_EQ(back[1].label, "lesson");
+  EXPECT_EQ(stability_csv(back), stability_csv(curves));
+  std::ofstream(dir / "split.csv") << "label,env_steps,change,spread,relative\na,1,1,1,1\nb,1,1,1,1\na,2,1,1,1\n";
+  EXPECT_THROW(read_stability_csv(dir / "split.csv"), std::runtime_error);
+  std::ofstream(dir / "other.csv") << "label,env_steps,seeds,mean,low,high\n";
+  EXPECT_THROW(read_stability_csv(dir / "other.csv"), std::runtime_error);
+  fs::remove_all(dir);
+}
+
 
 TEST(Slowness, MetricOnAHandBuiltPhi) {
   // phi(s) = (s[0], s[2]); two transitions moving phi by (3, 4) and by (0, 1): mean (5 + 1) / 2.

@@ -278,6 +278,24 @@ std::string stability_csv(const std::vector<StabilityCurve>& curves) {
   return text;
 }
 
+std::vector<StabilityCurve> read_stability_csv(const fs::path& path) {
+  io::check_csv_header(path, {"label", "env_steps", "change", "spread", "relative"});
+  const io::CsvTable table(path);
+  std::vector<StabilityCurve> curves;
+  for (size_t r = 0; r < table.rows(); ++r) {
+    const std::string& label = table.text(r, 0);
+    if (curves.empty() || curves.back().label != label) {
+      if (std::any_of(curves.begin(), curves.end(), [&](const StabilityCurve& c) { return c.label == label; }))
+        throw std::runtime_error(fmt::format("{}: the rows of '{}' are not together (line {})", path.string(),
+                                             label, r + 2));
+      curves.push_back({label, {}});
+    }
+    curves.back().rows.push_back({table.integer(r, 1), table.number(r, 2), table.number(r, 3), table.number(r, 4)});
+  }
+  if (curves.empty()) throw std::runtime_error(fmt::format("{} holds no stability rows", path.string()));
+  return curves;
+}
+
 void plot_stability(const std::vector<StabilityCurve>& curves, const fs::path& png, const std::string& title) {
   std::string data;
   for (const auto& c : curves) {

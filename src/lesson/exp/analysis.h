@@ -67,6 +67,8 @@ struct StabilityCurve {
   std::vector<StabilityRow> rows;
 };
 std::string stability_csv(const std::vector<StabilityCurve>& curves);
+// The curves of such a CSV (one per label, in file order): a kept figure redrawn without its runs.
+std::vector<StabilityCurve> read_stability_csv(const std::filesystem::path& path);
 void plot_stability(const std::vector<StabilityCurve>& curves, const std::filesystem::path& png,
                     const std::string& title);
 

@@ -26,7 +26,48 @@ std::string config_value(const io::FlatConfig& c, const std::string& key) {
 }
 
 
+bool has_columns(const std::vector<std::string>& header, std::initializer_list<std::string_view> names) {
+  for (auto n : names)
+    if (std::find(header.begin(), header.end(), n) == header.end()) return false;
+  return true;
+}
+
 }  // namespace
+
+bool is_curves_file(const fs::path& path) {
+  if (!fs::is_regular_file(path) || path.extension() != ".csv") return false;
+  return has_columns(io::CsvTable(path).header(), {"label", "seeds", "mean", "low", "high"});
+}
+
+std::vector<GroupCurve> read_curves_file(const fs::path& path, std::string* x_column) {
+  const io::CsvTable table(path);
+  const auto& h = table.header();
+  const bool episodes = std::find(h.begin(), h.end(), "episodes") != h.end();
+  if (!episodes && std::find(h.begin(), h.end(), "env_steps") == h.end())
+    throw std::runtime_error(fmt::format("plot: {} has neither an env_steps nor an episodes column", path.string()));
+  if (x_column) *x_column = episodes ? "episodes" : "env_steps";
+  const size_t li = table.column("label"), xi = table.column(episodes ? "episodes" : "env_steps"),
+               ni = table.column("seeds"), mi = table.column("mean"), lo = table.column("low"),
+               hi = table.column("high");
+  std::vector<GroupCurve> groups;
+  for (size_t r = 0; r < table.rows(); ++r) {
+    const std::string& label = table.text(r, li);
+    auto g = std::find_if(groups.begin(), groups.end(), [&](const GroupCurve& c) { return c.label == label; });
+    if (g == groups.end()) {
+      groups.push_back({label, {}, {}});
+      g = groups.end() - 1;
+    }
+    MeanBand b;
+    b.mean = table.number(r, mi);
+    b.low = table.number(r, lo);
+    b.high = table.number(r, hi);
+    b.n = static_cast<int>(table.integer(r, ni));
+    g->x.push_back(table.number(r, xi));
+    g->y.push_back(b);
+  }
+  if (groups.empty()) throw std::runtime_error(fmt::format("plot: {} holds no curve", path.string()));
+  return groups;
+}
 
 RunCurve read_run_curve(const fs::path& run, const std::string& metric_in) {
   RunCurve c;
@@ -143,22 +184,49 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
     throw std::runtime_error(fmt::format("plot: {} labels for {} directories (one label per directory)",
                                          o.labels.size(), paths.size()));
   std::vector<RunCurve> curves;
-  for (size_t i = 0; i < paths.size(); ++i)
+  // Curves kept from an earlier figure (its --csv): drawn as they are, after the runs' own.
+  std::vector<GroupCurve> kept;
+  std::string metric;  // the first input's; every other must log the same
+  auto same_metric = [&](const std::string& m, const std::string& what) {
+    if (metric.empty()) metric = m;
+    if (m != metric)
+      throw std::runtime_error(
+          fmt::format("plot: {} logs {} where the first log has {}; one metric per figure", what, m, metric));
+  };
+  for (size_t i = 0; i < paths.size(); ++i) {
+    if (is_curves_file(paths[i])) {
+      std::string x_column;
+      auto groups = read_curves_file(paths[i], &x_column);
+      if (!o.labels.empty()) {
+        if (groups.size() != 1)
+          throw std::runtime_error(fmt::format(
+              "plot: {} holds {} curves, so one --label cannot name them (they keep the file's labels only "
+              "when no --label is given)",
+              paths[i].string(), groups.size()));
+        groups.front().label = o.labels[i];
+      }
+      // A kept success curve does not say which success it was: --metric says, hard-goal by default.
+      const std::string m = x_column == "episodes" ? "coverage" : o.metric == "auto" ? "hard_success" : o.metric;
+      same_metric(m, paths[i].string());
+      for (auto& g : groups) kept.push_back(std::move(g));
+      continue;
+    }
     for (const auto& run : find_runs({paths[i]})) {
       curves.push_back(read_run_curve(run, o.metric));
       if (!o.labels.empty()) curves.back().label = o.labels[i];
+      same_metric(curves.back().metric, curves.back().label);
     }
+  }
   std::string env;  // the first run's that names one (a log file on its own does not)
   for (const auto& c : curves)
     if (env.empty()) env = c.env;
-  const std::string metric = curves.front().metric;
-  for (const auto& c : curves)
-    if (c.metric != metric)
-      throw std::runtime_error(fmt::format("plot: {} logs {} where the first log has {}; one metric per figure",
-                                           c.label, c.metric, metric));
-  const auto groups = aggregate(curves);
+  auto groups = aggregate(curves);
   std::map<std::string, int> seeds;
   for (const auto& c : curves) ++seeds[c.label];
+  for (auto& g : kept) {
+    for (const auto& b : g.y) seeds[g.label] = std::max(seeds[g.label], b.n);
+    groups.push_back(std::move(g));
+  }
 
   // Data blocks, one per group, separated by two blank lines (gnuplot's `index`).
   std::string data;

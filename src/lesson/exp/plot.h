@@ -38,6 +38,12 @@ struct GroupCurve {
 // Per label, the across-run mean and band at every x that at least one run reached.
 std::vector<GroupCurve> aggregate(const std::vector<RunCurve>& runs);
 
+// A curves file is what plot_runs writes with PlotOptions::csv (label, env_steps or episodes,
+// seeds, mean, low, high): is_curves_file looks at its header only. read_curves_file gives its
+// groups in file order, and the name of its x column (env_steps or episodes) in x_column.
+bool is_curves_file(const std::filesystem::path& path);
+std::vector<GroupCurve> read_curves_file(const std::filesystem::path& path, std::string* x_column = nullptr);
+
 struct PlotOptions {
   std::filesystem::path out;  // .png
   int width = 900, height = 560;
@@ -61,7 +67,9 @@ void run_gnuplot(const std::function<std::string(const std::filesystem::path& tm
                                                  const std::filesystem::path& data_file)>& script,
                  const std::filesystem::path& png, const std::string& data);
 
-// Writes the PNG (atomically); throws with gnuplot's message if it fails.
+// Writes the PNG (atomically); throws with gnuplot's message if it fails. A path may be a run
+// directory, a sweep, a log kept on its own, or a curves file (an earlier figure's --csv), whose
+// curves are drawn as they are: that is how a figure is redrawn from docs/evidence alone.
 void plot_runs(const std::vector<std::filesystem::path>& paths, const PlotOptions& options);
 
 }  // namespace lesson::exp
