@@ -320,6 +320,10 @@ TEST(Plot, AKeptCurvesFileIsDrawnAsItIs) {
   o.labels.clear();
   std::ofstream(root / "cov.csv") << "label,episodes,seeds,mean,low,high\nlesson,1,20,0.3,0.2,0.4\n";
   EXPECT_THROW(plot_runs({root / "nor.eval.csv", root / "cov.csv"}, o), std::runtime_error);
+  o.metric = "coverage";  // a success figure cannot be drawn as coverage, nor coverage as success
+  EXPECT_NE(test::error_of([&] { plot_runs({root / "fig.csv"}, o); }).find("--metric coverage"), std::string::npos);
+  o.metric = "random_success";
+  EXPECT_THROW(plot_runs({root / "cov.csv"}, o), std::runtime_error);
   fs::remove_all(root);
 }
 

@@ -206,7 +206,11 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
         groups.front().label = o.labels[i];
       }
       // A kept success curve does not say which success it was: --metric says, hard-goal by default.
-      const std::string m = x_column == "episodes" ? "coverage" : o.metric == "auto" ? "hard_success" : o.metric;
+      const bool coverage = x_column == "episodes";
+      const std::string m = coverage ? "coverage" : o.metric == "auto" ? "hard_success" : o.metric;
+      if (o.metric != "auto" && (o.metric == "coverage") != coverage)
+        throw std::runtime_error(fmt::format("plot: {} holds curves against {}, which --metric {} cannot draw",
+                                             paths[i].string(), x_column, o.metric));
       same_metric(m, paths[i].string());
       for (auto& g : groups) kept.push_back(std::move(g));
       continue;
