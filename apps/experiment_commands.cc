@@ -9,6 +9,7 @@
 #include <map>
 
 #include "commands.h"
+#include "lesson/exp/eval_summary.h"
 #include "lesson/exp/plot.h"
 #include "lesson/exp/sweep.h"
 #include "lesson/exp/methods.h"
@@ -145,6 +146,40 @@ void add_experiment_commands(CLI::App& app) {
       std::vector<std::filesystem::path> paths(dirs.begin(), dirs.end());
       exp::plot_runs(paths, o);
       fmt::print("wrote {}{}\n", out, csv.empty() ? "" : " and " + csv);
+    });
+  }
+  {
+    auto* cmd = app.add_subcommand(
+        "summary", "a results-table row per run from its evaluations: success above 0, best, first >= 0.9, the "
+                   "mean over a window of steps, means per stretch");
+    static std::vector<std::string> inputs, labels;
+    static exp::SummaryOptions o;
+    static long from = -1, to = -1;
+    cmd->add_option("RUN", inputs, "run directories, or eval.csv logs kept on their own")->required();
+    cmd->add_option("--label", labels, "one name per RUN (default: its directory's or file's name)");
+    cmd->add_option("--threshold", o.threshold, "the success of 'first >=' (default 0.9)")->check(CLI::Range(0.0, 1.0));
+    cmd->add_option("--last", o.last, "the window: the evaluations after the last step minus this (default 200000)")
+        ->check(CLI::PositiveNumber);
+    cmd->add_option("--from", from, "the window's first env step (inclusive; instead of --last)")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--to", to, "the window's last env step (inclusive; default: the log's last)")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--every", o.every, "also the mean per stretch of this many env steps")->check(CLI::PositiveNumber);
+    cmd->add_option("--tail", o.tail, "random-goal success and final distance over the last n evaluations (default 5)")
+        ->check(CLI::Range(1, 1000000));
+    cmd->callback([] {
+      if (!labels.empty() && labels.size() != inputs.size())
+        throw std::runtime_error(fmt::format("summary: {} labels for {} runs", labels.size(), inputs.size()));
+      if (from >= 0) o.from = from;
+      if (to >= 0) o.to = to;
+      if (o.from && o.to && *o.from > *o.to)
+        throw std::runtime_error(fmt::format("summary: --from {} is after --to {}", *o.from, *o.to));
+      std::vector<exp::EvalSummary> rows;
+      for (size_t i = 0; i < inputs.size(); ++i) {
+        rows.push_back(exp::summarize_eval_log(inputs[i], o));
+        if (!labels.empty()) rows.back().label = labels[i];
+      }
+      fmt::print("{}", exp::summary_markdown(rows, o));
     });
   }
 }

@@ -29,6 +29,7 @@
 #include "lesson/io/archive.h"
 #include "lesson/io/atomic_file.h"
 #include "lesson/io/event_writer.h"
+#include "lesson/exp/eval_summary.h"
 #include "lesson/exp/plot.h"
 #include "lesson/io/csv.h"
 #include "lesson/exp/run.h"
@@ -325,6 +326,66 @@ TEST(Plot, AKeptCurvesFileIsDrawnAsItIs) {
   o.metric = "random_success";
   EXPECT_THROW(plot_runs({root / "cov.csv"}, o), std::runtime_error);
   fs::remove_all(root);
+}
+
+// lesson summary: the counts, the window's mean, first >= threshold and the stretches, by hand.
+TEST(Summary, ARunsEvaluationsGiveItsResultsRow) {
+  const fs::path dir = fs::temp_directory_path() / ("lesson_summary_" + std::to_string(::getpid()));
+  fs::create_directories(dir / "run");
+  // 6 evaluations; hard: 0, 0.2, 0.9, 0.5, 1.0, 0.8
+  std::ofstream(dir / "run" / "eval.csv")
+      << "episode,env_steps,hard_success,random_success,hard_final_distance,random_final_distance,wall_time_s\n"
+      << "50,25500,0,0.1,7.5,3,1\n100,50500,0.2,0.4,6,3,2\n150,75500,0.9,0.6,2,3,3\n"
+      << "200,100500,0.5,0.7,3,3,4\n250,125500,1.0,0.9,1.5,3,5\n300,150000,0.8,0.8,2.5,3,6\n";
+  SummaryOptions o;
+  o.last = 50000;  // steps > 100000: 100500, 125500, 150000
+  o.every = 50000;
+  o.tail = 2;
+  const EvalSummary s = summarize_eval_log(dir / "run", o);
+  EXPECT_EQ(s.label, "run");
+  EXPECT_EQ(s.evaluations, 6);
+  EXPECT_EQ(s.last_step, 150000);
+  EXPECT_EQ(s.above_zero, 5);
+  EXPECT_DOUBLE_EQ(s.best, 1.0);
+  EXPECT_EQ(s.best_step, 125500);
+  ASSERT_TRUE(s.first_at_threshold.has_value());
+  EXPECT_EQ(*s.first_at_threshold, 75500);
+  EXPECT_EQ(s.window_from, 100001);
+  EXPECT_EQ(s.window_evaluations, 3);
+  EXPECT_NEAR(s.window_mean, (0.5 + 1.0 + 0.8) / 3, 1e-12);
+  ASSERT_EQ(s.stretches.size(), 3u);  // (0, 50k]: 0; (50k, 100k]: 0.2, 0.9; (100k, 150k]: 0.5, 1.0, 0.8
+  EXPECT_NEAR(s.stretches[0].mean, 0.0, 1e-12);
+  EXPECT_EQ(s.stretches[1].evaluations, 2);
+  EXPECT_NEAR(s.stretches[1].mean, 0.55, 1e-12);
+  EXPECT_NEAR(s.stretches[2].mean, 2.3 / 3, 1e-12);
+  EXPECT_DOUBLE_EQ(s.tail_random_min, 0.8);
+  EXPECT_DOUBLE_EQ(s.tail_random_max, 0.9);
+  EXPECT_DOUBLE_EQ(s.tail_distance_min, 1.5);
+  EXPECT_DOUBLE_EQ(s.tail_distance_max, 2.5);
+
+  o.from = 50000;  // an explicit window, inclusive: 50500 and 75500
+  o.to = 75500;
+  o.threshold = 1.0;
+  const EvalSummary w = summarize_eval_log(dir / "run" / "eval.csv", o);
+  EXPECT_EQ(w.label, "eval");
+  EXPECT_EQ(w.window_evaluations, 2);
+  EXPECT_NEAR(w.window_mean, 0.55, 1e-12);
+  EXPECT_EQ(*w.first_at_threshold, 125500);
+  const std::string md = summary_markdown({s}, SummaryOptions{});
+  EXPECT_NE(md.find("| run | 6 to 150k | 5 | 1.0 (125.5k) | "), std::string::npos) << md;
+  EXPECT_NE(md.find("| 75.5k |"), std::string::npos) << md;
+  EXPECT_EQ(format_steps(1825500), "1.8255M");
+  EXPECT_EQ(format_steps(1500000), "1.5M");
+  EXPECT_EQ(format_steps(950), "950");
+  EXPECT_NE(test::error_of([&] { summarize_eval_log(dir / "none", o); }).find("none is neither a run directory"),
+            std::string::npos);
+  fs::create_directories(dir / "fresh");
+  EXPECT_NE(test::error_of([&] { summarize_eval_log(dir / "fresh", o); }).find("fresh/eval.csv does not exist"),
+            std::string::npos);
+  std::ofstream(dir / "bad.eval.csv") << "episode,env_steps\n50,25500\n";
+  EXPECT_NE(test::error_of([&] { summarize_eval_log(dir / "bad.eval.csv", o); }).find("hard_success"),
+            std::string::npos);
+  fs::remove_all(dir);
 }
 
 // lesson stability --csv, read back: the curves in file order, NaN kept; rows of one label split
