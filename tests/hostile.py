@@ -41,10 +41,16 @@ def popen(cmd, **kw):
     return subprocess.Popen(cmd, preexec_fn=default_signals, **kw)
 
 
-def signalled_run(cmd, sig, after=4.0):
-    """(returncode, output) of cmd sent sig `after` seconds in; a run that does not end within 60 s
-    more is killed and counted as a hang."""
+def signalled_run(cmd, sig, after=4.0, ready=None):
+    """(returncode, output) of cmd sent sig `after` seconds in (after the file `ready` appears, where
+    given: a loaded machine can take longer than `after` to start the process, which then dies of
+    the signal before it has handlers); a run that does not end within 60 s more is killed and
+    counted as a hang."""
     p = popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    if ready:
+        deadline = time.time() + 120
+        while not os.path.exists(ready) and p.poll() is None and time.time() < deadline:
+            time.sleep(0.1)
     time.sleep(after)
     p.send_signal(sig)
     try:
@@ -231,13 +237,15 @@ def main():
 
     # 6-7. timeout(1)'s two SIGTERMs, and SIGHUP: a clean stop with a checkpoint.
     d = os.path.join(work, "timeout")
-    rc, out = run(["timeout", "4", L, "train", *SMALL, "--steps", "400000", "--out", d], timeout=120)
-    check("timeout 4 lesson train", rc == 124 and "stopped by SIGTERM" in out
+    # 20 s: time to start even on a loaded machine (a signal before the handlers are in kills it).
+    rc, out = run(["timeout", "20", L, "train", *SMALL, "--steps", "400000", "--out", d], timeout=120)
+    check("timeout 20 lesson train", rc == 124 and "stopped by SIGTERM" in out
           and os.path.exists(os.path.join(d, "checkpoints", "latest.ckpt")), f"rc {rc}: {out}")
     rc, out = run([L, "train", "--resume", d, "--steps", "3000", "--quiet"])
     check("the timed-out run resumes", rc == 0, out)
     d = os.path.join(work, "hup")
-    rc, out = signalled_run([L, "train", *SMALL, "--steps", "400000", "--out", d], signal.SIGHUP)
+    rc, out = signalled_run([L, "train", *SMALL, "--steps", "400000", "--out", d], signal.SIGHUP,
+                            ready=os.path.join(d, "config.toml"))
     check("SIGHUP", rc == 75 and os.path.exists(os.path.join(d, "checkpoints", "latest.ckpt")), f"rc {rc}: {out}")
 
     # 8. A sweep killed with SIGKILL: its run stops with a checkpoint instead of training on; the
@@ -313,7 +321,8 @@ def main():
     rc, out = run([L, "train", "--preset", "point-maze", "--out", ""])
     check("train --out ''", refused(rc, out, "empty path"), out)
     spaced = os.path.join(work, "a run dir")
-    rc, out = signalled_run([L, "train", *SMALL, "--steps", "400000", "--out", spaced], signal.SIGINT)
+    rc, out = signalled_run([L, "train", *SMALL, "--steps", "400000", "--out", spaced], signal.SIGINT,
+                            ready=os.path.join(spaced, "config.toml"))
     check("the resume hint quotes a path with a space", f"--resume '{spaced}'" in out, out)
 
     # 12. Extending a finished run: the same rows and checkpoint as training to the new total.
