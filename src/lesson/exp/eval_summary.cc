@@ -6,6 +6,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "lesson/exp/plot.h"
 #include "lesson/io/csv.h"
 
 namespace lesson::exp {
@@ -34,9 +35,8 @@ EvalSummary summarize_eval_log(const fs::path& input, const SummaryOptions& o) {
   const size_t si = table.column("env_steps"), hi = table.column("hard_success"),
                ri = table.column("random_success"), di = table.column("hard_final_distance");
   EvalSummary s;
-  s.label = dir ? input.filename().string() : input.stem().string();
+  s.label = dir ? input.filename().string() : log_file_label(input);
   if (s.label.empty()) s.label = input.parent_path().filename().string();  // "runs/x/"
-  if (s.label.ends_with(".eval")) s.label.resize(s.label.size() - 5);
   s.evaluations = static_cast<int>(table.rows());
   s.last_step = table.integer(table.rows() - 1, si);
   s.window_from = o.from.value_or(s.last_step - o.last + 1);

@@ -69,6 +69,12 @@ std::vector<GroupCurve> read_curves_file(const fs::path& path, std::string* x_co
   return groups;
 }
 
+std::string log_file_label(const fs::path& file) {
+  std::string label = file.stem().string();
+  if (label.size() > 5 && label.ends_with(".eval")) label.resize(label.size() - 5);
+  return label;
+}
+
 RunCurve read_run_curve(const fs::path& run, const std::string& metric_in) {
   RunCurve c;
   const bool log_file = fs::is_regular_file(run);
@@ -76,8 +82,7 @@ RunCurve read_run_curve(const fs::path& run, const std::string& metric_in) {
   if (log_file) {
     // A log on its own (an evidence file such as docs/evidence/NAME.eval.csv): named by its file,
     // its metric read from its header (coverage for a progress.csv, else hard-goal success).
-    c.label = run.stem().string();
-    if (c.label.size() > 5 && c.label.ends_with(".eval")) c.label.resize(c.label.size() - 5);
+    c.label = log_file_label(run);
   } else {
     const io::FlatConfig config = io::flatten_toml_file(run / "config.toml");
     c.env = config_value(config, "run.env");

@@ -27,6 +27,10 @@ struct RunCurve {
 // where the header has it.
 RunCurve read_run_curve(const std::filesystem::path& run, const std::string& metric);
 
+// The name of a log kept on its own: its file name without ".csv", and without ".eval" before it
+// (docs/evidence/NAME.eval.csv -> NAME; NAME.progress.csv -> NAME.progress).
+std::string log_file_label(const std::filesystem::path& file);
+
 // Run directories under each path (a path that is itself a run, or a .csv log, counts as one).
 std::vector<std::filesystem::path> find_runs(const std::vector<std::filesystem::path>& paths);
 
