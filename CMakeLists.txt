@@ -207,7 +207,9 @@ add_test(NAME layer_order_catches_planted_includes COMMAND python3 ${CMAKE_SOURC
 # Labels: fast (no LibTorch, seconds in all: `ctest -L fast`), agent (learners and trainer; each
 # test process loads LibTorch), cli (the tool end to end), render (OSMesa pictures: outside the
 # sanitizer runs, whose leak checker would report Mesa's own allocations). Timeouts per test.
-set_tests_properties(layer_order layer_order_catches_planted_includes doc_links PROPERTIES LABELS fast TIMEOUT 60)
+# scripts/keep-evidence (the evidence logs kept at every stop).
+add_test(NAME keep_evidence COMMAND ${CMAKE_SOURCE_DIR}/tests/keep_evidence.sh)
+set_tests_properties(layer_order layer_order_catches_planted_includes doc_links keep_evidence PROPERTIES LABELS fast TIMEOUT 60)
 add_test(NAME stop_resume COMMAND ${CMAKE_SOURCE_DIR}/tests/stop_resume.sh $<TARGET_FILE:lesson>)
 # kill -9 soak, short form (the long form: tests/kill_soak.py build/lesson --kills 60 --steps 150000).
 add_test(NAME kill_soak COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/kill_soak.py $<TARGET_FILE:lesson> --kills 6)
