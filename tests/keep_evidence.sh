@@ -30,5 +30,7 @@ grep -q "c-s2/eval.csv does not exist" <<< "$msg" || fail "c-s2 not refused by n
 "$root/scripts/keep-evidence" --out "$t/out" "$t/runs/b-s1:0123abcd" > /dev/null
 cmp -s "$t/runs/b-s1/eval.csv" "$t/out/b-s1-0123abcd.eval.csv" || fail "b-s1:0123abcd was not kept"
 [ -z "$(ls -A "$t/out" | grep '^\.')" ] || fail "a temporary file was left behind"
+want=$(printf '%o' $((0666 & ~0$(umask))))
+[ "$(stat -c %a "$t/out/a-s0-abc1234.eval.csv")" = "$want" ] || fail "a kept log has mode $(stat -c %a "$t/out/a-s0-abc1234.eval.csv"), not $want"
 if "$root/scripts/keep-evidence" --out "$t/out" "$t/runs/b-s1:not-a-sha" 2> /dev/null; then fail "a bad SHA was taken"; fi
 echo "keep_evidence: ok"
