@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "error_of.h"
 #include "run_util.h"
@@ -667,6 +668,29 @@ TEST(Trainer, TransferLoadsPhiAndTheLowLevel) {
   }
   EXPECT_EQ(t.episode(), 0);
   exp::train_run(target_config, o);
+  // The run records its source: transfer.json, and init_from in its summary.
+  const auto record = nlohmann::json::parse(io::read_file(o.out / "transfer.json"));
+  EXPECT_EQ(record["init_from"], fs::absolute(src).lexically_normal().string());
+  EXPECT_EQ(record["checkpoint"], fs::absolute(src / "checkpoints" / "latest.ckpt").lexically_normal().string());
+  EXPECT_EQ(record["source"]["env"], "point-maze");
+  EXPECT_EQ(record["source"]["method"], "lesson");
+  EXPECT_EQ(record["source"]["env_steps"], 600);
+  EXPECT_EQ(nlohmann::json::parse(io::read_file(o.out / "summary.json"))["init_from"], record["init_from"]);
+  const auto exported = fresh_dir("target_export");  // an export keeps the record
+  exp::export_run(o.out, exported);
+  EXPECT_EQ(io::read_file(exported / "transfer.json"), io::read_file(o.out / "transfer.json"));
+  fs::remove_all(exported);
+  // A source that does not fit (phi of another size here) is refused, naming --init-from and the
+  // source, and leaves no directory behind.
+  exp::TrainOptions bad = o;
+  bad.out = fresh_dir("target_bad");
+  const std::string e = error_of([&] {
+    exp::train_run(small("point-maze", 200, {"env.max_episode_steps=200", "phi.hidden=8"}, 5), bad);
+  });
+  EXPECT_NE(e.find("--init-from " + src.string() + ", a lesson run on point-maze to 600 steps"),
+            std::string::npos) << e;
+  EXPECT_NE(e.find("phi.params"), std::string::npos) << e;
+  EXPECT_FALSE(fs::exists(bad.out));
   fs::remove_all(src);
   fs::remove_all(o.out);
 }

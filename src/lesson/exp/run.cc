@@ -104,6 +104,10 @@ void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const Train
                    {"finished", r.finished},
                    {"wall_seconds", r.wall_seconds},
                    {"lesson", fmt::format("{} ({})", version(), commit())}};
+  if (fs::exists(files.transfer())) {  // a transferred run names its source
+    const auto t = nlohmann::json::parse(io::read_file(files.transfer()), nullptr, false);
+    if (t.is_object() && t.contains("init_from")) j["init_from"] = t["init_from"];
+  }
   j["last_hard_success"] = std::isnan(r.last_hard_success) ? nlohmann::json() : nlohmann::json(r.last_hard_success);
   j["best_hard_success"] = std::isnan(r.best_hard_success) ? nlohmann::json() : nlohmann::json(r.best_hard_success);
   io::write_file_atomic(files.summary(), j.dump(2) + "\n");
@@ -211,6 +215,35 @@ Started resume_run(hrl::TrainConfig& config, const RunFiles& files, const TrainO
   return started;
 }
 
+// --init-from: phi and the low level from another run's latest checkpoint (or an export's), and
+// transfer.json, which records where they came from: the source's directory, its checkpoint and
+// what its summary.json says (env, method, seed, steps, binary). The run's summary names it too.
+void transfer_into(hrl::Agent& agent, const RunFiles& files, const fs::path& source, bool progress) {
+  const RunFiles from{source};
+  nlohmann::json record{{"init_from", fs::absolute(source).lexically_normal().string()},
+                        {"checkpoint", fs::absolute(from.latest()).lexically_normal().string()},
+                        {"parts", "phi; the low level's actor and critic"}};
+  auto text = [](const nlohmann::json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); };
+  std::string about;  // ", a lesson run on ant-maze to 1500000 steps"
+  if (fs::exists(from.summary())) {
+    const auto s = nlohmann::json::parse(io::read_file(from.summary()), nullptr, /*exceptions=*/false);
+    if (s.is_object()) {
+      for (const char* key : {"env", "method", "seed", "env_steps", "lesson"})
+        if (s.contains(key)) record["source"][key] = s[key];
+      if (s.contains("env") && s.contains("method") && s.contains("env_steps"))
+        about = fmt::format(", a {} run on {} to {} steps", text(s["method"]), text(s["env"]),
+                            text(s["env_steps"]));
+    }
+  }
+  try {
+    agent.load_transfer(io::Archive::load(from.latest()));
+  } catch (const std::exception& e) {
+    throw ConfigError(fmt::format("--init-from {}{}: {}", source.string(), about, e.what()));
+  }
+  io::write_file_atomic(files.transfer(), record.dump(2) + "\n");
+  if (progress) fmt::print(stderr, "phi and the low level from {}{}\n", source.string(), about);
+}
+
 // A new run: its directory, config.toml and agent (weights from --init-from); a run that never
 // started leaves nothing behind.
 Started start_run(hrl::TrainConfig& config, const RunFiles& files, const TrainOptions& o, std::optional<RunLock>& lock) {
@@ -227,7 +260,7 @@ Started start_run(hrl::TrainConfig& config, const RunFiles& files, const TrainOp
     check_run_files(files);
     lock.emplace(files.lock());
     agent = make_agent(config);
-    if (o.init_from) agent->load_transfer(io::Archive::load(RunFiles{*o.init_from}.latest()));
+    if (o.init_from) transfer_into(*agent, files, *o.init_from, o.progress);
     io::write_file_atomic(files.config(), config_to_toml(config));
   } catch (...) {
     // A run that never started leaves no half-made directory: its lock, then the directory
@@ -236,6 +269,7 @@ Started start_run(hrl::TrainConfig& config, const RunFiles& files, const TrainOp
       lock.reset();
       std::error_code ec;
       fs::remove(files.lock(), ec);
+      fs::remove(files.transfer(), ec);
       if (made) fs::remove(o.out, ec);
     }
     throw;

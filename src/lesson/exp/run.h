@@ -136,10 +136,13 @@ struct RunFiles {
   std::vector<std::filesystem::path> phi_snapshots() const;  // in step order
   std::filesystem::path summary() const { return dir / "summary.json"; }
   std::filesystem::path lock() const { return dir / "train.lock"; }  // held while training
+  // Where a transferred run's phi and low level came from (--init-from), written when it starts.
+  std::filesystem::path transfer() const { return dir / "transfer.json"; }
 };
 
 // Refuses a run directory in which any of the run's own files (config.toml, the CSVs,
-// summary.json, train.lock, the event files, checkpoints/ and what it holds) is a symbolic link:
+// summary.json, transfer.json, train.lock, the event files, checkpoints/ and what it holds) is a
+// symbolic link:
 // writes never follow links, and a run whose files point elsewhere is not what it looks like.
 void check_run_files(const RunFiles& files);
 // Removes the temporaries of writes that a killed process left half done (call with the lock).
@@ -158,7 +161,7 @@ std::unique_ptr<hrl::Trainer> load_hierarchical_run(const std::filesystem::path&
                                                     const std::string& what);
 
 // A trained agent to share or keep: a new run directory `out` with the run's config.toml,
-// eval.csv, progress.csv and summary.json, and its latest checkpoint (or `checkpoint`) saved as
+// eval.csv, progress.csv, summary.json (and transfer.json), and its latest checkpoint (or `checkpoint`) saved as
 // an export (rl::StateIo::exporting): every network that acts or represents, the counters and
 // the seeds, without the replay buffers, Adam's moments and the target networks (an Ant Maze
 // NOR run: 3.2 MB for a checkpoint of 124 MB at 309k steps, which grows with its buffers). The

@@ -32,7 +32,8 @@ std::vector<fs::path> RunFiles::phi_snapshots() const {
 void check_run_files(const RunFiles& files) {
   auto ours = [](const std::string& name) {
     return name == "config.toml" || name == "progress.csv" || name == "eval.csv" || name == "summary.json" ||
-           name == "train.lock" || name == "checkpoints" || name.starts_with("events.out.tfevents.");
+           name == "transfer.json" || name == "train.lock" || name == "checkpoints" ||
+           name.starts_with("events.out.tfevents.");
   };
   std::error_code ec;
   for (const fs::path& dir : {files.dir, files.checkpoints()}) {
@@ -103,7 +104,8 @@ ExportResult export_run(const fs::path& dir, const fs::path& out, const fs::path
   const RunFiles staged{tmp};
   fs::create_directories(staged.checkpoints());
   for (const auto& [src, dst] : {std::pair{from.config(), staged.config()}, {from.eval(), staged.eval()},
-                                 {from.progress(), staged.progress()}, {from.summary(), staged.summary()}})
+                                 {from.progress(), staged.progress()}, {from.summary(), staged.summary()},
+                                 {from.transfer(), staged.transfer()}})
     if (fs::exists(src)) io::write_file_atomic(dst, io::read_file(src));
   ar.save(staged.latest());
   fs::rename(tmp, out);
