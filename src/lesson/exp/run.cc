@@ -93,6 +93,14 @@ class CheckpointWriter {
   std::future<void> pending_;
 };
 
+// A JSON file a run may hold (summary.json, transfer.json): its object, or null where the file is
+// absent or not a JSON object.
+nlohmann::json read_json_object(const fs::path& file) {
+  if (!fs::exists(file)) return nullptr;
+  auto j = nlohmann::json::parse(io::read_file(file), nullptr, /*allow_exceptions=*/false);
+  return j.is_object() ? j : nlohmann::json();
+}
+
 void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const TrainResult& r,
                    const std::string& method) {
   nlohmann::json j{{"env", c.run.env},
@@ -104,10 +112,8 @@ void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const Train
                    {"finished", r.finished},
                    {"wall_seconds", r.wall_seconds},
                    {"lesson", fmt::format("{} ({})", version(), commit())}};
-  if (fs::exists(files.transfer())) {  // a transferred run names its source
-    const auto t = nlohmann::json::parse(io::read_file(files.transfer()), nullptr, false);
-    if (t.is_object() && t.contains("init_from")) j["init_from"] = t["init_from"];
-  }
+  // A transferred run names its source.
+  if (const auto t = read_json_object(files.transfer()); t.contains("init_from")) j["init_from"] = t["init_from"];
   j["last_hard_success"] = std::isnan(r.last_hard_success) ? nlohmann::json() : nlohmann::json(r.last_hard_success);
   j["best_hard_success"] = std::isnan(r.best_hard_success) ? nlohmann::json() : nlohmann::json(r.best_hard_success);
   io::write_file_atomic(files.summary(), j.dump(2) + "\n");
@@ -225,16 +231,11 @@ void transfer_into(hrl::Agent& agent, const RunFiles& files, const fs::path& sou
                         {"parts", "phi; the low level's actor and critic"}};
   auto text = [](const nlohmann::json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); };
   std::string about;  // ", a lesson run on ant-maze to 1500000 steps"
-  if (fs::exists(from.summary())) {
-    const auto s = nlohmann::json::parse(io::read_file(from.summary()), nullptr, /*exceptions=*/false);
-    if (s.is_object()) {
-      for (const char* key : {"env", "method", "seed", "env_steps", "lesson"})
-        if (s.contains(key)) record["source"][key] = s[key];
-      if (s.contains("env") && s.contains("method") && s.contains("env_steps"))
-        about = fmt::format(", a {} run on {} to {} steps", text(s["method"]), text(s["env"]),
-                            text(s["env_steps"]));
-    }
-  }
+  const auto s = read_json_object(from.summary());
+  for (const char* key : {"env", "method", "seed", "env_steps", "lesson"})
+    if (s.contains(key)) record["source"][key] = s[key];
+  if (s.contains("env") && s.contains("method") && s.contains("env_steps"))
+    about = fmt::format(", a {} run on {} to {} steps", text(s["method"]), text(s["env"]), text(s["env_steps"]));
   try {
     agent.load_transfer(io::Archive::load(from.latest()));
   } catch (const std::exception& e) {

@@ -142,8 +142,8 @@ struct RunFiles {
 
 // Refuses a run directory in which any of the run's own files (config.toml, the CSVs,
 // summary.json, transfer.json, train.lock, the event files, checkpoints/ and what it holds) is a
-// symbolic link:
-// writes never follow links, and a run whose files point elsewhere is not what it looks like.
+// symbolic link: writes never follow links, and a run whose files point elsewhere is not what it
+// looks like.
 void check_run_files(const RunFiles& files);
 // Removes the temporaries of writes that a killed process left half done (call with the lock).
 void remove_stale_temporaries(const RunFiles& files);
@@ -161,10 +161,10 @@ std::unique_ptr<hrl::Trainer> load_hierarchical_run(const std::filesystem::path&
                                                     const std::string& what);
 
 // A trained agent to share or keep: a new run directory `out` with the run's config.toml,
-// eval.csv, progress.csv, summary.json (and transfer.json), and its latest checkpoint (or `checkpoint`) saved as
-// an export (rl::StateIo::exporting): every network that acts or represents, the counters and
-// the seeds, without the replay buffers, Adam's moments and the target networks (an Ant Maze
-// NOR run: 3.2 MB for a checkpoint of 124 MB at 309k steps, which grows with its buffers). The
+// eval.csv, progress.csv, summary.json (and transfer.json), and its latest checkpoint (or
+// `checkpoint`) saved as an export (rl::StateIo::exporting): every network that acts or
+// represents, the counters and the seeds, without the replay buffers, Adam's moments and the
+// target networks (an Ant Maze NOR run: 3.2 MB for a checkpoint of 124 MB at 309k steps, which grows with its buffers). The
 // export evaluates (`lesson eval`), renders, plots, is measured (`lesson slowness`, also as a
 // --compare run) and transfers (--init-from) as the run itself; `train --resume` refuses it,
 // since training on from it is not the run continued. Throws if `out` exists, or `dir` is no run
