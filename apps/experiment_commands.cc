@@ -138,8 +138,8 @@ void add_experiment_commands(CLI::App& app) {
     static std::string csv;
     cmd->add_option("--csv", csv, "also write the curves (label, x, seeds, mean, 95% band) to this CSV file");
     cmd->add_option("--label", o.labels,
-                    "one line label per DIR, in order, for all runs under it (default: the method)")
-        ->delimiter(',');
+                    "one line label per DIR, in order, for all runs under it (default: the method); "
+                    "repeat it or give several after one --label");
     cmd->callback([] {
       o.out = out;
       o.csv = csv;

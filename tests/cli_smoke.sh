@@ -139,4 +139,11 @@ grep -q "5 runs: 1 failed, 3 finished, 1 pending" <<<"$status" || fail "sweep --
 "$lesson" plot "$tmp/sweep" --out "$tmp/coverage.png" --csv "$tmp/coverage.csv" >/dev/null
 head -c 4 "$tmp/coverage.png" | grep -q PNG || fail "plot did not write a PNG"
 head -1 "$tmp/coverage.csv" | grep -q '^label,episodes,seeds,mean,low,high$' || fail "plot --csv header: $(head -1 "$tmp/coverage.csv")"
+# A label is one argument, commas and all; the curves file, never quoted, refuses one with a comma.
+"$lesson" plot "$tmp/sweep/lesson-s0" --label "LESSON, seed 0" --out "$tmp/one.png" >/dev/null || fail "plot --label with a comma"
+head -c 4 "$tmp/one.png" | grep -q PNG || fail "plot --label with a comma wrote no PNG"
+if err=$("$lesson" plot "$tmp/sweep/lesson-s0" --label "LESSON, seed 0" --out "$tmp/two.png" --csv "$tmp/two.csv" 2>&1); then
+  fail "plot --csv took a label with a comma"
+fi
+grep -q "the label 'LESSON, seed 0' holds a comma" <<<"$err" || fail "plot --csv error on a comma: $err"
 echo "cli smoke: ok"

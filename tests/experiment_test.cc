@@ -317,6 +317,19 @@ TEST(Plot, AKeptCurvesFileIsDrawnAsItIs) {
   std::ofstream(root / "one.csv") << "label,env_steps,seeds,mean,low,high\nlesson,25000,1,0.5,0.5,0.5\n";
   plot_runs({root / "nor.eval.csv", root / "one.csv"}, o);
   EXPECT_EQ(io::read_csv(o.csv)[2][0], "b");
+  // A label may hold a comma in the figure, but not in the curves file, which is never quoted.
+  o.labels = {"nor, seed 0", "b"};
+  fs::remove(o.csv);
+  EXPECT_NE(test::error_of([&] { plot_runs({root / "nor.eval.csv", root / "one.csv"}, o); })
+                .find("the label 'nor, seed 0' holds a comma"),
+            std::string::npos);
+  EXPECT_FALSE(fs::exists(o.csv));
+  const fs::path no_csv = o.csv;
+  o.csv.clear();
+  fs::remove(o.out);
+  plot_runs({root / "nor.eval.csv", root / "one.csv"}, o);
+  EXPECT_GT(fs::file_size(o.out), 5000u);
+  o.csv = no_csv;
   // A coverage figure (x in episodes) beside a success log: one metric per figure.
   o.labels.clear();
   std::ofstream(root / "cov.csv") << "label,episodes,seeds,mean,low,high\nlesson,1,20,0.3,0.2,0.4\n";

@@ -247,6 +247,12 @@ void plot_runs(const std::vector<fs::path>& paths, const PlotOptions& o) {
     data += "\n\n";
   }
   if (!o.csv.empty()) {
+    // The curves CSV is never quoted (io/csv.h), so a label it keeps must be one plain field.
+    for (const auto& g : groups)
+      if (g.label.find_first_of(",\n\r") != std::string::npos)
+        throw std::runtime_error(fmt::format(
+            "plot: the label '{}' holds a comma or a line break, which the curves file {} (--csv) cannot keep",
+            g.label, o.csv.string()));
     std::string text = fmt::format("label,{},seeds,mean,low,high\n", metric == "coverage" ? "episodes" : "env_steps");
     for (const auto& g : groups)
       for (size_t i = 0; i < g.x.size(); ++i)
