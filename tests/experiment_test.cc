@@ -384,8 +384,12 @@ TEST(Summary, ARunsEvaluationsGiveItsResultsRow) {
   EXPECT_EQ(w.window_evaluations, 2);
   EXPECT_NEAR(w.window_mean, 0.55, 1e-12);
   EXPECT_EQ(*w.first_at_threshold, 125500);
-  const std::string md = summary_markdown({s}, SummaryOptions{});
-  EXPECT_NE(md.find("| run | 6 to 150k | 5 | 1.0 (125.5k) | "), std::string::npos) << md;
+  SummaryOptions last50k;
+  last50k.last = 50000;
+  const std::string md = summary_markdown({s}, last50k);
+  EXPECT_NE(md.find("| run | 6 to 150k | 5 | 1.0 (125.5k) | 0.77 (3 evaluations, 100k-150k) |"), std::string::npos)
+      << md;  // --last's window (100k, 150k] is named by its open end, not "100.001k"
+  EXPECT_NE(summary_markdown({w}, o).find("0.55 (2 evaluations, 50k-75.5k)"), std::string::npos);
   EXPECT_NE(md.find("| 75.5k |"), std::string::npos) << md;
   EXPECT_EQ(format_steps(1825500), "1.8255M");
   EXPECT_EQ(format_steps(1500000), "1.5M");

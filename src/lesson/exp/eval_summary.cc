@@ -86,12 +86,15 @@ std::string summary_markdown(const std::vector<EvalSummary>& rows, const Summary
       "random-goal success, last {} | hard-goal final distance, last {} |\n|---|---|---|---|---|---|---|---|\n",
       o.threshold, o.tail, o.tail);
   for (const auto& s : rows) {
+    // --last's window is (last - n, last]: it is named by its open end, "351k-551k", as a
+    // reader says "the last 200k"; --from's window is inclusive and named as given.
+    const long shown_from = o.from ? s.window_from : s.window_from - 1;
     const std::string best = s.best > 0 ? fmt::format("{:.1f} ({})", s.best, format_steps(s.best_step)) : "0.0";
     const std::string window =
         s.window_evaluations == 0
-            ? fmt::format("none in {}-{}", format_steps(s.window_from), format_steps(s.window_to))
+            ? fmt::format("none in {}-{}", format_steps(shown_from), format_steps(s.window_to))
             : fmt::format("{:.2f} ({} evaluations, {}-{})", s.window_mean, s.window_evaluations,
-                          format_steps(s.window_from), format_steps(s.window_to));
+                          format_steps(shown_from), format_steps(s.window_to));
     text += fmt::format("| {} | {} to {} | {} | {} | {} | {} | {:.1f}-{:.1f} | {:.1f}-{:.1f} |\n", s.label,
                         s.evaluations, format_steps(s.last_step), s.above_zero, best, window,
                         s.first_at_threshold ? format_steps(*s.first_at_threshold) : "not reached",
