@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -75,6 +76,20 @@ TEST_F(AtomicFile, ErrorsNameThePath) {
   EXPECT_NE(error_of([&] { write_file_atomic(in_missing_dir, "x"); }).find(in_missing_dir.string()),
             std::string::npos);
   EXPECT_NE(error_of([&] { read_file(dir_); }).find(dir_.string()), std::string::npos);
+}
+
+// A run's optional JSON files: absent, damaged or not an object read as null; an object as itself.
+TEST_F(AtomicFile, ReadJsonObjectTakesOnlyAnObject) {
+  EXPECT_TRUE(read_json_object(dir_ / "absent.json").is_null());
+  write_file_atomic(dir_ / "cut.json", "{\"finished\": tr");  // a file cut short
+  EXPECT_TRUE(read_json_object(dir_ / "cut.json").is_null());
+  write_file_atomic(dir_ / "list.json", "[1, 2]");
+  EXPECT_TRUE(read_json_object(dir_ / "list.json").is_null());
+  write_file_atomic(dir_ / "s.json", "{\"finished\": true, \"env_steps\": 5}");
+  const auto j = read_json_object(dir_ / "s.json");
+  ASSERT_TRUE(j.is_object());
+  EXPECT_EQ(j.at("env_steps"), 5);
+  EXPECT_NE(error_of([&] { read_json_object(dir_); }).find(dir_.string()), std::string::npos);  // not a file
 }
 
 // A file outside the test's directory that a planted link points at: it must stay as it is.

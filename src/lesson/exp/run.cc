@@ -93,14 +93,6 @@ class CheckpointWriter {
   std::future<void> pending_;
 };
 
-// A JSON file a run may hold (summary.json, transfer.json): its object, or null where the file is
-// absent or not a JSON object.
-nlohmann::json read_json_object(const fs::path& file) {
-  if (!fs::exists(file)) return nullptr;
-  auto j = nlohmann::json::parse(io::read_file(file), nullptr, /*allow_exceptions=*/false);
-  return j.is_object() ? j : nlohmann::json();
-}
-
 void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const TrainResult& r,
                    const std::string& method) {
   nlohmann::json j{{"env", c.run.env},
@@ -113,7 +105,7 @@ void write_summary(const RunFiles& files, const hrl::TrainConfig& c, const Train
                    {"wall_seconds", r.wall_seconds},
                    {"lesson", fmt::format("{} ({})", version(), commit())}};
   // A transferred run names its source.
-  if (const auto t = read_json_object(files.transfer()); t.contains("init_from")) j["init_from"] = t["init_from"];
+  if (const auto t = io::read_json_object(files.transfer()); t.contains("init_from")) j["init_from"] = t["init_from"];
   j["last_hard_success"] = std::isnan(r.last_hard_success) ? nlohmann::json() : nlohmann::json(r.last_hard_success);
   j["best_hard_success"] = std::isnan(r.best_hard_success) ? nlohmann::json() : nlohmann::json(r.best_hard_success);
   io::write_file_atomic(files.summary(), j.dump(2) + "\n");
@@ -231,7 +223,7 @@ void transfer_into(hrl::Agent& agent, const RunFiles& files, const fs::path& sou
                         {"parts", "phi; the low level's actor and critic"}};
   auto text = [](const nlohmann::json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); };
   std::string about;  // ", a lesson run on ant-maze to 1500000 steps"
-  const auto s = read_json_object(from.summary());
+  const auto s = io::read_json_object(from.summary());
   for (const char* key : {"env", "method", "seed", "env_steps", "lesson"})
     if (s.contains(key)) record["source"][key] = s[key];
   if (s.contains("env") && s.contains("method") && s.contains("env_steps"))

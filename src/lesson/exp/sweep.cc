@@ -60,13 +60,8 @@ std::vector<unsigned long> parse_seed_list(const std::string& text) {
 namespace sweep_detail {
 
 bool finished(const fs::path& dir) {
-  const fs::path summary = dir / "summary.json";
-  if (!fs::exists(summary)) return false;
-  try {
-    return nlohmann::json::parse(io::read_file(summary)).value("finished", false);
-  } catch (const std::exception&) {
-    return false;
-  }
+  const nlohmann::json s = io::read_json_object(dir / "summary.json");
+  return s.is_object() && s.contains("finished") && s.at("finished") == true;
 }
 
 long total_steps(const fs::path& config) {

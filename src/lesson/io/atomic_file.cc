@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -183,6 +184,12 @@ std::string read_file(const std::filesystem::path& path) {
     done += static_cast<size_t>(n);
   }
   return bytes;
+}
+
+nlohmann::json read_json_object(const std::filesystem::path& path) {
+  if (!std::filesystem::exists(path)) return nullptr;
+  auto j = nlohmann::json::parse(read_file(path), nullptr, /*allow_exceptions=*/false);
+  return j.is_object() ? j : nlohmann::json();
 }
 
 }  // namespace lesson::io

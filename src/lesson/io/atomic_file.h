@@ -14,6 +14,8 @@
 #include <string_view>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 namespace lesson::io {
 
 // An owned file descriptor, closed on destruction.
@@ -89,5 +91,10 @@ void write_file_atomic(const std::filesystem::path& path,
 // The whole file's bytes. Throws std::runtime_error naming `path` if it cannot be read or is
 // not a regular file.
 std::string read_file(const std::filesystem::path& path);
+
+// A JSON file a run may hold (summary.json, transfer.json): its object, or null where the file
+// is absent or not a JSON object (for files whose absence or damage is not an error). Throws, as
+// read_file does, where the file is there but cannot be read.
+nlohmann::json read_json_object(const std::filesystem::path& path);
 
 }  // namespace lesson::io
