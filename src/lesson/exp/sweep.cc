@@ -61,7 +61,7 @@ namespace sweep_detail {
 
 bool finished(const fs::path& dir) {
   const nlohmann::json s = io::read_json_object(dir / "summary.json");
-  return s.is_object() && s.contains("finished") && s.at("finished") == true;
+  return s.contains("finished") && s.at("finished") == true;  // null (no object) contains nothing
 }
 
 long total_steps(const fs::path& config) {
