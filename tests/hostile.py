@@ -333,10 +333,17 @@ def main():
     whole, ext = os.path.join(work, "whole-6000"), os.path.join(work, "extended")
     run([L, "train", *SMALL, "--steps", "6000", "--out", whole])
     run([L, "train", *SMALL, "--steps", "3000", "--out", ext])  # ends off the eval interval
+    closing_row = read(os.path.join(ext, "eval.csv")).decode().splitlines()[-1]
     rc, out = run([L, "train", "--resume", ext, "--steps", "6000", "--quiet"])
     same = all(strip_wall(os.path.join(whole, f)) == strip_wall(os.path.join(ext, f)) for f in ["progress.csv", "eval.csv"])
     check("a finished run extended equals one trained to the new total", rc == 0 and same and
           read(os.path.join(whole, "checkpoints", "latest.ckpt")) == read(os.path.join(ext, "checkpoints", "latest.ckpt")), out)
+    # The closing evaluation's row leaves eval.csv but is not lost: closing-evals.csv keeps it.
+    aside = os.path.join(ext, "closing-evals.csv")
+    kept_aside = read(aside).decode().splitlines() if os.path.exists(aside) else []
+    check("an extension keeps the closing evaluation's row in closing-evals.csv",
+          kept_aside[1:] == [closing_row] and kept_aside[0] == read(os.path.join(ext, "eval.csv")).decode().splitlines()[0]
+          and closing_row not in read(os.path.join(ext, "eval.csv")).decode().splitlines(), "\n".join(kept_aside))
     # The new total is the run's now: config.toml says so, and a plain resume does not go back.
     check("an extension's total is kept in config.toml", "total_steps = 6000" in read(os.path.join(ext, "config.toml")).decode(),
           read(os.path.join(ext, "config.toml")).decode()[:400])

@@ -170,11 +170,13 @@ Started resume_run(hrl::TrainConfig& config, const RunFiles& files, const TrainO
   // and the TensorBoard scalars past it too, so that no step is shown twice. Every file is
   // read and checked (its header, each row's fields) before any is rewritten, so that a damaged
   // one stops the resume with the others as they were.
-  // A finished run extended to a new total also loses its closing evaluation's row (off the
-  // interval; see the loop below), which a run trained to that total would not have.
+  // A finished run extended to a new total also takes its closing evaluation's row (off the
+  // interval; see the loop below) out of eval.csv, which a run trained to that total would not
+  // have; the row moves to closing-evals.csv.
   const long episodes = agent->episode();
   const bool extended = !agent->finished();
   std::vector<std::pair<fs::path, std::string>> rewrites;
+  std::vector<std::vector<std::string>> closing;
   const std::vector<std::string> progress_header = progress_columns(*agent);
   for (const auto& [csv, columns] : {std::pair{files.progress(), &progress_header}, {files.eval(), &eval_columns()}})
     if (fs::exists(csv)) {
@@ -182,7 +184,9 @@ Started resume_run(hrl::TrainConfig& config, const RunFiles& files, const TrainO
       auto keep = [&, csv = csv](const std::vector<std::string>& row) {
         const long e = io::parse_integer(row[0], fmt::format("{} column 'episode'", csv.string()));
         const bool on_interval = e > 0 && e % config.eval.interval == 0;
-        return e < episodes && (!eval_log || !extended || on_interval);
+        const bool kept = e < episodes && (!eval_log || !extended || on_interval);
+        if (eval_log && e < episodes && !kept) closing.push_back(row);
+        return kept;
       };
       // A progress.csv from before the method's own columns existed gains them (NaN in its rows).
       if (std::optional<std::string> upgraded = eval_log ? std::nullopt : with_missing_columns(csv, *columns, keep)) {
@@ -192,6 +196,18 @@ Started resume_run(hrl::TrainConfig& config, const RunFiles& files, const TrainO
       io::check_csv_header(csv, *columns);
       rewrites.emplace_back(csv, io::truncated_csv(csv, keep));
     }
+  // Kept aside before eval.csv loses them; a row already there (from a resume that stopped
+  // before eval.csv was rewritten) is not added twice.
+  if (!closing.empty()) {
+    std::set<std::string> there;
+    if (fs::exists(files.closing_evals())) {
+      const io::CsvTable kept(files.closing_evals());
+      for (size_t r = 0; r < kept.rows(); ++r) there.insert(kept.text(r, 0));
+    }
+    io::CsvWriter aside(files.closing_evals(), eval_columns(), /*resume=*/true);
+    for (const auto& row : closing)
+      if (there.insert(row[0]).second) aside.row(row);
+  }
   for (const auto& [csv, text] : rewrites) io::write_file_atomic(csv, text);
   for (const fs::path& f : io::event_files(o.out)) io::truncate_events(f, agent->env_steps());
   // The wall clock goes on from the last row kept, so wall_time_s is the run's own time

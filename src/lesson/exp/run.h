@@ -129,6 +129,9 @@ struct RunFiles {
   std::filesystem::path config() const { return dir / "config.toml"; }
   std::filesystem::path progress() const { return dir / "progress.csv"; }
   std::filesystem::path eval() const { return dir / "eval.csv"; }
+  // The closing evaluations (off the interval, at a run's end) that an extension took out of
+  // eval.csv, kept here so that no row once written is lost.
+  std::filesystem::path closing_evals() const { return dir / "closing-evals.csv"; }
   std::filesystem::path checkpoints() const { return dir / "checkpoints"; }
   std::filesystem::path latest() const { return checkpoints() / "latest.ckpt"; }
   // phi's weights at an evaluation (eval.phi_snapshots), named by the env step.

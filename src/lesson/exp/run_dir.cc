@@ -31,7 +31,8 @@ std::vector<fs::path> RunFiles::phi_snapshots() const {
 
 void check_run_files(const RunFiles& files) {
   auto ours = [](const std::string& name) {
-    return name == "config.toml" || name == "progress.csv" || name == "eval.csv" || name == "summary.json" ||
+    return name == "config.toml" || name == "progress.csv" || name == "eval.csv" || name == "closing-evals.csv" ||
+           name == "summary.json" ||
            name == "transfer.json" || name == "train.lock" || name == "checkpoints" ||
            name.starts_with("events.out.tfevents.");
   };
