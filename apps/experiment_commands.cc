@@ -154,7 +154,7 @@ void add_experiment_commands(CLI::App& app) {
                    "mean over a window of steps, means per stretch");
     static std::vector<std::string> inputs, labels;
     static exp::SummaryOptions o;
-    static long from = -1, to = -1;
+    static long from = -1, to = -1, until = -1;
     cmd->add_option("RUN", inputs, "run directories, or eval.csv logs kept on their own")->required();
     cmd->add_option("--label", labels, "one name per RUN (default: its directory's or file's name)");
     cmd->add_option("--threshold", o.threshold, "the success of 'first >=' (default 0.9)")->check(CLI::Range(0.0, 1.0));
@@ -164,6 +164,8 @@ void add_experiment_commands(CLI::App& app) {
         ->check(CLI::NonNegativeNumber);
     cmd->add_option("--to", to, "the window's last env step (inclusive; default: the log's last)")
         ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--until", until, "read each log only to this env step (inclusive): runs compared at one budget")
+        ->check(CLI::NonNegativeNumber);
     cmd->add_option("--every", o.every, "also the mean per stretch of this many env steps")->check(CLI::PositiveNumber);
     cmd->add_option("--tail", o.tail, "random-goal success and final distance over the last n evaluations (default 5)")
         ->check(CLI::Range(1, 1000000));
@@ -172,6 +174,7 @@ void add_experiment_commands(CLI::App& app) {
         throw std::runtime_error(fmt::format("summary: {} labels for {} runs", labels.size(), inputs.size()));
       if (from >= 0) o.from = from;
       if (to >= 0) o.to = to;
+      if (until >= 0) o.until = until;
       if (o.from && o.to && *o.from > *o.to)
         throw std::runtime_error(fmt::format("summary: --from {} is after --to {}", *o.from, *o.to));
       std::vector<exp::EvalSummary> rows;

@@ -391,6 +391,22 @@ TEST(Summary, ARunsEvaluationsGiveItsResultsRow) {
       << md;  // --last's window (100k, 150k] is named by its open end, not "100.001k"
   EXPECT_NE(summary_markdown({w}, o).find("0.55 (2 evaluations, 50k-75.5k)"), std::string::npos);
   EXPECT_NE(md.find("| 75.5k |"), std::string::npos) << md;
+  SummaryOptions until;  // the log read to 100500: 4 evaluations, the last 2 the tail
+  until.until = 100500;
+  until.tail = 2;
+  until.last = 50000;
+  const EvalSummary u = summarize_eval_log(dir / "run", until);
+  EXPECT_EQ(u.evaluations, 4);
+  EXPECT_EQ(u.last_step, 100500);
+  EXPECT_EQ(u.above_zero, 3);
+  EXPECT_DOUBLE_EQ(u.best, 0.9);
+  EXPECT_EQ(u.window_evaluations, 2);  // (50500, 100500]: 75500, 100500
+  EXPECT_NEAR(u.window_mean, 0.7, 1e-12);
+  EXPECT_DOUBLE_EQ(u.tail_random_min, 0.6);
+  EXPECT_DOUBLE_EQ(u.tail_distance_max, 3);
+  until.until = 25000;
+  EXPECT_NE(test::error_of([&] { summarize_eval_log(dir / "run", until); }).find("no evaluation at or before --until 25000 (its first is at 25500)"),
+            std::string::npos);
   EXPECT_EQ(format_steps(1825500), "1.8255M");
   EXPECT_EQ(format_steps(1500000), "1.5M");
   EXPECT_EQ(format_steps(950), "950");
@@ -622,7 +638,9 @@ TEST(Memory, EstimateByHandAndRefusalNamesTheLargestPart) {
   EXPECT_NE(msg.find("24.0 GB is available"), std::string::npos) << msg;
   // Every preset's own configuration fits a 2 GB machine.
   for (const std::string& preset : preset_names()) {
-    hrl::TrainConfig p = resolve_config({.preset = preset});
+    PresetRequest request;
+    request.preset = preset;
+    hrl::TrainConfig p = resolve_config(request);
     EXPECT_LT(estimate_memory(p, envs::make_env(p.run.env, p.env)->spec()).total(), 2e9) << preset;
   }
 }
@@ -647,7 +665,9 @@ TEST(Guard, ComputingThreadsBlockTheStopSignalsWhileInstalled) {
     EXPECT_TRUE(worker_blocks);
     struct sigaction hup {};
     sigaction(SIGHUP, nullptr, &hup);
-    if (hup.sa_handler != SIG_IGN) EXPECT_TRUE(blocks(SIGHUP));  // a closed terminal stops it too (not under nohup)
+    if (hup.sa_handler != SIG_IGN) {
+      EXPECT_TRUE(blocks(SIGHUP));  // a closed terminal stops it too (not under nohup)
+    }
     EXPECT_FALSE(blocks(SIGQUIT));  // others are untouched
   }
   EXPECT_FALSE(blocks(SIGTERM));

@@ -34,16 +34,25 @@ EvalSummary summarize_eval_log(const fs::path& input, const SummaryOptions& o) {
   if (table.rows() == 0) throw std::runtime_error(fmt::format("summary: {} holds no evaluation", file.string()));
   const size_t si = table.column("env_steps"), hi = table.column("hard_success"),
                ri = table.column("random_success"), di = table.column("hard_final_distance");
+  // The rows read: all, or those to --until (a log is in step order).
+  size_t rows = table.rows();
+  if (o.until) {
+    rows = 0;
+    while (rows < table.rows() && table.integer(rows, si) <= *o.until) ++rows;
+    if (rows == 0)
+      throw std::runtime_error(fmt::format("summary: {} holds no evaluation at or before --until {} (its first is at {})",
+                                           file.string(), *o.until, table.integer(0, si)));
+  }
   EvalSummary s;
   s.label = dir ? input.filename().string() : log_file_label(input);
   if (s.label.empty()) s.label = input.parent_path().filename().string();  // "runs/x/"
-  s.evaluations = static_cast<int>(table.rows());
-  s.last_step = table.integer(table.rows() - 1, si);
+  s.evaluations = static_cast<int>(rows);
+  s.last_step = table.integer(rows - 1, si);
   s.window_from = o.from.value_or(s.last_step - o.last + 1);
   s.window_to = o.to.value_or(s.last_step);
   double window_sum = 0;
   s.best = -1;
-  for (size_t r = 0; r < table.rows(); ++r) {
+  for (size_t r = 0; r < rows; ++r) {
     const long step = table.integer(r, si);
     const double h = table.number(r, hi);
     if (h > 0) ++s.above_zero;
@@ -67,10 +76,10 @@ EvalSummary summarize_eval_log(const fs::path& input, const SummaryOptions& o) {
   }
   s.window_mean = s.window_evaluations > 0 ? window_sum / s.window_evaluations : NAN;
   for (auto& st : s.stretches) st.mean /= st.evaluations;
-  const size_t tail_from = table.rows() - std::min<size_t>(table.rows(), static_cast<size_t>(std::max(o.tail, 1)));
+  const size_t tail_from = rows - std::min<size_t>(rows, static_cast<size_t>(std::max(o.tail, 1)));
   s.tail_random_min = s.tail_distance_min = INFINITY;
   s.tail_random_max = s.tail_distance_max = -INFINITY;
-  for (size_t r = tail_from; r < table.rows(); ++r) {
+  for (size_t r = tail_from; r < rows; ++r) {
     const double rs = table.number(r, ri), d = table.number(r, di);
     s.tail_random_min = std::min(s.tail_random_min, rs);
     s.tail_random_max = std::max(s.tail_random_max, rs);

@@ -18,6 +18,8 @@ struct SummaryOptions {
   std::optional<long> to;
   long every = 0;             // > 0: means per stretch (k * every, (k + 1) * every]
   int tail = 5;               // random-goal success and hard-goal distance over the last `tail`
+  std::optional<long> until;  // read the log only to this env step (inclusive): runs compared at
+                              // a budget that one of them went past
 };
 
 struct EvalSummary {
@@ -42,7 +44,7 @@ struct EvalSummary {
 };
 
 // `input`: a run directory (its eval.csv) or an eval.csv kept on its own. Throws naming the file
-// when it is missing, empty, or lacks a column.
+// when it is missing, empty (to options.until), or lacks a column.
 EvalSummary summarize_eval_log(const std::filesystem::path& input, const SummaryOptions& options);
 
 // "1.5M", "825.5k", "950": steps as the results tables write them.
