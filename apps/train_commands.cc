@@ -84,7 +84,7 @@ void add_train_commands(CLI::App& app) {
         ->check(whole_number(0, UINT64_MAX));
     cmd->add_option("--steps", steps, "total env steps (with --resume: a new total)")
         ->check(whole_number(1, kMaxSteps));
-    cmd->add_option("--out", out, "run directory (default runs/<preset>-<method>-s<seed>-<time>)")
+    cmd->add_option("--out", out, "run directory (default runs/<preset>-<method>[-paper]-s<seed>-<YYYYmmdd-HHMMSS>)")
         ->check(CLI::Validator([](const std::string& v) { return v.empty() ? "an empty path" : ""; }, "DIR"));
     cmd->add_option("--set", req.sets,
                     "override any key: section.key=value (see `lesson config keys`); with --resume only "
@@ -92,13 +92,18 @@ void add_train_commands(CLI::App& app) {
     cmd->add_option("--resume", resume, "continue the run in this directory from its latest checkpoint");
     cmd->add_option("--init-from", init_from, "transfer: initialise phi and the low level from this run");
     cmd->add_flag("--quiet", quiet, "no live progress line");
-    cmd->callback([] {
+    cmd->callback([cmd] {
       exp::TrainOptions o;
       o.progress = !quiet;
       o.total_steps = steps;
       if (!resume.empty()) {
-        if (!req.preset.empty() || seed)
-          throw ConfigError("--resume continues a run as configured; it takes no --preset or --seed");
+        // What the run's config.toml and directory already fix is refused, not quietly ignored.
+        for (const char* fixed : {"--preset", "--seed", "--method", "--variant", "--out", "--init-from"})
+          if (cmd->count(fixed) > 0)
+            throw ConfigError(fmt::format(
+                "--resume continues a run as configured in its config.toml; it takes no {} (only --steps, --set "
+                "run.learner_threads / eval.phi_snapshots and --quiet)",
+                fixed));
         o.resume_sets = req.sets;  // exp::kResumeKeys only; others refused
         o.out = resume;
         o.resume = true;

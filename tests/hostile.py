@@ -344,6 +344,16 @@ def main():
     check("an extension keeps the closing evaluation's row in closing-evals.csv",
           kept_aside[1:] == [closing_row] and kept_aside[0] == read(os.path.join(ext, "eval.csv")).decode().splitlines()[0]
           and closing_row not in read(os.path.join(ext, "eval.csv")).decode().splitlines(), "\n".join(kept_aside))
+    exported = os.path.join(work, "extended-export")
+    rc, out = run([L, "export", ext, "--out", exported])
+    check("an export keeps the closing evaluations too",
+          rc == 0 and read(os.path.join(exported, "closing-evals.csv")) == read(aside), out)
+    # What config.toml fixes is refused on --resume, by name, not quietly ignored.
+    for opt in (["--method", "nor"], ["--variant", "paper"], ["--out", os.path.join(work, "not-made")],
+                ["--init-from", whole], ["--seed", "3"]):
+        rc, out = run([L, "train", "--resume", ext, *opt, "--quiet"])
+        check(f"train --resume with {opt[0]} is refused", refused(rc, out, f"takes no {opt[0]}")
+              and not os.path.exists(os.path.join(work, "not-made")), out)
     # The new total is the run's now: config.toml says so, and a plain resume does not go back.
     check("an extension's total is kept in config.toml", "total_steps = 6000" in read(os.path.join(ext, "config.toml")).decode(),
           read(os.path.join(ext, "config.toml")).decode()[:400])

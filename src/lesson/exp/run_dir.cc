@@ -106,7 +106,7 @@ ExportResult export_run(const fs::path& dir, const fs::path& out, const fs::path
   fs::create_directories(staged.checkpoints());
   for (const auto& [src, dst] : {std::pair{from.config(), staged.config()}, {from.eval(), staged.eval()},
                                  {from.progress(), staged.progress()}, {from.summary(), staged.summary()},
-                                 {from.transfer(), staged.transfer()}})
+                                 {from.transfer(), staged.transfer()}, {from.closing_evals(), staged.closing_evals()}})
     if (fs::exists(src)) io::write_file_atomic(dst, io::read_file(src));
   ar.save(staged.latest());
   fs::rename(tmp, out);
