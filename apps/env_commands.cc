@@ -172,6 +172,10 @@ void add_bench_commands(CLI::App& app) {
   cmd->add_option("--rounds", rounds, "alternating rounds; the best counts")->check(CLI::PositiveNumber);
   cmd->add_option("--env", only, "only these environments")->check(CLI::IsMember(envs::env_names()));
   cmd->callback([] {
+    for (const auto& n : only)
+      if (!envs::is_maze_env(n))
+        throw std::invalid_argument(fmt::format("bench env --env {}: only the MuJoCo environments are timed here "
+                                                "(against bare mj_step); {} is not one", n, n));
     std::vector<exp::EnvThroughput> rows;
     for (const auto& n : envs::env_names()) {
       if (!envs::is_maze_env(n)) continue;

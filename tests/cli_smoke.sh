@@ -24,6 +24,8 @@ b=$("$lesson" env rollout point-maze --steps 200 --seed 3 --json | grep -v steps
 json=$("$lesson" bench env --env ant-maze --steps 200 --rounds 1 --json)
 python3 -c 'import json,sys; j=json.loads(sys.argv[1]); assert j[0]["env"]=="ant-maze" and j[0]["env_steps_per_s"]>0 and j[0]["bare_steps_per_s"]>0, j' "$json" \
   || fail "bench env --json"
+if err=$("$lesson" bench env --env nchain 2>&1); then fail "bench env took nchain (nothing to time)"; fi
+grep -q "nchain is not one" <<<"$err" || fail "bench env --env nchain: $err"
 json=$("$lesson" bench train --preset nchain --episodes 1 --json)
 python3 -c 'import json,sys; j=json.loads(sys.argv[1]); assert all(j[k] > 0 for k in ["env_steps_per_s", "ms_per_episode", "ms_low_update", "us_loop_per_step", "gflop_per_s", "machine_sgemm_gflop_per_s"]) and j["low_updates_per_episode"] == 200, j' "$json" \
   || fail "bench train --json"
