@@ -102,8 +102,8 @@ void add_train_commands(CLI::App& app) {
           if (cmd->count(fixed) > 0)
             throw ConfigError(fmt::format(
                 "--resume continues a run as configured in its config.toml; it takes no {} (only --steps, --set "
-                "run.learner_threads / eval.phi_snapshots and --quiet)",
-                fixed));
+                "{} and --quiet)",
+                fixed, fmt::join(exp::kResumeKeys, " / ")));
         o.resume_sets = req.sets;  // exp::kResumeKeys only; others refused
         o.out = resume;
         o.resume = true;

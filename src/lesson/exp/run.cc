@@ -184,9 +184,12 @@ Started resume_run(hrl::TrainConfig& config, const RunFiles& files, const TrainO
       auto keep = [&, csv = csv](const std::vector<std::string>& row) {
         const long e = io::parse_integer(row[0], fmt::format("{} column 'episode'", csv.string()));
         const bool on_interval = e > 0 && e % config.eval.interval == 0;
-        const bool kept = e < episodes && (!eval_log || !extended || on_interval);
-        if (eval_log && e < episodes && !kept) closing.push_back(row);
-        return kept;
+        if (e >= episodes) return false;  // redone after the checkpoint
+        if (eval_log && extended && !on_interval) {
+          closing.push_back(row);
+          return false;
+        }
+        return true;
       };
       // A progress.csv from before the method's own columns existed gains them (NaN in its rows).
       if (std::optional<std::string> upgraded = eval_log ? std::nullopt : with_missing_columns(csv, *columns, keep)) {
