@@ -357,8 +357,9 @@ void add_analysis_commands(CLI::App& app) {
         const size_t n = std::min<size_t>(4, all.size());
         for (size_t i = 0; i < n; ++i) o.checkpoints.push_back(all[(all.size() - 1) * i / std::max<size_t>(1, n - 1)]);
       }
-      exp::draw_rollout(dir, o);
-      fmt::print("wrote {}\n", out);
+      const auto r = exp::draw_rollout(dir, o);
+      if (!r.note.empty()) fmt::print("{}\n", r.note);
+      fmt::print("wrote {} (the rollout {} the goal)\n", out, r.success ? "reached" : "did not reach");
     });
   }
 }

@@ -32,6 +32,7 @@
 #include "lesson/exp/eval_summary.h"
 #include "lesson/exp/plot.h"
 #include "lesson/io/csv.h"
+#include "run_util.h"
 #include "lesson/exp/run.h"
 #include "lesson/exp/stats.h"
 #include "lesson/exp/sweep.h"
@@ -228,16 +229,7 @@ TEST(Plot, AggregatesSeedsAndWritesAPngOfTheRequestedSize) {
   EXPECT_NEAR(std::stod(rows[3][3]), 0.7, 1e-12);
   EXPECT_NEAR(std::stod(rows[3][5]), groups[0].y[2].high, 1e-12);
   EXPECT_EQ(rows[5][0], "oracle");
-  std::ifstream png(o.out, std::ios::binary);
-  std::vector<unsigned char> head(24);
-  png.read(reinterpret_cast<char*>(head.data()), 24);
-  ASSERT_EQ(png.gcount(), 24);
-  EXPECT_EQ(head[1], 'P');
-  EXPECT_EQ(head[2], 'N');
-  EXPECT_EQ(head[3], 'G');
-  auto be32 = [&](int at) { return (head[at] << 24) | (head[at + 1] << 16) | (head[at + 2] << 8) | head[at + 3]; };
-  EXPECT_EQ(be32(16), 640);  // IHDR width
-  EXPECT_EQ(be32(20), 400);  // IHDR height
+  EXPECT_EQ(test::png_size(o.out), std::make_pair(640, 400));  // IHDR width, height
   EXPECT_GT(fs::file_size(o.out), 5000u);  // not an empty canvas
 
   // Labels per directory: the two lesson seeds as two lines, the oracle under its own name.

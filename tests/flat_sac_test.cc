@@ -12,6 +12,7 @@
 
 #include "error_of.h"
 #include "lesson/baselines/emi.h"
+#include "lesson/exp/analysis.h"
 #include "lesson/exp/methods.h"
 #include "lesson/io/archive.h"
 #include "run_util.h"
@@ -137,7 +138,7 @@ TEST(FlatSac, SameSeedSameRunAndAResumeContinuesExactly) {
                                         flat(60 * 9, {"env.max_episode_steps=60"}, 2), "flat");
 }
 
-TEST(FlatSac, RefusesWhatNeedsASubgoalSpace) {
+TEST(FlatSac, RefusesWhatNeedsASubgoalSpaceAndVizDrawsTheMazeAlone) {
   const auto d = fresh_dir("flat_viz");
   run(flat(60 * 4, {"env.max_episode_steps=60"}), d);
   auto e = test::error_of([&] { exp::load_hierarchical_run(d, "slowness"); });
@@ -148,6 +149,12 @@ TEST(FlatSac, RefusesWhatNeedsASubgoalSpace) {
     agent.load_transfer(io::Archive::load(exp::RunFiles{d}.latest()));
   });
   EXPECT_NE(e.find("no learned part to transfer"), std::string::npos) << e;
+  // viz draws its rollout in the maze alone: one panel, half the two-panel width, and says why.
+  exp::VizOptions o;
+  o.out = d / "viz.png";
+  const auto drawn = exp::draw_rollout(d, o);
+  EXPECT_NE(drawn.note.find("sac has no representation"), std::string::npos) << drawn.note;
+  EXPECT_EQ(test::png_size(o.out), std::make_pair(o.width / 2, o.height));
   std::filesystem::remove_all(d);
 }
 

@@ -307,6 +307,20 @@ TEST(Nor, SlownessTableMeasuresItsF) {
   EXPECT_GT(rows[0].slowness, 0);
 }
 
+// `lesson viz` on a NOR run: the maze and NOR's 2-D f side by side, as for LESSON's phi.
+TEST(Nor, VizDrawsItsRolloutInF) {
+  const auto d = test::fresh_dir("nor_viz");
+  test::run(nor_run(60 * 4), d);
+  exp::VizOptions o;
+  o.out = d / "viz.png";
+  o.width = 800;
+  o.height = 300;
+  const auto drawn = exp::draw_rollout(d, o);
+  EXPECT_EQ(drawn.note, "");
+  EXPECT_EQ(test::png_size(o.out), std::make_pair(800, 300));
+  std::filesystem::remove_all(d);
+}
+
 // nor.random_episodes: meta actions uniform in the box (NChain's Fig. 2b), then the actor's. With
 // no meta noise, the untrained actor's goals are near 0 (final layer U(+-0.003)).
 TEST(Nor, RandomEpisodesDrawUniformMetaActionsThenTheActorsOwn) {

@@ -1,5 +1,5 @@
 // Helpers shared by the tests that train short runs: small presets, fresh directories, the
-// CSV logs without their wall-clock columns; and a column tensor for hand-computed losses.
+// CSV logs without their wall-clock columns, a PNG's size; and a column tensor for hand-computed losses.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -7,6 +7,8 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -44,6 +46,16 @@ inline fs::path fresh_dir(const std::string& name) {
   const fs::path d = fs::temp_directory_path() / ("lesson_test_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(d);
   return d;
+}
+
+// A PNG's width and height from its IHDR chunk; {0, 0} where the file is not a PNG.
+inline std::pair<int, int> png_size(const fs::path& file) {
+  std::ifstream png(file, std::ios::binary);
+  unsigned char head[24] = {};
+  png.read(reinterpret_cast<char*>(head), 24);
+  if (png.gcount() != 24 || head[1] != 'P' || head[2] != 'N' || head[3] != 'G') return {0, 0};
+  auto be32 = [&](int at) { return (head[at] << 24) | (head[at + 1] << 16) | (head[at + 2] << 8) | head[at + 3]; };
+  return {be32(16), be32(20)};
 }
 
 // CSV contents without the wall_ columns.

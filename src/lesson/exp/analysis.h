@@ -95,9 +95,15 @@ struct VizOptions {
   // Draw the latent space at these checkpoints (files) instead of the final rollout only.
   std::vector<std::filesystem::path> checkpoints;
 };
+struct VizResult {
+  bool success = false;  // the drawn hard-goal rollout reached the goal
+  std::string note;      // why only the maze panel was drawn, where it was
+};
 // One hard-goal rollout over the maze (trajectory coloured by time, start, goal) beside the
-// same rollout in phi space with arrows from phi(s_decision) to each subgoal. With
-// checkpoints: one latent panel per checkpoint (the policy and phi of that stage).
-void draw_rollout(const std::filesystem::path& run, const VizOptions& options);
+// same rollout in the policy's 2-D representation (phi; NOR's f) with arrows from its value at
+// each decision to the subgoal. With checkpoints: one latent panel per checkpoint (the policy and
+// representation of that stage). Flat methods, and representations of another size, get the
+// maze panel alone, and a note that says so.
+VizResult draw_rollout(const std::filesystem::path& run, const VizOptions& options);
 
 }  // namespace lesson::exp
