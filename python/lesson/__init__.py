@@ -471,14 +471,17 @@ class Policy:
 
 class Run:
     """A run directory: its config (config.toml as a dict), progress and eval (the CSVs as numpy
-    structured arrays) and its latest checkpoint loaded, with the policy it evaluates."""
+    structured arrays; progress is None where the directory has none, as an export without its
+    log) and its latest checkpoint loaded, with the policy it evaluates."""
 
     def __init__(self, directory):
         self.dir = os.fspath(directory)
         self._run = _core.Run(self.dir)
         with open(os.path.join(self.dir, "config.toml"), "rb") as f:
             self.config: dict = tomllib.load(f)
-        self.progress = _read_csv(os.path.join(self.dir, "progress.csv"))
+        # An export (`lesson export`) may come without its progress log: None there.
+        progress = os.path.join(self.dir, "progress.csv")
+        self.progress = _read_csv(progress) if os.path.exists(progress) else None
         self.eval = _read_csv(os.path.join(self.dir, "eval.csv"))
 
     @property

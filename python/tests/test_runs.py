@@ -79,6 +79,15 @@ def test_evaluate_matches_lesson_eval(point_run, cli):
     assert ours["random_success"] == theirs["random_success"]
 
 
+def test_an_export_loads_and_acts_without_its_progress_log(point_run, tmp_path, cli):
+    out = tmp_path / "export"
+    cli("export", point_run, "--out", out)
+    (out / "progress.csv").unlink()  # docs/evidence keeps exports this way
+    run = lesson.load_run(out)
+    assert run.progress is None and list(run.eval["env_steps"]) == [1000, 1500]
+    assert np.array_equal(run.rollout("hard")["position"], lesson.load_run(point_run).rollout("hard")["position"])
+
+
 def test_a_flat_method_has_no_subgoals(tmp_path):
     out = tmp_path / "flat"
     lesson.train(preset="point-maze", out=out, method="sac", steps=600, progress=False,
