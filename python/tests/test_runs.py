@@ -1,5 +1,8 @@
 """Runs from Python: train, load, and a policy that replays evaluation bit for bit."""
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -86,6 +89,21 @@ def test_an_export_loads_and_acts_without_its_progress_log(point_run, tmp_path, 
     run = lesson.load_run(out)
     assert run.progress is None and list(run.eval["env_steps"]) == [1000, 1500]
     assert np.array_equal(run.rollout("hard")["position"], lesson.load_run(point_run).rollout("hard")["position"])
+
+
+def test_subgoals_xy_maps_the_hard_rollouts_subgoals_into_the_maze(point_run, tmp_path):
+    # scripts/subgoals-xy: the fit's R^2 per axis, and the rollout's positions as evaluation's.
+    script = os.path.join(os.path.dirname(__file__), "..", "..", "scripts", "subgoals-xy")
+    out = tmp_path / "xy.json"
+    text = subprocess.run([sys.executable, script, str(point_run), "--random", "2", "--every", "100",
+                           "--json", str(out)], check=True, capture_output=True, text=True).stdout
+    assert "affine fit over" in text and "R^2 x" in text
+    got = json.loads(out.read_text())
+    hard = lesson.load_run(point_run).rollout("hard")
+    n = len(hard["position"])
+    assert got["rollouts"] == 3 and got["steps"] == list(range(0, n, 100))
+    assert np.allclose(got["position"], np.asarray(hard["position"])[got["steps"], :2])
+    assert all(r2 <= 1 for r2 in got["r2"]) and len(got["subgoal_xy"]) == len(got["steps"])
 
 
 def test_a_flat_method_has_no_subgoals(tmp_path):
