@@ -317,7 +317,7 @@ void add_analysis_commands(CLI::App& app) {
   }
   {
     auto* cmd = app.add_subcommand(
-        "viz", "a hard-goal rollout over the maze and in phi space (Figs. 4, 5), or a video of rollouts");
+        "viz", "a hard-goal rollout over the maze and in the method's representation (phi: Figs. 4, 5), or a video of rollouts");
     static std::string dir, out;
     static bool stages = false;
     static exp::VizOptions o;
