@@ -285,7 +285,9 @@ TEST(Learners, Td3OnOneDnnMatchesAddmm) {
     const Td3Losses la = a.update(batch, noise_a), lb = b.update(batch, noise_b);
     EXPECT_NEAR(la.critic, lb.critic, 1e-4 * (1 + std::abs(la.critic))) << it;
     EXPECT_EQ(la.actor_step, lb.actor_step);
-    if (la.actor_step) EXPECT_NEAR(la.actor, lb.actor, 1e-4 * (1 + std::abs(la.actor))) << it;
+    if (la.actor_step) {
+      EXPECT_NEAR(la.actor, lb.actor, 1e-4 * (1 + std::abs(la.actor))) << it;
+    }
   }
   EXPECT_TRUE(torch::allclose(a.critic_params().flat(), b.critic_params().flat(), 1e-4, 1e-5));
   EXPECT_TRUE(torch::allclose(a.actor_params().flat(), b.actor_params().flat(), 1e-4, 1e-5));
