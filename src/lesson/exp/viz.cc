@@ -26,18 +26,17 @@ struct Trace {
   std::vector<std::array<float, 3>> xy;      // x, y, t
   std::vector<std::array<float, 3>> latent;  // phi0, phi1, t
   std::vector<std::array<float, 4>> arrows;  // from phi(s_decision) to the subgoal
+  size_t latent_dim = 0;                     // the policy's representation size (0: none)
   bool success = false;
 };
 
-// latent_dim: the rollout's representation size (0 where the policy has none).
-Trace trace_rollout(hrl::Agent& agent, size_t& latent_dim) {
+Trace trace_rollout(hrl::Agent& agent) {
   Trace trace;
-  latent_dim = 0;
   trace.success = agent.rollout(agent.test_env(), [&](const hrl::RolloutStep& s) {
     const auto t = static_cast<float>(s.t);
     trace.xy.push_back({s.position[0], s.position[1], t});
-    latent_dim = s.latent.size();
-    if (latent_dim != 2) return;
+    trace.latent_dim = s.latent.size();
+    if (trace.latent_dim != 2) return;
     trace.latent.push_back({s.latent[0], s.latent[1], t});
     if (s.decision && s.subgoal.size() == 2)
       trace.arrows.push_back({s.latent[0], s.latent[1], s.subgoal[0] - s.latent[0], s.subgoal[1] - s.latent[1]});
@@ -88,8 +87,8 @@ VizResult draw_rollout(const fs::path& run, const VizOptions& o) {
   const std::string name = dynamic_cast<hrl::Trainer*>(agent.get()) || !rep ? "phi" : rep->name();
 
   std::vector<std::pair<std::string, Trace>> latents;  // (title, trace)
-  size_t dim = 0;
-  const Trace final_trace = trace_rollout(*agent, dim);
+  const Trace final_trace = trace_rollout(*agent);
+  const size_t dim = final_trace.latent_dim;
   // Where the movable blocks (Ant Push, Ant Fall) stand when the rollout ends; the layout's
   // cells show where they started.
   std::vector<std::array<double, 2>> blocks_end;
@@ -101,8 +100,7 @@ VizResult draw_rollout(const fs::path& run, const VizOptions& o) {
                                : fmt::format("{}'s representation has {} dimensions: the maze panel alone", agent->method(), dim));
   for (const auto& ck : has_space ? o.checkpoints : std::vector<fs::path>{}) {
     load_checkpoint(*agent, ck);
-    size_t d = 0;
-    latents.emplace_back(fmt::format("{} at {} steps", name, agent->env_steps()), trace_rollout(*agent, d));
+    latents.emplace_back(fmt::format("{} at {} steps", name, agent->env_steps()), trace_rollout(*agent));
   }
   if (has_space && o.checkpoints.empty())
     latents.emplace_back(fmt::format("{} space at {} steps", name, agent->env_steps()), final_trace);
