@@ -56,14 +56,20 @@ void print_sweep_status(const std::string& dir) {
 
 void add_experiment_commands(CLI::App& app) {
   {
-    auto* cmd = app.add_subcommand("sweep", "every (method, seed) of a preset, each its own process");
+    auto* cmd = app.add_subcommand("sweep", "every (method, seed) of a preset, or a plan file's runs, each its own process");
     static exp::SweepOptions o;
     static std::string methods = "lesson", seeds = "0-4", out;
-    static std::string status_dir;
+    static std::string status_dir, plan_file, binary;
     cmd->add_option("--status", status_dir,
                     "report each run of the sweep in this directory (pending, running, finished, "
                     "stopped, failed) and exit");
-    cmd->add_option("--preset", o.preset, "task preset (required unless --status)");
+    cmd->add_option("--plan", plan_file,
+                    "a TOML file of [[run]] tables (name, preset, method, variant, seed, steps, set, init_from), "
+                    "in place of --preset/--methods/--seeds/--variant/--steps; see docs/cli.md");
+    cmd->add_option("--lesson", binary,
+                    "the lesson executable each run is started with (default: this one), e.g. a copy named by "
+                    "its commit");
+    cmd->add_option("--preset", o.preset, "task preset (required unless --status or --plan)");
     cmd->add_option("--methods", methods, fmt::format("comma-separated: {}", fmt::join(exp::method_names(), ", ")));
     cmd->add_option("--seeds", seeds, "seeds: 0-9, 1,3,5 or 0-2,7");
     cmd->add_option("--variant", o.variant, "reference or paper")->check(CLI::IsMember({"reference", "paper"}));
@@ -92,23 +98,33 @@ void add_experiment_commands(CLI::App& app) {
                     "slurm: another sbatch option, passed as it is into the script (repeatable), e.g. "
                     "--sbatch-arg=--constraint=avx512");
     cmd->add_flag("--dry-run", slurm.dry_run, "slurm: write and print the script, do not submit it");
-    cmd->callback([] {
+    cmd->callback([cmd] {
       if (!status_dir.empty()) {
         print_sweep_status(status_dir);
         return;
       }
-      if (o.preset.empty()) throw ConfigError("sweep: --preset is required (or --status DIR)");
       if (out.empty()) throw ConfigError("sweep: --out is required (or --status DIR)");
-      o.methods = split_commas(methods);
-      for (const auto& m : o.methods) {
-        const auto names = exp::method_names();
-        if (std::find(names.begin(), names.end(), m) == names.end())
-          throw ConfigError(fmt::format("--methods: unknown method '{}'; valid: {}", m,
-                                        fmt::join(names, ", ")));
-      }
-      o.seeds = exp::parse_seed_list(seeds);
       o.out = out;
-      o.lesson_binary = self_binary();
+      o.lesson_binary = binary.empty() ? self_binary() : std::filesystem::absolute(binary);
+      if (!binary.empty() && access(binary.c_str(), X_OK) != 0)
+        throw ConfigError(fmt::format("--lesson: '{}' is not an executable file", binary));
+      if (!plan_file.empty()) {
+        for (const char* given : {"--preset", "--methods", "--seeds", "--variant", "--steps"})
+          if (cmd->count(given) > 0)
+            throw ConfigError(fmt::format("sweep: {} and --plan do not go together: the plan names each run's", given));
+        o.runs = exp::load_plan(plan_file, o.sets);
+        o.plan_name = std::filesystem::path(plan_file).stem().string();
+      } else {
+        if (o.preset.empty()) throw ConfigError("sweep: --preset is required (or --plan FILE, or --status DIR)");
+        o.methods = split_commas(methods);
+        for (const auto& m : o.methods) {
+          const auto names = exp::method_names();
+          if (std::find(names.begin(), names.end(), m) == names.end())
+            throw ConfigError(fmt::format("--methods: unknown method '{}'; valid: {}", m,
+                                          fmt::join(names, ", ")));
+        }
+        o.seeds = exp::parse_seed_list(seeds);
+      }
       if (backend == "slurm") {
         const auto r = exp::submit_slurm(o, slurm);
         fmt::print("slurm sweep: {} runs, {} skipped as finished, {} still queued or running\n", r.runs, r.skipped,

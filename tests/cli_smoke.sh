@@ -138,6 +138,35 @@ status=$("$lesson" sweep --status "$tmp/sweep")
 grep -q "lesson-s9 *pending" <<<"$status" || fail "sweep --status pending: $status"
 grep -q "lesson-s1 *failed .*error: checkpoint x is unusable" <<<"$status" || fail "sweep --status failed: $status"
 grep -q "5 runs: 1 failed, 3 finished, 1 pending" <<<"$status" || fail "sweep --status summary: $status"
+# A plan: runs of any presets, methods and settings in one sweep; a plan that asks a finished run
+# for more steps resumes it to them, a finished run is skipped, and a bad key fails before any start.
+cat > "$tmp/plan.toml" <<'TOML'
+[[run]]
+name = "chain-low"
+preset = "nchain"
+method = "lowest-bit"
+seed = 3
+steps = 148
+[[run]]
+name = "chain-lesson"
+preset = "nchain"
+seed = 4
+steps = 148
+set = ["eval.reach_distance=2.5"]
+TOML
+"$lesson" sweep --plan "$tmp/plan.toml" --jobs 2 --out "$tmp/plan" "${small[@]}" >/dev/null || fail "sweep --plan"
+grep -q '^seed = 4$' "$tmp/plan/chain-lesson/config.toml" || fail "sweep --plan: the run's seed"
+grep -q "^reach_distance = 2.5$" "$tmp/plan/chain-lesson/config.toml" || fail "sweep --plan: the run's set"
+sed -i 's/^steps = 148$/steps = 296/' "$tmp/plan.toml"
+sed -i '0,/^steps = 296$/s//steps = 148/' "$tmp/plan.toml"  # chain-low keeps its 148
+out=$("$lesson" sweep --plan "$tmp/plan.toml" --out "$tmp/plan" "${small[@]}")
+grep -q "1 skipped as finished" <<<"$out" || fail "sweep --plan, extended: $out"
+grep -q "chain-lesson *finished *296/296 steps" <<<"$("$lesson" sweep --status "$tmp/plan")" \
+  || fail "sweep --plan: the run was not extended to its new steps: $("$lesson" sweep --status "$tmp/plan")"
+printf '[[run]]\nname = "x"\npreset = "nchain"\nset = ["low.nope=1"]\n' > "$tmp/bad-plan.toml"
+err=$("$lesson" sweep --plan "$tmp/bad-plan.toml" --out "$tmp/bad-plan" 2>&1) && fail "sweep --plan took an unknown key"
+grep -q "run 1 (x): unknown option 'low.nope'" <<<"$err" || fail "sweep --plan error: $err"
+[ ! -e "$tmp/bad-plan/x" ] || fail "sweep --plan started a run of a bad plan"
 "$lesson" plot "$tmp/sweep" --out "$tmp/coverage.png" --csv "$tmp/coverage.csv" >/dev/null
 head -c 4 "$tmp/coverage.png" | grep -q PNG || fail "plot did not write a PNG"
 head -1 "$tmp/coverage.csv" | grep -q '^label,episodes,seeds,mean,low,high$' || fail "plot --csv header: $(head -1 "$tmp/coverage.csv")"

@@ -181,6 +181,59 @@ TEST(Sweep, SlurmArrayScriptPassesValuesLiterallyAndResumes) {
   fs::remove_all(dir);
 }
 
+// A plan file's runs, each with its own preset, method, steps and overrides; a relative
+// init_from becomes absolute (a Slurm task starts in another directory); the Slurm script
+// resumes each run to its own steps and is named by the plan.
+TEST(Sweep, PlanFileRunsEachWithItsOwnSettings) {
+  const fs::path dir = fs::temp_directory_path() / ("lesson_plan_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "source");
+  std::ofstream(dir / "plan.toml") << R"(# two runs
+[[run]]
+name = "a"
+preset = "nchain"
+method = "lowest-bit"
+seed = 7
+steps = 300
+
+[[run]]
+name = "b.1"
+preset = "point-maze"
+variant = "paper"
+set = ["low.batch=64", "phi.hidden=8,8"]
+init_from = ")" << (dir / "source").string() << R"("
+)";
+  const auto runs = load_plan(dir / "plan.toml", {"run.threads=1"});
+  ASSERT_EQ(runs.size(), 2u);
+  EXPECT_EQ(runs[0].name, "a");
+  EXPECT_EQ(runs[0].method, "lowest-bit");
+  EXPECT_EQ(runs[0].seed, 7u);
+  EXPECT_EQ(runs[0].steps, 300);
+  EXPECT_EQ(runs[1].method, "") << "the preset's own";
+  EXPECT_EQ(runs[1].variant, "paper");
+  EXPECT_EQ(runs[1].steps, 0);
+  EXPECT_EQ(runs[1].sets, (std::vector<std::string>{"low.batch=64", "phi.hidden=8,8"}));
+  EXPECT_EQ(runs[1].init_from, (dir / "source").string());
+  // The sweep's own --set is checked with each run: an unknown key names the run.
+  const std::string error = test::error_of([&] { load_plan(dir / "plan.toml", {"low.nope=1"}); });
+  EXPECT_NE(error.find("plan.toml:2: run 1 (a): unknown option 'low.nope'"), std::string::npos) << error;
+
+  exp::SweepOptions o;
+  o.runs = runs;
+  o.plan_name = "plan";
+  o.out = dir / "sweep";
+  o.lesson_binary = "/bin/true";
+  exp::SweepResult r;
+  const std::string script = exp::slurm_array_script(o, exp::SlurmOptions{}, r);
+  EXPECT_EQ(r.runs, 2);
+  EXPECT_NE(script.find("#SBATCH --job-name='lesson-plan'"), std::string::npos) << script;
+  EXPECT_NE(script.find("'--method' 'lowest-bit' '--variant' 'reference' '--seed' '7'"), std::string::npos) << script;
+  EXPECT_NE(script.find("more=('--quiet' '--steps' '300')"), std::string::npos) << script;
+  EXPECT_NE(script.find("more=('--quiet')"), std::string::npos) << "run b keeps its preset's steps\n" << script;
+  EXPECT_NE(script.find("'--init-from' '" + (dir / "source").string() + "'"), std::string::npos) << script;
+  fs::remove_all(dir);
+}
+
 TEST(Sweep, SeedLists) {
   EXPECT_EQ(parse_seed_list("0-3"), (std::vector<unsigned long>{0, 1, 2, 3}));
   EXPECT_EQ(parse_seed_list("1,5,7-8"), (std::vector<unsigned long>{1, 5, 7, 8}));

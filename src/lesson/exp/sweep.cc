@@ -88,27 +88,35 @@ std::string run_status(const fs::path& dir) {
                      io::format_eta(std::max(0.0, total - steps) / rate));
 }
 
+bool done(const fs::path& dir, const PlannedRun& run) {
+  return finished(dir) && (run.steps <= 0 || total_steps(dir / "config.toml") >= run.steps);
+}
+
 // The arguments that start a run afresh, and those that continue it.
-std::vector<std::string> fresh_args(const SweepOptions& o, const std::string& method,
-                                    unsigned long seed, const fs::path& dir, bool one_learner_thread) {
-  std::vector<std::string> a = {"train", "--preset", o.preset, "--method", method, "--variant",
-                                o.variant, "--seed", std::to_string(seed), "--out", dir.string(),
-                                "--quiet"};
-  if (o.steps > 0) a.insert(a.end(), {"--steps", std::to_string(o.steps)});
+std::vector<std::string> fresh_args(const SweepOptions& o, const PlannedRun& run, const fs::path& dir,
+                                    bool one_learner_thread) {
+  std::vector<std::string> a = {"train", "--preset", run.preset};
+  if (!run.method.empty()) a.insert(a.end(), {"--method", run.method});
+  a.insert(a.end(), {"--variant", run.variant, "--seed", std::to_string(run.seed), "--out", dir.string(), "--quiet"});
+  if (run.steps > 0) a.insert(a.end(), {"--steps", std::to_string(run.steps)});
+  if (!run.init_from.empty()) a.insert(a.end(), {"--init-from", run.init_from});
   // Several runs sharing the cores: one learner thread each (same results).
   if (one_learner_thread) a.insert(a.end(), {"--set", "run.learner_threads=1"});
+  for (const auto& kv : run.sets) a.insert(a.end(), {"--set", kv});
   for (const auto& kv : o.sets) a.insert(a.end(), {"--set", kv});
   return a;
 }
 
-std::vector<std::string> resume_args(const SweepOptions& o, const fs::path& dir) {
-  std::vector<std::string> a = {"train", "--resume", dir.string(), "--quiet"};
-  if (o.steps > 0) a.insert(a.end(), {"--steps", std::to_string(o.steps)});
+std::vector<std::string> resume_options(const PlannedRun& run) {
+  std::vector<std::string> a = {"--quiet"};
+  if (run.steps > 0) a.insert(a.end(), {"--steps", std::to_string(run.steps)});
   return a;
 }
 
-std::string run_name(const SweepOptions& o, const std::string& method, unsigned long seed) {
-  return fmt::format("{}{}-s{}", method, o.variant == "paper" ? "-paper" : "", seed);
+std::vector<std::string> resume_args(const Job& job) {
+  std::vector<std::string> a = {"train", "--resume", job.dir.string()};
+  a.insert(a.end(), job.more.begin(), job.more.end());
+  return a;
 }
 
 // The Slurm jobs a sweep directory's manifest records, oldest first: [{"job": id, "tasks": [run
@@ -132,31 +140,34 @@ nlohmann::json recorded_jobs(const fs::path& dir) {
 // the Slurm jobs submitted for it with the run of each array task (`jobs`; null: as recorded).
 void write_manifest(const SweepOptions& o, const nlohmann::json& jobs) {
   nlohmann::json runs = nlohmann::json::array();
-  for (const auto& m : o.methods)
-    for (unsigned long s : o.seeds) runs.push_back({{"name", run_name(o, m, s)}, {"method", m}, {"seed", s}});
-  nlohmann::json j{{"preset", o.preset}, {"variant", o.variant}, {"runs", runs}};
+  for (const PlannedRun& r : planned_runs(o))
+    runs.push_back({{"name", r.name}, {"preset", r.preset}, {"method", r.method}, {"variant", r.variant},
+                    {"seed", r.seed}});
+  nlohmann::json j{{"runs", runs}};
+  if (o.runs.empty()) j.update({{"preset", o.preset}, {"variant", o.variant}});
+  else j["plan"] = o.plan_name;
   const nlohmann::json slurm_jobs = jobs.is_null() ? recorded_jobs(o.out) : jobs;
   if (!slurm_jobs.empty()) j["slurm"] = {{"jobs", slurm_jobs}};
   io::write_file_atomic(o.out / "sweep.json", j.dump(2) + "\n");
 }
 
-// Every (method, seed) not yet finished, with the arguments for its next start.
+// Every planned run not yet done, with the arguments for its next start.
 std::vector<Job> plan(const SweepOptions& o, bool one_learner_thread, SweepResult& result) {
   std::vector<Job> pending;
-  for (const auto& m : o.methods)
-    for (unsigned long s : o.seeds) {
-      Job j;
-      j.name = run_name(o, m, s);
-      j.dir = o.out / j.name;
-      ++result.runs;
-      if (finished(j.dir)) {
-        ++result.skipped;
-        continue;
-      }
-      j.fresh = fresh_args(o, m, s, j.dir, one_learner_thread);
-      j.args = fs::exists(j.dir / "config.toml") ? resume_args(o, j.dir) : j.fresh;
-      pending.push_back(std::move(j));
+  for (const PlannedRun& r : planned_runs(o)) {
+    Job j;
+    j.name = r.name;
+    j.dir = o.out / j.name;
+    ++result.runs;
+    if (done(j.dir, r)) {
+      ++result.skipped;
+      continue;
     }
+    j.fresh = fresh_args(o, r, j.dir, one_learner_thread);
+    j.more = resume_options(r);
+    j.args = fs::exists(j.dir / "config.toml") ? resume_args(j) : j.fresh;
+    pending.push_back(std::move(j));
+  }
   return pending;
 }
 
@@ -165,15 +176,16 @@ std::vector<Job> plan(const SweepOptions& o, bool one_learner_thread, SweepResul
 using namespace sweep_detail;
 
 SweepResult run_sweep(const SweepOptions& o) {
-  if (o.methods.empty()) throw ConfigError("--methods: give at least one method");
+  const size_t planned = planned_runs(o).size();
+  if (planned == 0) throw ConfigError("--methods: give at least one method");
   fs::create_directories(o.out);
   int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   // No more at a time than there are runs: a sweep of one run keeps both learner threads.
-  jobs = std::max(1, std::min(jobs, static_cast<int>(o.methods.size() * o.seeds.size())));
+  jobs = std::max(1, std::min(jobs, static_cast<int>(planned)));
   SweepResult result;
   std::vector<Job> pending = plan(o, jobs > 1, result);
   write_manifest(o);
-  fmt::print("sweep {}: {} runs ({} already finished), {} at a time, in {}\n", o.preset,
+  fmt::print("sweep {}: {} runs ({} already finished), {} at a time, in {}\n", o.runs.empty() ? o.preset : o.plan_name,
              result.runs, result.skipped, jobs, o.out.string());
   std::fflush(stdout);
 
@@ -187,7 +199,7 @@ SweepResult run_sweep(const SweepOptions& o) {
   // runs are stopping since it died): they start here once it lets go of them.
   std::vector<Job> waiting;
   auto start = [&](Job j) {
-    if (fs::exists(j.dir / "config.toml")) j.args = resume_args(o, j.dir);
+    if (fs::exists(j.dir / "config.toml")) j.args = resume_args(j);
     j.pid = spawn(o.lesson_binary, j.args, o.out / (j.name + ".log"), {.die_with_parent = true});
     running.push_back(std::move(j));
   };

@@ -1,4 +1,5 @@
-// Many seeds and methods of one preset, each its own `lesson train` process, J at a time.
+// Many runs, each its own `lesson train` process, J at a time: every (method, seed) of one
+// preset, or the runs a plan file lists (any presets, methods, seeds, steps and overrides).
 // Resumable: finished runs are skipped, unfinished ones resumed. Each sweep lists its runs in
 // DIR/sweep.json, which `lesson sweep --status DIR` reads.
 #pragma once
@@ -11,7 +12,22 @@
 
 namespace lesson::exp {
 
+// One run of a sweep: a directory name and what `lesson train` starts it with.
+struct PlannedRun {
+  std::string name;    // its directory under the sweep's
+  std::string preset;
+  std::string method;  // empty: the preset's own
+  std::string variant = "reference";
+  unsigned long seed = 0;
+  long steps = 0;                 // 0: the preset's
+  std::vector<std::string> sets;  // key=value overrides, before the sweep's own --set
+  std::string init_from;          // empty: none (else `--init-from`, for transfer)
+};
+
 struct SweepOptions {
+  // Either the runs themselves (a plan file's), or preset x methods x seeds.
+  std::vector<PlannedRun> runs;
+  std::string plan_name;  // with runs: names the Slurm job (the plan file's stem)
   std::string preset;
   std::string variant = "reference";
   std::vector<std::string> methods;
@@ -20,9 +36,20 @@ struct SweepOptions {
   int jobs = 0;        // 0: one per core
   long steps = 0;      // 0: the preset's
   std::vector<std::string> sets;
-  std::filesystem::path lesson_binary;  // the `lesson` executable to launch
+  std::filesystem::path lesson_binary;  // the `lesson` executable each run is started with
   double report_seconds = 30;           // progress summary interval
 };
+
+// The sweep's runs: options.runs, or one per (method, seed) of options.preset, named
+// METHOD[-paper]-sSEED.
+std::vector<PlannedRun> planned_runs(const SweepOptions& options);
+
+// A plan file: TOML with one [[run]] table per run, keys name (required: letters, digits, '.',
+// '_', '-'), preset (required), method, variant, seed, steps, set (an array of "key=value"),
+// init_from. Each run's config (with extra_sets, the sweep's --set, last) is resolved here, so that an unknown preset, method or key fails
+// now, naming the file, the run and the key, rather than when the run's turn comes.
+std::vector<PlannedRun> load_plan(const std::filesystem::path& file,
+                                  const std::vector<std::string>& extra_sets = {});
 
 // Parses "0-9", "1,3,5" or "0-2,7".
 std::vector<unsigned long> parse_seed_list(const std::string& text);

@@ -20,7 +20,8 @@ struct Job {
   std::string name;
   std::filesystem::path dir;
   std::vector<std::string> args;   // for its next start: fresh, or --resume
-  std::vector<std::string> fresh;  // to start it afresh
+  std::vector<std::string> fresh;   // to start it afresh
+  std::vector<std::string> more;    // to continue it: the options after `train --resume DIR`
   pid_t pid = -1;
 };
 
@@ -30,11 +31,14 @@ bool finished(const std::filesystem::path& dir);
 long total_steps(const std::filesystem::path& config);
 // A run's state in a word or two, for the sweep's progress lines.
 std::string run_status(const std::filesystem::path& dir);
+// Whether the run in dir is done with what the plan asks: finished, and (where the plan names
+// its steps) to at least that many. A finished run given more steps is resumed to them.
+bool done(const std::filesystem::path& dir, const PlannedRun& run);
 // The `lesson train` arguments of a fresh run, and of its resume.
-std::vector<std::string> fresh_args(const SweepOptions& o, const std::string& method, unsigned long seed,
-                                    const std::filesystem::path& dir, bool one_learner_thread);
-std::vector<std::string> resume_args(const SweepOptions& o, const std::filesystem::path& dir);
-std::string run_name(const SweepOptions& o, const std::string& method, unsigned long seed);
+std::vector<std::string> fresh_args(const SweepOptions& o, const PlannedRun& run, const std::filesystem::path& dir,
+                                    bool one_learner_thread);
+std::vector<std::string> resume_options(const PlannedRun& run);  // after `train --resume DIR`
+std::vector<std::string> resume_args(const Job& job);
 // The Slurm jobs that sweep.json records, and the manifest written (atomically) with them.
 nlohmann::json recorded_jobs(const std::filesystem::path& dir);
 void write_manifest(const SweepOptions& o, const nlohmann::json& jobs = nullptr);

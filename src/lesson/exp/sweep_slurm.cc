@@ -81,7 +81,7 @@ bool slurm_active(const std::string& state) {
 std::string slurm_array_script(const SweepOptions& o, const SlurmOptions& slurm,
                                SweepResult& result, std::vector<std::string>* tasks,
                                const std::set<std::string>& leave_out) {
-  if (o.methods.empty()) throw ConfigError("--methods: give at least one method");
+  if (planned_runs(o).empty()) throw ConfigError("--methods: give at least one method");
   if (!slurm.time.empty() && slurm_time_seconds(slurm.time) <= slurm.signal_seconds)
     throw ConfigError(fmt::format(
         "--time {} ({} s) is not longer than the warning that stops a task ahead of its limit ({} s): every task "
@@ -96,7 +96,7 @@ std::string slurm_array_script(const SweepOptions& o, const SlurmOptions& slurm,
   if (tasks)
     for (const Job& j : jobs) tasks->push_back(j.name);
   std::string s = "#!/bin/bash\n";
-  s += fmt::format("#SBATCH --job-name={}\n", shell_quote("lesson-" + fs::path(o.preset).stem().string()));
+  s += fmt::format("#SBATCH --job-name={}\n", shell_quote("lesson-" + (o.runs.empty() ? fs::path(o.preset).stem().string() : o.plan_name)));
   if (!jobs.empty())
     s += fmt::format("#SBATCH --array=0-{}{}\n", jobs.size() - 1,
                      slurm.throttle > 0 ? fmt::format("%{}", slurm.throttle) : "");
@@ -121,15 +121,14 @@ std::string slurm_array_script(const SweepOptions& o, const SlurmOptions& slurm,
   s += fmt::format("lesson={}\n", shell_quote(o.lesson_binary.string()));
   s += "case \"${SLURM_ARRAY_TASK_ID:-0}\" in\n";
   for (size_t i = 0; i < jobs.size(); ++i)
-    s += fmt::format("  {}) run={}; fresh=({}) ;;\n", i, shell_quote(fs::absolute(jobs[i].dir).string()),
-                     shell_words(jobs[i].fresh));
+    s += fmt::format("  {}) run={}; fresh=({}); more=({}) ;;\n", i, shell_quote(fs::absolute(jobs[i].dir).string()),
+                     shell_words(jobs[i].fresh),
+                     shell_words(jobs[i].more));
   s += "  *) echo \"no run for task $SLURM_ARRAY_TASK_ID\" >&2; exit 2 ;;\nesac\n";
   s += "echo \"task ${SLURM_ARRAY_JOB_ID:-}_${SLURM_ARRAY_TASK_ID:-0} on $(hostname): $run\"\n";
   s += "mkdir -p \"$(dirname \"$run\")\"\nexec >> \"$run.log\" 2>&1  # the run's own log, as a local sweep names it\n";
-  s += fmt::format(
-      "if [ -f \"$run/config.toml\" ]; then args=(train --resume \"$run\" --quiet{}); "
-      "else args=(\"${{fresh[@]}}\"); fi\n",
-      o.steps > 0 ? fmt::format(" --steps {}", o.steps) : "");
+  s += "if [ -f \"$run/config.toml\" ]; then args=(train --resume \"$run\" \"${more[@]}\"); "
+       "else args=(\"${fresh[@]}\"); fi\n";
   s += "\"$lesson\" \"${args[@]}\" &\npid=$!\n"
        "trap 'kill -USR1 $pid 2>/dev/null' USR1 TERM\n"
        "wait $pid; rc=$?\n"
@@ -149,9 +148,8 @@ SweepResult submit_slurm(const SweepOptions& o, const SlurmOptions& slurm) {
   if (fs::exists(o.out)) {
     for (const auto& [run, state] : slurm_run_states(o.out))
       if (slurm_active(state)) busy.insert(run);
-    for (const auto& m : o.methods)
-      for (unsigned long seed : o.seeds)
-        if (run_lock_held(o.out / run_name(o, m, seed) / "train.lock")) busy.insert(run_name(o, m, seed));
+    for (const PlannedRun& r : planned_runs(o))
+      if (run_lock_held(o.out / r.name / "train.lock")) busy.insert(r.name);
   }
   const std::string script = slurm_array_script(o, slurm, result, &tasks, busy);
   const int n = static_cast<int>(tasks.size());

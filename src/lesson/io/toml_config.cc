@@ -243,11 +243,15 @@ std::string bare_value(const std::string& text) {
 
 }  // namespace
 
-FlatConfig flatten_toml_string(std::string_view text, std::string_view source_name) {
+void check_toml_text(std::string_view text, std::string_view source_name) {
   if (text.size() > kMaxTomlBytes)
     throw ConfigError(fmt::format("{}: {} bytes, more than a config may hold ({})", source_name, text.size(),
                                   kMaxTomlBytes));
   check_nesting(text, source_name);
+}
+
+FlatConfig flatten_toml_string(std::string_view text, std::string_view source_name) {
+  check_toml_text(text, source_name);
   toml::table root;
   try {
     root = toml::parse(text, source_name);
