@@ -152,7 +152,7 @@ add_custom_target(lesson_version_source
 add_library(lesson_version STATIC ${CMAKE_CURRENT_BINARY_DIR}/generated/version.cc)
 target_include_directories(lesson_version PUBLIC ${CMAKE_SOURCE_DIR}/src)
 add_dependencies(lesson_version lesson_version_source)
-add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/run_log.cc src/lesson/exp/run_config.cc src/lesson/exp/run_dir.cc src/lesson/exp/guard.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc src/lesson/exp/sweep_plan.cc src/lesson/exp/sweep_slurm.cc src/lesson/exp/sweep_status.cc
+add_library(lesson_run STATIC src/lesson/exp/run.cc src/lesson/exp/run_log.cc src/lesson/exp/run_config.cc src/lesson/exp/run_dir.cc src/lesson/exp/guard.cc src/lesson/exp/plot.cc src/lesson/exp/sweep.cc src/lesson/exp/sweep_plan_file.cc src/lesson/exp/sweep_slurm.cc src/lesson/exp/sweep_status.cc
   src/lesson/exp/analysis.cc src/lesson/exp/eval_summary.cc src/lesson/exp/bench.cc src/lesson/exp/env_rollout.cc src/lesson/exp/swap.cc src/lesson/exp/viz.cc src/lesson/exp/memory.cc src/lesson/exp/methods.cc src/lesson/exp/process.cc
   ${CMAKE_CURRENT_BINARY_DIR}/generated/presets.cc)
 target_link_libraries(lesson_run PUBLIC lesson_agent lesson_tensorboard lesson_version nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})

@@ -106,13 +106,16 @@ void add_experiment_commands(CLI::App& app) {
       if (out.empty()) throw ConfigError("sweep: --out is required (or --status DIR)");
       o.out = out;
       o.lesson_binary = binary.empty() ? self_binary() : std::filesystem::absolute(binary);
-      if (!binary.empty() && access(binary.c_str(), X_OK) != 0)
+      if (!binary.empty() && (!std::filesystem::is_regular_file(binary) || access(binary.c_str(), X_OK) != 0))
         throw ConfigError(fmt::format("--lesson: '{}' is not an executable file", binary));
       if (!plan_file.empty()) {
         for (const char* given : {"--preset", "--methods", "--seeds", "--variant", "--steps"})
           if (cmd->count(given) > 0)
-            throw ConfigError(fmt::format("sweep: {} and --plan do not go together: the plan names each run's", given));
-        o.runs = exp::load_plan(plan_file, o.sets);
+            throw ConfigError(fmt::format("sweep: {} and --plan do not go together: the plan gives each run its own",
+                                          given));
+        o.runs = exp::load_plan(plan_file, {.extra_sets = o.sets,
+                                            .lesson_binary = binary.empty() ? "" : o.lesson_binary,
+                                            .out = o.out});
         o.plan_name = std::filesystem::path(plan_file).stem().string();
       } else {
         if (o.preset.empty()) throw ConfigError("sweep: --preset is required (or --plan FILE, or --status DIR)");

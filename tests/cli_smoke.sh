@@ -140,7 +140,8 @@ grep -q "lesson-s1 *failed .*error: checkpoint x is unusable" <<<"$status" || fa
 grep -q "5 runs: 1 failed, 3 finished, 1 pending" <<<"$status" || fail "sweep --status summary: $status"
 # A plan: runs of any presets, methods and settings in one sweep; a plan that asks a finished run
 # for more steps resumes it to them, a finished run is skipped, and a bad key fails before any start.
-cat > "$tmp/plan.toml" <<'TOML'
+plan() {  # the plan, with chain-lesson's steps
+  cat > "$tmp/plan.toml" <<TOML
 [[run]]
 name = "chain-low"
 preset = "nchain"
@@ -151,14 +152,15 @@ steps = 148
 name = "chain-lesson"
 preset = "nchain"
 seed = 4
-steps = 148
+steps = $1
 set = ["eval.reach_distance=2.5"]
 TOML
-"$lesson" sweep --plan "$tmp/plan.toml" --jobs 2 --out "$tmp/plan" "${small[@]}" >/dev/null || fail "sweep --plan"
+}
+plan 148
+"$lesson" sweep --plan "$tmp/plan.toml" --jobs 2 --out "$tmp/plan" --lesson "$lesson" "${small[@]}" >/dev/null || fail "sweep --plan"
 grep -q '^seed = 4$' "$tmp/plan/chain-lesson/config.toml" || fail "sweep --plan: the run's seed"
 grep -q "^reach_distance = 2.5$" "$tmp/plan/chain-lesson/config.toml" || fail "sweep --plan: the run's set"
-sed -i 's/^steps = 148$/steps = 296/' "$tmp/plan.toml"
-sed -i '0,/^steps = 296$/s//steps = 148/' "$tmp/plan.toml"  # chain-low keeps its 148
+plan 296
 out=$("$lesson" sweep --plan "$tmp/plan.toml" --out "$tmp/plan" "${small[@]}")
 grep -q "1 skipped as finished" <<<"$out" || fail "sweep --plan, extended: $out"
 grep -q "chain-lesson *finished *296/296 steps" <<<"$("$lesson" sweep --status "$tmp/plan")" \
@@ -166,6 +168,8 @@ grep -q "chain-lesson *finished *296/296 steps" <<<"$("$lesson" sweep --status "
 printf '[[run]]\nname = "x"\npreset = "nchain"\nset = ["low.nope=1"]\n' > "$tmp/bad-plan.toml"
 err=$("$lesson" sweep --plan "$tmp/bad-plan.toml" --out "$tmp/bad-plan" 2>&1) && fail "sweep --plan took an unknown key"
 grep -q "run 1 (x): unknown option 'low.nope'" <<<"$err" || fail "sweep --plan error: $err"
+err=$("$lesson" sweep --plan "$tmp/bad-plan.toml" --out "$tmp/bad-plan" --lesson "$lesson" 2>&1) && fail "sweep --plan --lesson took an unknown key"
+grep -q "run 1 (x) (checked with .*): error: unknown option 'low.nope'" <<<"$err" || fail "sweep --plan --lesson error: $err"
 [ ! -e "$tmp/bad-plan/x" ] || fail "sweep --plan started a run of a bad plan"
 "$lesson" plot "$tmp/sweep" --out "$tmp/coverage.png" --csv "$tmp/coverage.csv" >/dev/null
 head -c 4 "$tmp/coverage.png" | grep -q PNG || fail "plot did not write a PNG"

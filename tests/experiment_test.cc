@@ -79,6 +79,11 @@ TEST(Sweep, StatusReadsEachRunFromItsDirectory) {
     EXPECT_EQ(s[1].state, "pending");
   }
   EXPECT_EQ(sweep_status(d)[0].state, "stopped");  // the lock is free, nothing finished
+  std::ofstream(d / "lesson-s0" / "summary.json") << R"({"finished": true, "total_steps": 5000})";
+  EXPECT_EQ(sweep_status(d)[0].state, "finished");
+  // Extended to 10000 (config.toml rewritten), then killed before its own summary: not finished.
+  std::ofstream(d / "lesson-s0" / "config.toml") << "[run]\ntotal_steps = 10000\n";
+  EXPECT_EQ(sweep_status(d)[0].state, "stopped");
   fs::remove_all(d);
 }
 
@@ -177,7 +182,8 @@ TEST(Sweep, SlurmArrayScriptPassesValuesLiterallyAndResumes) {
   EXPECT_FALSE(fs::exists(dir / "pwned"));
   fs::create_directories(run4);
   std::ofstream(fs::path(run4) / "config.toml") << "";  // the run exists now: the task resumes it
-  EXPECT_EQ(task(1), (std::vector<std::string>{"train", "--resume", run4, "--quiet", "--steps", "1480"}));
+  EXPECT_EQ(task(1), (std::vector<std::string>{"train", "--resume", run4, "--quiet", "--steps", "1480", "--set",
+                                              "run.learner_threads=1"}));
   fs::remove_all(dir);
 }
 
@@ -203,11 +209,19 @@ variant = "paper"
 set = ["low.batch=64", "phi.hidden=8,8"]
 init_from = ")" << (dir / "source").string() << R"("
 )";
-  const auto runs = load_plan(dir / "plan.toml", {"run.threads=1"});
+  auto check_of = [](std::vector<std::string> sets, fs::path lesson, fs::path out) {
+    PlanCheck c;
+    c.extra_sets = std::move(sets);
+    c.lesson_binary = std::move(lesson);
+    c.out = std::move(out);
+    return c;
+  };
+  const auto runs = load_plan(dir / "plan.toml", check_of({"run.threads=1"}, "", ""));
   ASSERT_EQ(runs.size(), 2u);
   EXPECT_EQ(runs[0].name, "a");
   EXPECT_EQ(runs[0].method, "lowest-bit");
   EXPECT_EQ(runs[0].seed, 7u);
+  EXPECT_FALSE(runs[1].seed) << "the preset's own";
   EXPECT_EQ(runs[0].steps, 300);
   EXPECT_EQ(runs[1].method, "") << "the preset's own";
   EXPECT_EQ(runs[1].variant, "paper");
@@ -215,8 +229,27 @@ init_from = ")" << (dir / "source").string() << R"("
   EXPECT_EQ(runs[1].sets, (std::vector<std::string>{"low.batch=64", "phi.hidden=8,8"}));
   EXPECT_EQ(runs[1].init_from, (dir / "source").string());
   // The sweep's own --set is checked with each run: an unknown key names the run.
-  const std::string error = test::error_of([&] { load_plan(dir / "plan.toml", {"low.nope=1"}); });
+  const std::string error = test::error_of([&] { load_plan(dir / "plan.toml", check_of({"low.nope=1"}, "", "")); });
   EXPECT_NE(error.find("plan.toml:2: run 1 (a): unknown option 'low.nope'"), std::string::npos) << error;
+  // With --lesson, the executable that will train the runs resolves them (a stand-in here that
+  // refuses point-maze): its error, with the run and the executable named.
+  const fs::path fake = dir / "fake-lesson";
+  std::ofstream(fake) << "#!/bin/bash\ncase \" $* \" in *' point-maze '*) echo \"error: unknown preset 'point-maze'\"; exit 1;; esac\n";
+  fs::permissions(fake, fs::perms::owner_all);
+  const std::string refused = test::error_of([&] { load_plan(dir / "plan.toml", check_of({}, fake, "")); });
+  EXPECT_NE(refused.find("plan.toml:9: run 2 (b.1) (checked with " + fake.string() + "): error: unknown preset 'point-maze'"),
+            std::string::npos)
+      << refused;
+  // Names that would clash with the sweep's own files, and a missing init_from of a run not yet started.
+  for (const char* name : {"x.log", ".hidden", "sweep.json", "a/b"}) {
+    std::ofstream(dir / "bad.toml") << "[[run]]\nname = \"" << name << "\"\npreset = \"nchain\"\n";
+    EXPECT_NE(test::error_of([&] { load_plan(dir / "bad.toml"); }).find("'name'"), std::string::npos) << name;
+  }
+  std::ofstream(dir / "bad.toml") << "[[run]]\nname = \"t\"\npreset = \"nchain\"\ninit_from = \"gone\"\n";
+  EXPECT_NE(test::error_of([&] { load_plan(dir / "bad.toml"); }).find("init_from 'gone' does not exist"), std::string::npos);
+  fs::create_directories(dir / "sweep" / "t");
+  std::ofstream(dir / "sweep" / "t" / "config.toml") << "";
+  EXPECT_EQ(load_plan(dir / "bad.toml", check_of({}, "", dir / "sweep")).size(), 1u) << "a started run only resumes";
 
   exp::SweepOptions o;
   o.runs = runs;
@@ -228,8 +261,8 @@ init_from = ")" << (dir / "source").string() << R"("
   EXPECT_EQ(r.runs, 2);
   EXPECT_NE(script.find("#SBATCH --job-name='lesson-plan'"), std::string::npos) << script;
   EXPECT_NE(script.find("'--method' 'lowest-bit' '--variant' 'reference' '--seed' '7'"), std::string::npos) << script;
-  EXPECT_NE(script.find("more=('--quiet' '--steps' '300')"), std::string::npos) << script;
-  EXPECT_NE(script.find("more=('--quiet')"), std::string::npos) << "run b keeps its preset's steps\n" << script;
+  EXPECT_NE(script.find("more=('--quiet' '--steps' '300' '--set' 'run.learner_threads=1')"), std::string::npos) << script;
+  EXPECT_NE(script.find("more=('--quiet' '--set' 'run.learner_threads=1')"), std::string::npos) << "run b keeps its preset's steps\n" << script;
   EXPECT_NE(script.find("'--init-from' '" + (dir / "source").string() + "'"), std::string::npos) << script;
   fs::remove_all(dir);
 }

@@ -61,7 +61,12 @@ namespace sweep_detail {
 
 bool finished(const fs::path& dir) {
   const nlohmann::json s = io::read_json_object(dir / "summary.json");
-  return s.contains("finished") && s.at("finished") == true;  // null (no object) contains nothing
+  if (!s.contains("finished") || s.at("finished") != true) return false;  // null (no object) contains nothing
+  // An extension rewrites config.toml's total before it trains, and summary.json only at its
+  // end: a summary of fewer steps than the config asks is an earlier finish, not this one.
+  if (s.contains("total_steps") && s.at("total_steps").is_number_integer())
+    return s.at("total_steps").get<long>() >= total_steps(dir / "config.toml");
+  return true;
 }
 
 long total_steps(const fs::path& config) {
@@ -97,7 +102,9 @@ std::vector<std::string> fresh_args(const SweepOptions& o, const PlannedRun& run
                                     bool one_learner_thread) {
   std::vector<std::string> a = {"train", "--preset", run.preset};
   if (!run.method.empty()) a.insert(a.end(), {"--method", run.method});
-  a.insert(a.end(), {"--variant", run.variant, "--seed", std::to_string(run.seed), "--out", dir.string(), "--quiet"});
+  a.insert(a.end(), {"--variant", run.variant});
+  if (run.seed) a.insert(a.end(), {"--seed", std::to_string(*run.seed)});
+  a.insert(a.end(), {"--out", dir.string(), "--quiet"});
   if (run.steps > 0) a.insert(a.end(), {"--steps", std::to_string(run.steps)});
   if (!run.init_from.empty()) a.insert(a.end(), {"--init-from", run.init_from});
   // Several runs sharing the cores: one learner thread each (same results).
@@ -107,9 +114,11 @@ std::vector<std::string> fresh_args(const SweepOptions& o, const PlannedRun& run
   return a;
 }
 
-std::vector<std::string> resume_options(const PlannedRun& run) {
+std::vector<std::string> resume_options(const PlannedRun& run, bool one_learner_thread) {
   std::vector<std::string> a = {"--quiet"};
   if (run.steps > 0) a.insert(a.end(), {"--steps", std::to_string(run.steps)});
+  // A run started alone (or elsewhere) shares the cores now (same results on one thread or two).
+  if (one_learner_thread) a.insert(a.end(), {"--set", "run.learner_threads=1"});
   return a;
 }
 
@@ -142,7 +151,7 @@ void write_manifest(const SweepOptions& o, const nlohmann::json& jobs) {
   nlohmann::json runs = nlohmann::json::array();
   for (const PlannedRun& r : planned_runs(o))
     runs.push_back({{"name", r.name}, {"preset", r.preset}, {"method", r.method}, {"variant", r.variant},
-                    {"seed", r.seed}});
+                    {"seed", r.seed ? nlohmann::json(*r.seed) : nlohmann::json()}});
   nlohmann::json j{{"runs", runs}};
   if (o.runs.empty()) j.update({{"preset", o.preset}, {"variant", o.variant}});
   else j["plan"] = o.plan_name;
@@ -164,7 +173,7 @@ std::vector<Job> plan(const SweepOptions& o, bool one_learner_thread, SweepResul
       continue;
     }
     j.fresh = fresh_args(o, r, j.dir, one_learner_thread);
-    j.more = resume_options(r);
+    j.more = resume_options(r, one_learner_thread);
     j.args = fs::exists(j.dir / "config.toml") ? resume_args(j) : j.fresh;
     pending.push_back(std::move(j));
   }

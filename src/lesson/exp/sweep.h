@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <limits>
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -18,8 +19,8 @@ struct PlannedRun {
   std::string preset;
   std::string method;  // empty: the preset's own
   std::string variant = "reference";
-  unsigned long seed = 0;
-  long steps = 0;                 // 0: the preset's
+  std::optional<unsigned long> seed;  // none: the preset's
+  long steps = 0;                     // 0: the preset's
   std::vector<std::string> sets;  // key=value overrides, before the sweep's own --set
   std::string init_from;          // empty: none (else `--init-from`, for transfer)
 };
@@ -44,12 +45,22 @@ struct SweepOptions {
 // METHOD[-paper]-sSEED.
 std::vector<PlannedRun> planned_runs(const SweepOptions& options);
 
-// A plan file: TOML with one [[run]] table per run, keys name (required: letters, digits, '.',
-// '_', '-'), preset (required), method, variant, seed, steps, set (an array of "key=value"),
-// init_from. Each run's config (with extra_sets, the sweep's --set, last) is resolved here, so that an unknown preset, method or key fails
-// now, naming the file, the run and the key, rather than when the run's turn comes.
-std::vector<PlannedRun> load_plan(const std::filesystem::path& file,
-                                  const std::vector<std::string>& extra_sets = {});
+// How load_plan checks a plan's runs before any starts.
+struct PlanCheck {
+  std::vector<std::string> extra_sets;  // the sweep's own --set, applied after each run's
+  // The executable that will train the runs, which resolves each run's config (its presets and
+  // keys are its own commit's); empty: this process resolves them.
+  std::filesystem::path lesson_binary;
+  // The sweep directory: a run already there is only resumed, so its init_from is not needed.
+  std::filesystem::path out;
+};
+
+// A plan file: TOML with one [[run]] table per run, keys name (required: a letter or digit
+// first, then letters, digits, '.', '_', '-'), preset (required), method, variant, seed, steps,
+// set (an array of "key=value"), init_from (made absolute). Each run's config is resolved here,
+// so that an unknown preset, method or key fails now, naming the file, the line, the run and
+// the key, rather than when the run's turn comes.
+std::vector<PlannedRun> load_plan(const std::filesystem::path& file, const PlanCheck& check = {});
 
 // Parses "0-9", "1,3,5" or "0-2,7".
 std::vector<unsigned long> parse_seed_list(const std::string& text);

@@ -25,7 +25,8 @@ struct Job {
   pid_t pid = -1;
 };
 
-// Whether the run in dir finished (its summary.json says so).
+// Whether the run in dir finished (its summary.json says so, for the total its config.toml
+// asks now).
 bool finished(const std::filesystem::path& dir);
 // run.total_steps of a run's config.toml (0 where unreadable).
 long total_steps(const std::filesystem::path& config);
@@ -37,7 +38,8 @@ bool done(const std::filesystem::path& dir, const PlannedRun& run);
 // The `lesson train` arguments of a fresh run, and of its resume.
 std::vector<std::string> fresh_args(const SweepOptions& o, const PlannedRun& run, const std::filesystem::path& dir,
                                     bool one_learner_thread);
-std::vector<std::string> resume_options(const PlannedRun& run);  // after `train --resume DIR`
+// After `train --resume DIR`: its steps, and one learner thread where runs share the cores.
+std::vector<std::string> resume_options(const PlannedRun& run, bool one_learner_thread);
 std::vector<std::string> resume_args(const Job& job);
 // The Slurm jobs that sweep.json records, and the manifest written (atomically) with them.
 nlohmann::json recorded_jobs(const std::filesystem::path& dir);

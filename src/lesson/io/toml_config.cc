@@ -1,4 +1,5 @@
 #include "lesson/io/toml_config.h"
+#include "lesson/io/toml_parse.h"
 
 #include <fmt/format.h>
 #include <toml++/toml.h>
@@ -243,22 +244,32 @@ std::string bare_value(const std::string& text) {
 
 }  // namespace
 
-void check_toml_text(std::string_view text, std::string_view source_name) {
+toml::table parse_toml(std::string_view text, std::string_view source_name) {
   if (text.size() > kMaxTomlBytes)
     throw ConfigError(fmt::format("{}: {} bytes, more than a config may hold ({})", source_name, text.size(),
                                   kMaxTomlBytes));
   check_nesting(text, source_name);
-}
-
-FlatConfig flatten_toml_string(std::string_view text, std::string_view source_name) {
-  check_toml_text(text, source_name);
-  toml::table root;
   try {
-    root = toml::parse(text, source_name);
+    return toml::parse(text, source_name);
   } catch (const toml::parse_error& e) {
     throw ConfigError(fmt::format("{}:{}:{}: {}", source_name, e.source().begin.line,
                                   e.source().begin.column, e.description()));
   }
+}
+
+toml::table parse_toml_file(const std::filesystem::path& path, std::string_view what) {
+  std::string text;
+  try {
+    text = read_file(path);
+  } catch (const std::runtime_error& e) {
+    throw ConfigError(fmt::format("{}: {}", what, e.what()));
+  }
+  return parse_toml(text, path.string());
+}
+
+namespace {
+
+FlatConfig flatten_table(const toml::table& root, std::string_view source_name) {
   std::vector<Leaf> leaves;
   collect(root, "", source_name, leaves);
   // toml++ tables iterate in key order; the source positions restore the document's order.
@@ -271,14 +282,14 @@ FlatConfig flatten_toml_string(std::string_view text, std::string_view source_na
   return flat;
 }
 
+}  // namespace
+
+FlatConfig flatten_toml_string(std::string_view text, std::string_view source_name) {
+  return flatten_table(parse_toml(text, source_name), source_name);
+}
+
 FlatConfig flatten_toml_file(const std::filesystem::path& path) {
-  std::string text;
-  try {
-    text = read_file(path);
-  } catch (const std::runtime_error& e) {
-    throw ConfigError(fmt::format("config file: {}", e.what()));
-  }
-  return flatten_toml_string(text, path.string());
+  return flatten_table(parse_toml_file(path, "config file"), path.string());
 }
 
 std::string to_toml(const FlatConfig& flat, const std::vector<std::string>& string_keys) {

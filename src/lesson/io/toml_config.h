@@ -20,11 +20,6 @@ inline constexpr size_t kMaxTomlKeyLength = 256;
 inline constexpr size_t kMaxTomlArray = 4096;
 inline constexpr size_t kMaxTomlBytes = 4 << 20;
 
-// Refuses (a ConfigError naming the source and line) a text over kMaxTomlBytes or nesting deeper
-// than kMaxTomlDepth, before any TOML parser sees it: toml++ recurses once per level. Every
-// reader of TOML text calls this first (flatten_toml_string does).
-void check_toml_text(std::string_view text, std::string_view source_name);
-
 // Every leaf as ("section.key", text) in document order, nested tables joined with '.':
 // booleans "true"/"false", integers in decimal, floats in the shortest text that parses back
 // exactly, strings raw (unquoted), dates and times in TOML form, arrays of scalars as their
