@@ -165,6 +165,16 @@ out=$("$lesson" sweep --plan "$tmp/plan.toml" --out "$tmp/plan" "${small[@]}")
 grep -q "1 skipped as finished" <<<"$out" || fail "sweep --plan, extended: $out"
 grep -q "chain-lesson *finished *296/296 steps" <<<"$("$lesson" sweep --status "$tmp/plan")" \
   || fail "sweep --plan: the run was not extended to its new steps: $("$lesson" sweep --status "$tmp/plan")"
+# A run another process trains in holds a core: with --jobs 1 the next run waits for it, and a run
+# that process finished is not started again.
+mkdir -p "$tmp/plan2" && cp -r "$tmp/plan/chain-low" "$tmp/plan2/" && mv "$tmp/plan2/chain-low/summary.json" "$tmp/summary.keep"
+flock "$tmp/plan2/chain-low/train.lock" sh -c "sleep 3; mv '$tmp/summary.keep' '$tmp/plan2/chain-low/summary.json'" &
+sleep 0.5
+out=$("$lesson" sweep --plan "$tmp/plan.toml" --jobs 1 --out "$tmp/plan2" "${small[@]}")
+wait
+grep -q "waiting  chain-low" <<<"$out" || fail "sweep: a run held elsewhere was not waited for: $out"
+grep -A1 "waiting  chain-low" <<<"$out" | grep -q "finished chain-low (by the process that held it" \
+  || fail "sweep: a run started while another held a core, or a finished run started again: $out"
 printf '[[run]]\nname = "x"\npreset = "nchain"\nset = ["low.nope=1"]\n' > "$tmp/bad-plan.toml"
 err=$("$lesson" sweep --plan "$tmp/bad-plan.toml" --out "$tmp/bad-plan" 2>&1) && fail "sweep --plan took an unknown key"
 grep -q "run 1 (x): unknown option 'low.nope'" <<<"$err" || fail "sweep --plan error: $err"

@@ -165,6 +165,7 @@ std::vector<Job> plan(const SweepOptions& o, bool one_learner_thread, SweepResul
   std::vector<Job> pending;
   for (const PlannedRun& r : planned_runs(o)) {
     Job j;
+    j.run = r;
     j.name = r.name;
     j.dir = o.out / j.name;
     ++result.runs;
@@ -202,10 +203,11 @@ SweepResult run_sweep(const SweepOptions& o) {
   int stopping = 0, stopped = 0;
   std::vector<Job> running;
   size_t next = 0;
-  int done = result.skipped;
+  int done_count = result.skipped;
   auto last_report = std::chrono::steady_clock::now();
   // Runs that another process is still training in (an earlier start of this sweep, say, whose
-  // runs are stopping since it died): they start here once it lets go of them.
+  // runs are stopping since it died, or runs started by hand): they hold cores, so they count
+  // against --jobs, and they go on here once it lets go of them (unless that finished them).
   std::vector<Job> waiting;
   auto start = [&](Job j) {
     if (fs::exists(j.dir / "config.toml")) j.args = resume_args(j);
@@ -225,11 +227,17 @@ SweepResult run_sweep(const SweepOptions& o) {
         ++it;
         continue;
       }
+      if (done(it->dir, it->run)) {
+        ++done_count;
+        fmt::print("  finished {} (by the process that held it; {}/{})\n", it->name, done_count, result.runs);
+        it = waiting.erase(it);
+        continue;
+      }
       fmt::print("  released {}: starting it\n", it->name);
       start(std::move(*it));
       it = waiting.erase(it);
     }
-    while (!stopping && next < pending.size() && static_cast<int>(running.size()) < jobs) {
+    while (!stopping && next < pending.size() && static_cast<int>(running.size() + waiting.size()) < jobs) {
       Job j = pending[next++];
       if (const auto holder = run_lock_holder(j.dir / "train.lock")) {
         fmt::print("  waiting  {}: still running (pid {}), started outside this sweep; it goes on here once that "
@@ -252,9 +260,9 @@ SweepResult run_sweep(const SweepOptions& o) {
           running.erase(it);
           break;
         }
-        ++done;
+        ++done_count;
         if (!ok) ++result.failed;
-        fmt::print("  {} {} ({}/{})\n", ok ? "finished" : "FAILED  ", it->name, done, result.runs);
+        fmt::print("  {} {} ({}/{})\n", ok ? "finished" : "FAILED  ", it->name, done_count, result.runs);
         if (!ok) fmt::print("    see {}\n", (o.out / (it->name + ".log")).string());
         running.erase(it);
         break;
@@ -267,7 +275,7 @@ SweepResult run_sweep(const SweepOptions& o) {
     if (std::chrono::duration<double>(now - last_report).count() >= o.report_seconds && !running.empty()) {
       last_report = now;
       // A line for the sweep, then one per running run with its rate and ETA.
-      fmt::print("  {}/{} done, {} running, {} to start\n", done, result.runs, running.size(),
+      fmt::print("  {}/{} done, {} running, {} to start\n", done_count, result.runs, running.size(),
                  pending.size() - next + waiting.size());
       for (const auto& j : running) fmt::print("    {}: {}\n", j.name, run_status(j.dir));
       std::fflush(stdout);

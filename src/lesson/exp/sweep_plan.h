@@ -17,6 +17,7 @@ namespace lesson::exp::sweep_detail {
 
 // One run of a sweep.
 struct Job {
+  PlannedRun run;
   std::string name;
   std::filesystem::path dir;
   std::vector<std::string> args;   // for its next start: fresh, or --resume
