@@ -243,6 +243,7 @@ SweepResult run_sweep(const SweepOptions& o) {
         fmt::print("  waiting  {}: still running (pid {}), started outside this sweep; it goes on here once that "
                    "process stops\n",
                    j.name, *holder);
+        std::fflush(stdout);
         waiting.push_back(std::move(j));
         continue;
       }
@@ -272,12 +273,14 @@ SweepResult run_sweep(const SweepOptions& o) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
     const auto now = std::chrono::steady_clock::now();
-    if (std::chrono::duration<double>(now - last_report).count() >= o.report_seconds && !running.empty()) {
+    if (std::chrono::duration<double>(now - last_report).count() >= o.report_seconds &&
+        (!running.empty() || !waiting.empty())) {
       last_report = now;
       // A line for the sweep, then one per running run with its rate and ETA.
-      fmt::print("  {}/{} done, {} running, {} to start\n", done_count, result.runs, running.size(),
-                 pending.size() - next + waiting.size());
+      fmt::print("  {}/{} done, {} running, {} in another process, {} to start\n", done_count, result.runs,
+                 running.size(), waiting.size(), pending.size() - next);
       for (const auto& j : running) fmt::print("    {}: {}\n", j.name, run_status(j.dir));
+      for (const auto& j : waiting) fmt::print("    {} (another process's): {}\n", j.name, run_status(j.dir));
       std::fflush(stdout);
     }
   }
