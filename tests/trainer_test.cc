@@ -513,11 +513,13 @@ TEST(Export, DropsTheBuffersAndNothingElseForEveryMethod) {
         EXPECT_EQ(reloaded.raw(k), full.raw(k.substr(0, k.size() - 7))) << method << " " << k;
         ++targets;
       }
-      if (k.ends_with("adam.m") || k.ends_with("adam.v"))
+      if (k.ends_with("adam.m") || k.ends_with("adam.v")) {
         for (float x : reloaded.floats(k)) ASSERT_EQ(x, 0.f) << method << " " << k;
+      }
     }
-    if (method != "oracle" && method != "lowest-bit" && method != "random-bit")
+    if (method != "oracle" && method != "lowest-bit" && method != "random-bit") {
       EXPECT_GE(targets, 1) << method;
+    }
     const auto ea = a->evaluate_success(a->test_env(), 2), eb = b->evaluate_success(b->test_env(), 2);
     EXPECT_EQ(ea.success, eb.success) << method;
     EXPECT_EQ(ea.final_distance, eb.final_distance) << method;

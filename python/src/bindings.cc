@@ -272,7 +272,9 @@ PYBIND11_MODULE(_core, m) {
       "options"_a = py::dict());
   // The [env] options of the preset `name` trains with (every option, as text).
   m.def("preset_env_options", [](const std::string& name) {
-    hrl::TrainConfig c = exp::resolve_config({.preset = name});
+    exp::PresetRequest request;
+    request.preset = name;
+    hrl::TrainConfig c = exp::resolve_config(request);
     return option_texts(c.env);
   });
   m.def("version", [] { return std::string(version()); });
