@@ -166,8 +166,7 @@ std::vector<Job> plan(const SweepOptions& o, bool one_learner_thread, SweepResul
   for (const PlannedRun& r : planned_runs(o)) {
     Job j;
     j.run = r;
-    j.name = r.name;
-    j.dir = o.out / j.name;
+    j.dir = o.out / r.name;
     ++result.runs;
     if (done(j.dir, r)) {
       ++result.skipped;
@@ -175,7 +174,6 @@ std::vector<Job> plan(const SweepOptions& o, bool one_learner_thread, SweepResul
     }
     j.fresh = fresh_args(o, r, j.dir, one_learner_thread);
     j.more = resume_options(r, one_learner_thread);
-    j.args = fs::exists(j.dir / "config.toml") ? resume_args(j) : j.fresh;
     pending.push_back(std::move(j));
   }
   return pending;
@@ -210,8 +208,8 @@ SweepResult run_sweep(const SweepOptions& o) {
   // against --jobs, and they go on here once it lets go of them (unless that finished them).
   std::vector<Job> waiting;
   auto start = [&](Job j) {
-    if (fs::exists(j.dir / "config.toml")) j.args = resume_args(j);
-    j.pid = spawn(o.lesson_binary, j.args, o.out / (j.name + ".log"), {.die_with_parent = true});
+    const auto args = fs::exists(j.dir / "config.toml") ? resume_args(j) : j.fresh;
+    j.pid = spawn(o.lesson_binary, args, o.out / (j.run.name + ".log"), {.die_with_parent = true});
     running.push_back(std::move(j));
   };
   while (((next < pending.size() || !waiting.empty()) && !stopping) || !running.empty()) {
@@ -229,11 +227,11 @@ SweepResult run_sweep(const SweepOptions& o) {
       }
       if (done(it->dir, it->run)) {
         ++done_count;
-        fmt::print("  finished {} (by the process that held it; {}/{})\n", it->name, done_count, result.runs);
+        fmt::print("  finished {} (by the process that held it; {}/{})\n", it->run.name, done_count, result.runs);
         it = waiting.erase(it);
         continue;
       }
-      fmt::print("  released {}: starting it\n", it->name);
+      fmt::print("  released {}: starting it\n", it->run.name);
       start(std::move(*it));
       it = waiting.erase(it);
     }
@@ -242,7 +240,7 @@ SweepResult run_sweep(const SweepOptions& o) {
       if (const auto holder = run_lock_holder(j.dir / "train.lock")) {
         fmt::print("  waiting  {}: still running (pid {}), started outside this sweep; it goes on here once that "
                    "process stops\n",
-                   j.name, *holder);
+                   j.run.name, *holder);
         std::fflush(stdout);
         waiting.push_back(std::move(j));
         continue;
@@ -257,14 +255,14 @@ SweepResult run_sweep(const SweepOptions& o) {
         const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
         if (WIFEXITED(status) && WEXITSTATUS(status) == kExitStopped) {
           ++stopped;
-          fmt::print("  stopped  {} (resumable)\n", it->name);
+          fmt::print("  stopped  {} (resumable)\n", it->run.name);
           running.erase(it);
           break;
         }
         ++done_count;
         if (!ok) ++result.failed;
-        fmt::print("  {} {} ({}/{})\n", ok ? "finished" : "FAILED  ", it->name, done_count, result.runs);
-        if (!ok) fmt::print("    see {}\n", (o.out / (it->name + ".log")).string());
+        fmt::print("  {} {} ({}/{})\n", ok ? "finished" : "FAILED  ", it->run.name, done_count, result.runs);
+        if (!ok) fmt::print("    see {}\n", (o.out / (it->run.name + ".log")).string());
         running.erase(it);
         break;
       }
@@ -279,8 +277,8 @@ SweepResult run_sweep(const SweepOptions& o) {
       // A line for the sweep, then one per running run with its rate and ETA.
       fmt::print("  {}/{} done, {} running, {} in another process, {} to start\n", done_count, result.runs,
                  running.size(), waiting.size(), pending.size() - next);
-      for (const auto& j : running) fmt::print("    {}: {}\n", j.name, run_status(j.dir));
-      for (const auto& j : waiting) fmt::print("    {} (another process's): {}\n", j.name, run_status(j.dir));
+      for (const auto& j : running) fmt::print("    {}: {}\n", j.run.name, run_status(j.dir));
+      for (const auto& j : waiting) fmt::print("    {} (another process's): {}\n", j.run.name, run_status(j.dir));
       std::fflush(stdout);
     }
   }

@@ -18,9 +18,7 @@ namespace lesson::exp::sweep_detail {
 // One run of a sweep.
 struct Job {
   PlannedRun run;
-  std::string name;
   std::filesystem::path dir;
-  std::vector<std::string> args;   // for its next start: fresh, or --resume
   std::vector<std::string> fresh;   // to start it afresh
   std::vector<std::string> more;    // to continue it: the options after `train --resume DIR`
   pid_t pid = -1;

@@ -89,12 +89,12 @@ std::string slurm_array_script(const SweepOptions& o, const SlurmOptions& slurm,
         slurm.time, slurm_time_seconds(slurm.time), slurm.signal_seconds));
   std::vector<Job> jobs = plan(o, slurm.cpus_per_task == 1, result);
   std::erase_if(jobs, [&](const Job& j) {
-    if (!leave_out.count(j.name)) return false;
+    if (!leave_out.count(j.run.name)) return false;
     ++result.queued;
     return true;
   });
   if (tasks)
-    for (const Job& j : jobs) tasks->push_back(j.name);
+    for (const Job& j : jobs) tasks->push_back(j.run.name);
   std::string s = "#!/bin/bash\n";
   s += fmt::format("#SBATCH --job-name={}\n", shell_quote("lesson-" + (o.runs.empty() ? fs::path(o.preset).stem().string() : o.plan_name)));
   if (!jobs.empty())
